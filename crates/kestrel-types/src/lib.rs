@@ -1,0 +1,406 @@
+//! Plain data types that cross Kestrel's stage boundaries.
+//!
+//! No algorithms live here. Conventions (see `shared/design.md`):
+//! - SI units inside; names carry frames and units (`ref_from_body`, `t_ns`).
+//! - Pixels `(u, v)`: u right, v down, `(0, 0)` is the centre of the top-left pixel.
+//! - Camera frame: x right, y down, z forward. Reference frame: camera 0 of the rig.
+//! - Extrinsics: `point_in_cam = R · point_in_ref + t` (`cam_from_ref`).
+//! - Body frame: x forward (front marker), y right, z down.
+//! - Colour: 8-bit Y'CbCr, BT.601 full range (JPEG).
+
+pub mod rng;
+
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Vector3};
+
+/// Nanoseconds on a monotonic clock. Every sample carries the time it was captured.
+pub type TimeNs = u64;
+
+/// Converts seconds to nanoseconds (saturating at 0 for negative input).
+pub fn ns_from_s(t_s: f64) -> TimeNs {
+    if t_s <= 0.0 {
+        0
+    } else {
+        (t_s * 1e9).round() as TimeNs
+    }
+}
+
+/// Converts nanoseconds to seconds.
+pub fn s_from_ns(t_ns: TimeNs) -> f64 {
+    t_ns as f64 * 1e-9
+}
+
+// ---------------------------------------------------------------------------------------
+// Rig and body
+// ---------------------------------------------------------------------------------------
+
+/// Pinhole intrinsics plus OpenCV / Brown–Conrady distortion `[k1, k2, p1, p2, k3]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Focal length along u, pixels.
+    pub fx: f64,
+    /// Focal length along v, pixels.
+    pub fy: f64,
+    /// Principal point u, pixels (pixel-centre convention).
+    pub cx: f64,
+    /// Principal point v, pixels.
+    pub cy: f64,
+    /// `[k1, k2, p1, p2, k3]`.
+    pub distortion: [f64; 5],
+}
+
+/// One calibrated camera of a rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSpec {
+    /// Camera name; also the sub-folder name in a frame folder.
+    pub name: String,
+    /// Intrinsics and distortion.
+    pub intrinsics: Intrinsics,
+    /// `point_in_cam = cam_from_ref * point_in_ref`.
+    pub cam_from_ref: Isometry3<f64>,
+    /// Optional capture device (e.g. `/dev/video0`).
+    pub device: Option<String>,
+}
+
+/// A calibrated rig of N ≥ 1 cameras; camera 0 defines the reference frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rig {
+    /// The cameras, camera 0 first.
+    pub cameras: Vec<CameraSpec>,
+    /// Optional stored world origin: the vehicle's pose at its start position,
+    /// `ref_from_world` (paper eqs. 15–16).
+    pub ref_from_world: Option<Isometry3<f64>>,
+}
+
+/// An inclusive box in Y'CbCr (BT.601 full range).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct YuvBox {
+    /// Inclusive lower corner `[Y, U, V]`.
+    pub min: [u8; 3],
+    /// Inclusive upper corner `[Y, U, V]`.
+    pub max: [u8; 3],
+}
+
+impl YuvBox {
+    /// Whether a `[Y, U, V]` triple lies in the box.
+    #[inline]
+    pub fn contains(&self, y: u8, u: u8, v: u8) -> bool {
+        y >= self.min[0]
+            && y <= self.max[0]
+            && u >= self.min[1]
+            && u <= self.max[1]
+            && v >= self.min[2]
+            && v <= self.max[2]
+    }
+}
+
+/// One active marker (an LED sphere) on a rigid body.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerSpec {
+    /// Marker name (`front`, `right`, ...).
+    pub name: String,
+    /// Centre in the body frame, metres.
+    pub position_in_body_m: Vector3<f64>,
+    /// Sphere diameter, metres.
+    pub diameter_m: f64,
+    /// Colour box that classifies a pixel as a *hit* of this marker.
+    pub yuv: YuvBox,
+    /// The LED as the camera sees it, 8-bit RGB (used for rendering).
+    pub rgb: [u8; 3],
+}
+
+/// A rigid body with markers listed in cyclic order front, right, back, left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// Body name.
+    pub name: String,
+    /// Markers in cyclic order (the helper-point construction depends on it).
+    pub markers: Vec<MarkerSpec>,
+}
+
+// ---------------------------------------------------------------------------------------
+// Colour
+// ---------------------------------------------------------------------------------------
+
+/// RGB → Y'CbCr, BT.601 full range, rounded and clamped to 8 bits.
+#[inline]
+pub fn yuv_from_rgb(r: u8, g: u8, b: u8) -> [u8; 3] {
+    let (r, g, b) = (r as f64, g as f64, b as f64);
+    let y = 0.299 * r + 0.587 * g + 0.114 * b;
+    let u = 128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b;
+    let v = 128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b;
+    let q = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+    [q(y), q(u), q(v)]
+}
+
+/// Y'CbCr (BT.601 full range) → RGB, rounded and clamped to 8 bits.
+#[inline]
+pub fn rgb_from_yuv(y: u8, u: u8, v: u8) -> [u8; 3] {
+    let (y, u, v) = (y as f64, u as f64 - 128.0, v as f64 - 128.0);
+    let r = y + 1.402 * v;
+    let g = y - 0.344136 * u - 0.714136 * v;
+    let b = y + 1.772 * u;
+    let q = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+    [q(r), q(g), q(b)]
+}
+
+// ---------------------------------------------------------------------------------------
+// Frames
+// ---------------------------------------------------------------------------------------
+
+/// Pixel layout of a frame buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PixelFormat {
+    /// 3 bytes a pixel, R G B.
+    Rgb8,
+    /// 8-bit grey, 1 byte a pixel.
+    Gray8,
+    /// YUYV 4:2:2 (Y0 U Y1 V for each pixel pair), as UVC webcams deliver.
+    Yuyv,
+}
+
+impl PixelFormat {
+    /// Bytes a row of `width` pixels takes (YUYV needs an even width).
+    pub fn row_bytes(self, width: u32) -> usize {
+        match self {
+            PixelFormat::Rgb8 => width as usize * 3,
+            PixelFormat::Gray8 => width as usize,
+            PixelFormat::Yuyv => width as usize * 2,
+        }
+    }
+}
+
+/// One image from one camera, stamped with its capture time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Index of the camera in the rig.
+    pub camera: usize,
+    /// Sequence number of this camera's frames.
+    pub seq: u64,
+    /// Capture time (mid-exposure), nanoseconds.
+    pub t_ns: TimeNs,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Layout of `data`.
+    pub format: PixelFormat,
+    /// Tightly packed rows.
+    pub data: Vec<u8>,
+}
+
+impl Frame {
+    /// A borrowed view of the pixels.
+    pub fn view(&self) -> ImageView<'_> {
+        ImageView {
+            width: self.width,
+            height: self.height,
+            format: self.format,
+            data: &self.data,
+        }
+    }
+}
+
+/// A borrowed, tightly packed image.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageView<'a> {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Layout of `data`.
+    pub format: PixelFormat,
+    /// `height` rows of `format.row_bytes(width)` bytes.
+    pub data: &'a [u8],
+}
+
+// ---------------------------------------------------------------------------------------
+// Detections, markers, poses
+// ---------------------------------------------------------------------------------------
+
+/// A detected marker image in one camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blob2 {
+    /// Index of the marker in the body.
+    pub marker: usize,
+    /// Sub-pixel centre (u, v) in distorted pixel coordinates.
+    pub center_px: Point2<f64>,
+    /// Radius, pixels.
+    pub radius_px: f64,
+    /// Number of hits that formed the blob.
+    pub pixel_count: u32,
+    /// Roundness in (0, 1]: 1 for a full disc (area / (π r²) of the fitted circle).
+    pub roundness: f64,
+    /// Whether the centre came from occlusion recovery (circle fit) rather than the COG.
+    pub recovered: bool,
+}
+
+/// All blobs found in one frame of one camera.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Detections {
+    /// Camera index.
+    pub camera: usize,
+    /// Capture time of the frame.
+    pub t_ns: TimeNs,
+    /// At most one blob per marker.
+    pub blobs: Vec<Blob2>,
+}
+
+/// A triangulated marker centre.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker3 {
+    /// Index of the marker in the body.
+    pub marker: usize,
+    /// Position in the reference frame, metres.
+    pub point_in_ref_m: Point3<f64>,
+    /// RMS reprojection residual over the views used, pixels.
+    pub residual_px: f64,
+    /// Camera indices that saw it.
+    pub cameras: Vec<usize>,
+}
+
+/// The vehicle's pose in the reference frame at one capture time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyPose {
+    /// Capture time.
+    pub t_ns: TimeNs,
+    /// `point_in_ref = ref_from_body * point_in_body` (paper eq. 5: X = R·Y + T).
+    pub ref_from_body: Isometry3<f64>,
+    /// RMS distance between measured markers and the transformed body markers, metres.
+    pub residual_m: f64,
+    /// Indices of markers used.
+    pub markers_used: Vec<usize>,
+}
+
+/// Yaw, pitch, roll (ZYX Tait–Bryan) of a rotation, radians: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
+pub fn yaw_pitch_roll(r: &Matrix3<f64>) -> [f64; 3] {
+    let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
+    let yaw = r[(1, 0)].atan2(r[(0, 0)]);
+    let roll = r[(2, 1)].atan2(r[(2, 2)]);
+    [yaw, pitch, roll]
+}
+
+/// Rotation from yaw, pitch, roll (ZYX), radians.
+pub fn rotation_from_yaw_pitch_roll(yaw: f64, pitch: f64, roll: f64) -> Matrix3<f64> {
+    let (sy, cy) = yaw.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let (sr, cr) = roll.sin_cos();
+    Matrix3::new(
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )
+}
+
+// ---------------------------------------------------------------------------------------
+// Vehicle side
+// ---------------------------------------------------------------------------------------
+
+/// One IMU sample in the body frame (x forward, y right, z down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuSample {
+    /// Sample time.
+    pub t_ns: TimeNs,
+    /// Sequence number.
+    pub seq: u64,
+    /// Angular rate, rad/s.
+    pub gyro_rad_s: Vector3<f64>,
+    /// Specific force (what an accelerometer measures), m/s². At rest, level: `[0, 0, -g]`.
+    pub accel_m_s2: Vector3<f64>,
+}
+
+/// The low-level attitude controller's four inputs (paper §II-A / §V-A).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeCommand {
+    /// Time the command was issued.
+    pub t_ns: TimeNs,
+    /// Desired roll angle, rad.
+    pub roll_rad: f64,
+    /// Desired pitch angle, rad.
+    pub pitch_rad: f64,
+    /// Desired yaw rate, rad/s.
+    pub yaw_rate_rad_s: f64,
+    /// Collective thrust command, newtons (sum over the rotors).
+    pub thrust_n: f64,
+}
+
+/// The on-board attitude estimate of the low-level "black box" (paper §II-A): roll and
+/// pitch absolute (accelerometer + gyro fusion), yaw only integrated from the gyro (drifts).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeEstimate {
+    /// Estimate time.
+    pub t_ns: TimeNs,
+    /// Roll, rad.
+    pub roll_rad: f64,
+    /// Pitch, rad.
+    pub pitch_rad: f64,
+    /// Integrated (relative, drifting) yaw, rad.
+    pub yaw_rad: f64,
+}
+
+/// A position and heading setpoint in the world frame (x forward, y right, z down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setpoint {
+    /// Desired position, metres, world frame.
+    pub position_m: Vector3<f64>,
+    /// Desired yaw, rad, world frame.
+    pub yaw_rad: f64,
+}
+
+/// What the ground station sends to the vehicle at vision rate over the (delayed) link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkMessage {
+    /// Capture time of the frames the pose came from.
+    pub t_capture_ns: TimeNs,
+    /// Time the ground station sent the message.
+    pub t_sent_ns: TimeNs,
+    /// The vehicle's pose in the world frame, or `None` when tracking failed this frame.
+    pub world_from_body: Option<Isometry3<f64>>,
+    /// The current setpoint.
+    pub setpoint: Setpoint,
+}
+
+/// What the vehicle's high-level processor sees each 1 kHz tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnboardInput {
+    /// The IMU sample of this tick.
+    pub imu: ImuSample,
+    /// The low-level processor's attitude estimate.
+    pub attitude: AttitudeEstimate,
+}
+
+/// An on-board flight controller (paper §V): runs at the IMU rate on the vehicle, receives
+/// link messages when they arrive, and commands the low-level attitude controller.
+/// Implementations must not read the wall clock: time comes with the data.
+pub trait FlightController {
+    /// A link message has arrived (at `now_ns`, which is later than its capture time).
+    fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage);
+    /// One on-board tick; returns the command for the low-level controller.
+    fn step(&mut self, input: &OnboardInput) -> AttitudeCommand;
+    /// Optional: the estimator's current world-frame position/velocity/yaw, for recordings.
+    fn estimate(&self) -> Option<NavEstimate> {
+        None
+    }
+}
+
+/// A navigation estimate, for recordings and plots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavEstimate {
+    /// Estimate time.
+    pub t_ns: TimeNs,
+    /// Position, world frame, metres.
+    pub position_m: Vector3<f64>,
+    /// Velocity, world frame, m/s.
+    pub velocity_m_s: Vector3<f64>,
+    /// Yaw in the world frame, rad.
+    pub yaw_rad: f64,
+}
