@@ -1,1 +1,90 @@
-//! See the crate description.
+//! Kestrel's edges: frame folders (PNG), `timestamps.csv`, `poses.jsonl`, pose lists and
+//! `truth.jsonl`, rig/body files from disk.
+//!
+//! Formats are specified in `shared/design.md`. Everything here reports problems as
+//! [`IoError`] naming the file and what was expected; a corrupt frame is an error for that
+//! frame only, so callers can mark the frame invalid and go on.
+
+pub mod frames;
+pub mod jsonl;
+
+use std::path::{Path, PathBuf};
+
+pub use frames::{FrameFolder, load_png, write_png};
+pub use jsonl::{
+    MarkerLine, PoseLine, PoseListEntry, TruthLine, TruthMarker, isometry_from_rows, read_jsonl,
+    read_pose_list, rows, to_line,
+};
+
+/// Everything that can go wrong at Kestrel's file edges.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// A file or folder could not be read or written.
+    #[error("{path}: {source}")]
+    Fs {
+        /// The path involved.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A folder the format requires does not exist.
+    #[error("{path}: missing {what}")]
+    Missing {
+        /// The path that should exist.
+        path: PathBuf,
+        /// What it should have been.
+        what: String,
+    },
+    /// A file's content is not what the format says.
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, and what was expected.
+        message: String,
+    },
+    /// A rig or body file is invalid.
+    #[error(transparent)]
+    Config(#[from] kestrel_config::ConfigError),
+}
+
+pub(crate) fn fs_err(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+    move |source| IoError::Fs {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Reads and validates a `rig.toml`.
+pub fn read_rig(path: &Path) -> Result<kestrel_types::Rig, IoError> {
+    let text = std::fs::read_to_string(path).map_err(fs_err(path))?;
+    Ok(kestrel_config::parse_rig(
+        &text,
+        &path.display().to_string(),
+    )?)
+}
+
+/// Reads and validates a `body.toml`.
+pub fn read_body(path: &Path) -> Result<kestrel_types::Body, IoError> {
+    let text = std::fs::read_to_string(path).map_err(fs_err(path))?;
+    Ok(kestrel_config::parse_body(
+        &text,
+        &path.display().to_string(),
+    )?)
+}
+
+/// Writes `text` to `path` atomically: a temporary file beside it, then a rename, so a
+/// failed run never leaves a half-written file behind.
+pub fn write_atomic(path: &Path, text: &[u8]) -> Result<(), IoError> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(fs_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(fs_err(path))
+}

@@ -1,10 +1,257 @@
-//! `kestrel track` (placeholder until its issue lands; it reports that it is not built yet).
+//! `kestrel track`: the tracking pipeline over a frame folder → `poses.jsonl`.
+
+use crate::report::{StageTimer, progress};
+use anyhow::Context;
+use kestrel_io::{FrameFolder, MarkerLine, PoseLine, rows, to_line};
+use kestrel_track::{FrameOfReference, Tracker, TrackerConfig, WorldFrame, blob_of};
+use kestrel_types::{Frame, ImageView, s_from_ns, yaw_pitch_roll};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `kestrel track`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// The rig file (cameras).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// The body file (markers).
+    #[arg(long)]
+    pub body: PathBuf,
+    /// The frame folder: DIR/<camera>/<index:06>.png [+ timestamps.csv].
+    #[arg(long)]
+    pub frames: PathBuf,
+    /// Where to write one JSON line per frame.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frame rate used for frame times when the folder has no timestamps.csv.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Report poses relative to camera 0 or to the world frame (the vehicle's start pose:
+    /// the rig's stored origin, else the first valid pose).
+    #[arg(long, value_enum, default_value_t = Reference::Camera)]
+    pub frame_of_reference: Reference,
+    /// Print the summary as one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--frame-of-reference` values.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Reference {
+    /// Camera 0 of the rig.
+    Camera,
+    /// The vehicle's start pose (paper eqs. 15–16).
+    World,
+}
 
 /// Runs `kestrel track`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel track` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let rig = kestrel_io::read_rig(&args.rig)?;
+    let body = kestrel_io::read_body(&args.body)?;
+    let folder = FrameFolder::open(&args.frames, &rig, args.fps)?;
+    let mut tracker = Tracker::new(&rig, &body, TrackerConfig::default())
+        .with_context(|| format!("{}: cannot track with this rig", args.rig.display()))?;
+    let mode = match args.frame_of_reference {
+        Reference::Camera => FrameOfReference::Camera,
+        Reference::World => FrameOfReference::World,
+    };
+    let mut world = WorldFrame::new(mode, rig.ref_from_world);
+    let cam_names = tracker.camera_names().to_vec();
+    let marker_names = tracker.marker_names().to_vec();
+
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(&args.out)
+            .with_context(|| format!("{}: cannot create", args.out.display()))?,
+    );
+    let mut timer = StageTimer::new(&["load", "detect", "triangulate", "pose"]);
+    let mut valid = 0usize;
+    let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
+    let mut found = vec![vec![0usize; marker_names.len()]; cam_names.len()];
+    let mut recovered = vec![0usize; cam_names.len()];
+    let start = Instant::now();
+
+    for index in 0..folder.frame_count {
+        let t_ns = folder.t_ns[index];
+        let t0 = Instant::now();
+        let mut frames: Vec<Option<Frame>> = Vec::with_capacity(cam_names.len());
+        let mut image_errors: Vec<String> = Vec::new();
+        for (cam, spec) in rig.cameras.iter().enumerate() {
+            match folder.load(cam, index, spec.intrinsics.width, spec.intrinsics.height) {
+                Ok(f) => frames.push(Some(f)),
+                Err(e) => {
+                    image_errors.push(e.to_string());
+                    frames.push(None);
+                }
+            }
+        }
+        timer.add("load", t0.elapsed());
+        let views: Vec<Option<ImageView<'_>>> =
+            frames.iter().map(|f| f.as_ref().map(Frame::view)).collect();
+
+        let t1 = Instant::now();
+        let detections = tracker.detect(t_ns, &views)?;
+        timer.add("detect", t1.elapsed());
+        let t2 = Instant::now();
+        let (markers3, mut rejected) = tracker.triangulate(&detections);
+        timer.add("triangulate", t2.elapsed());
+        let t3 = Instant::now();
+        let pose = tracker.solve_pose(t_ns, &markers3, &mut rejected);
+        timer.add("pose", t3.elapsed());
+
+        // Per-marker report.
+        let mut markers: BTreeMap<String, MarkerLine> = BTreeMap::new();
+        for (cam, d) in detections.iter().enumerate() {
+            match d {
+                Ok(d) => {
+                    for b in &d.blobs {
+                        found[cam][b.marker] += 1;
+                        recovered[cam] += usize::from(b.recovered);
+                    }
+                }
+                Err(e) if frames[cam].is_some() => {
+                    image_errors.push(format!("camera {:?}: {e}", cam_names[cam]))
+                }
+                Err(_) => {}
+            }
+        }
+        for (k, name) in marker_names.iter().enumerate() {
+            let mut pixels = BTreeMap::new();
+            for (cam, d) in detections.iter().enumerate() {
+                if let Ok(d) = d
+                    && let Some(b) = blob_of(d, k)
+                {
+                    pixels.insert(cam_names[cam].clone(), [b.center_px.x, b.center_px.y]);
+                }
+            }
+            let m3 = markers3.iter().find(|m| m.marker == k);
+            let why: Vec<&str> = rejected
+                .iter()
+                .filter(|r| r.marker == k)
+                .map(|r| r.reason.as_str())
+                .collect();
+            if pixels.is_empty() && m3.is_none() {
+                continue;
+            }
+            markers.insert(
+                name.clone(),
+                MarkerLine {
+                    position_m: None,
+                    pixels,
+                    rejected: (!why.is_empty()).then(|| why.join("; ")),
+                },
+            );
+        }
+
+        let mut line = PoseLine {
+            frame: index,
+            t_s: s_from_ns(t_ns),
+            valid: false,
+            frame_of_reference: mode.as_str().to_string(),
+            position_m: None,
+            rotation: None,
+            yaw_pitch_roll_deg: None,
+            markers_used: Vec::new(),
+            markers,
+            residual_m: None,
+            reason: None,
+        };
+        match pose {
+            Ok(p) => {
+                valid += 1;
+                let q = world.convert(&p.ref_from_body);
+                let r = q.rotation.to_rotation_matrix().into_inner();
+                let ypr = yaw_pitch_roll(&r);
+                line.valid = true;
+                line.position_m = Some(q.translation.vector.into());
+                line.rotation = Some(rows(&r));
+                line.yaw_pitch_roll_deg = Some(ypr.map(f64::to_degrees));
+                line.markers_used = p
+                    .markers_used
+                    .iter()
+                    .map(|&i| marker_names[i].clone())
+                    .collect();
+                line.residual_m = Some(p.residual_m);
+            }
+            Err(why) => {
+                let mut reason = why.to_string();
+                if !image_errors.is_empty() {
+                    reason = format!("{}; {reason}", image_errors.join("; "));
+                }
+                *reasons.entry(why.to_string()).or_default() += 1;
+                line.reason = Some(reason);
+            }
+        }
+        // Marker positions in the same frame of reference as the pose.
+        for m in &markers3 {
+            if let Some(ml) = line.markers.get_mut(&marker_names[m.marker]) {
+                let p = world.convert_point(&m.point_in_ref_m);
+                ml.position_m = Some([p.x, p.y, p.z]);
+            }
+        }
+        writeln!(out, "{}", to_line(&line))
+            .with_context(|| format!("{}: write failed", args.out.display()))?;
+        progress(index + 1, folder.frame_count, start, "frames");
+    }
+    out.flush()
+        .with_context(|| format!("{}: write failed", args.out.display()))?;
+
+    let wall_s = start.elapsed().as_secs_f64();
+    let markers_found: BTreeMap<&str, BTreeMap<&str, usize>> = cam_names
+        .iter()
+        .enumerate()
+        .map(|(c, cn)| {
+            (
+                cn.as_str(),
+                marker_names
+                    .iter()
+                    .enumerate()
+                    .map(|(k, mn)| (mn.as_str(), found[c][k]))
+                    .collect(),
+            )
+        })
+        .collect();
+    let summary = json!({
+        "frames": folder.frame_count,
+        "valid_poses": valid,
+        "invalid_poses": folder.frame_count - valid,
+        "invalid_reasons": reasons,
+        "frame_of_reference": mode.as_str(),
+        "markers_found": markers_found,
+        "recovered_blobs": cam_names.iter().zip(&recovered).map(|(n, r)| (n.clone(), *r)).collect::<BTreeMap<_, _>>(),
+        "stage_ms": timer.summary_json(),
+        "wall_s": wall_s,
+        "out": args.out.display().to_string(),
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        eprintln!(
+            "\ntracked {} frames: {} valid poses, {} invalid → {}",
+            folder.frame_count,
+            valid,
+            folder.frame_count - valid,
+            args.out.display()
+        );
+        for (r, n) in &reasons {
+            eprintln!("  invalid ×{n}: {r}");
+        }
+        eprintln!("markers found (frames) per camera:");
+        eprint!("  {:<10}", "camera");
+        for m in &marker_names {
+            eprint!("{m:>8}");
+        }
+        eprintln!();
+        for (c, cn) in cam_names.iter().enumerate() {
+            eprint!("  {cn:<10}");
+            for n in &found[c] {
+                eprint!("{n:>8}");
+            }
+            eprintln!();
+        }
+        eprintln!("{}", timer.table());
+    }
+    Ok(())
 }

@@ -7,6 +7,7 @@ mod cmd_demo;
 mod cmd_render;
 mod cmd_sim;
 mod cmd_track;
+mod report;
 
 use clap::{Parser, Subcommand};
 

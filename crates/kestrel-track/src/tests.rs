@@ -1,0 +1,242 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! Stage tests on exact synthetic detections (image-level tests live in the `kestrel`
+//! crate's integration tests, where the renderer is available).
+
+use super::*;
+use kestrel_types::{CameraSpec, Intrinsics, MarkerSpec, YuvBox};
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+/// The paper's rig: VGA, 60° HFOV, 1.4 m baseline, each camera turned 15° inwards.
+fn paper_rig() -> Rig {
+    let f = 320.0 / (30f64.to_radians()).tan();
+    let k = Intrinsics {
+        width: 640,
+        height: 480,
+        fx: f,
+        fy: f,
+        cx: 319.5,
+        cy: 239.5,
+        distortion: [0.0; 5],
+    };
+    // Rig frame: x right, y down, z forward; camera i at x = ±0.7 m turned towards the
+    // middle by 15° about y.
+    let cam_from_rig = |x: f64, yaw_deg: f64| {
+        let rig_from_cam = Isometry3::from_parts(
+            Translation3::new(x, 0.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), yaw_deg.to_radians()),
+        );
+        rig_from_cam.inverse()
+    };
+    let c0 = cam_from_rig(-0.7, 15.0);
+    let c1 = cam_from_rig(0.7, -15.0);
+    let ref_from_rig = c0;
+    let spec = |name: &str, cam_from_ref| CameraSpec {
+        name: name.into(),
+        intrinsics: k,
+        cam_from_ref,
+        device: None,
+    };
+    Rig {
+        cameras: vec![
+            spec("left", Isometry3::identity()),
+            spec("right", c1 * ref_from_rig.inverse()),
+        ],
+        ref_from_world: None,
+    }
+}
+
+fn quad() -> Body {
+    let m = |name: &str, x: f64, y: f64| MarkerSpec {
+        name: name.into(),
+        position_in_body_m: Vector3::new(x, y, 0.0),
+        diameter_m: 0.04,
+        yuv: YuvBox {
+            min: [0, 0, 0],
+            max: [255, 255, 255],
+        },
+        rgb: [255, 255, 255],
+    };
+    Body {
+        name: "quad".into(),
+        markers: vec![
+            m("front", 0.17, 0.0),
+            m("right", 0.0, 0.17),
+            m("back", -0.17, 0.0),
+            m("left", 0.0, -0.17),
+        ],
+    }
+}
+
+/// A vehicle 3 m in front of the rig, yawed and tilted a little, seen from camera 0.
+fn true_pose() -> Isometry3<f64> {
+    // Body z is down; in camera frame y is down, so a level vehicle has body z ≈ cam y.
+    let level = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2);
+    let tilt = UnitQuaternion::from_euler_angles(0.05, -0.03, 0.4);
+    Isometry3::from_parts(Translation3::new(0.5, 0.2, 3.0), level * tilt)
+}
+
+fn exact_detections(
+    rig: &Rig,
+    body: &Body,
+    pose: &Isometry3<f64>,
+) -> Vec<Result<Detections, String>> {
+    rig.cameras
+        .iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            let cam = Camera::new(spec);
+            let blobs = body
+                .markers
+                .iter()
+                .enumerate()
+                .filter_map(|(k, m)| {
+                    let p = pose * Point3::from(m.position_in_body_m);
+                    cam.project(&p).map(|px| Blob2 {
+                        marker: k,
+                        center_px: px,
+                        radius_px: 5.0,
+                        pixel_count: 78,
+                        roundness: 1.0,
+                        recovered: false,
+                    })
+                })
+                .collect();
+            Ok(Detections {
+                camera: i,
+                t_ns: 0,
+                blobs,
+            })
+        })
+        .collect()
+}
+
+fn tracker() -> Tracker {
+    Tracker::new(&paper_rig(), &quad(), TrackerConfig::default()).unwrap()
+}
+
+#[test]
+fn exact_detections_give_the_exact_pose() {
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let t = tracker();
+    let dets = exact_detections(&rig, &body, &pose);
+    let (markers, mut rejected) = t.triangulate(&dets);
+    assert_eq!(markers.len(), 4);
+    assert!(rejected.is_empty(), "{rejected:?}");
+    let got = t.solve_pose(7, &markers, &mut rejected).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    // Exact projections: only floating-point error remains (≈1e-12 m at 3 m).
+    assert!(dt < 1e-9 && dr < 1e-9, "dt {dt} dr {dr}");
+    assert_eq!(got.t_ns, 7);
+    assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
+}
+
+#[test]
+fn a_swapped_marker_is_dropped_with_its_reason() {
+    // Given camera 1 reporting the "front" blob at the "back" marker's pixel (a wrong
+    // correspondence), when tracking, then "front" is rejected and the pose comes from 3.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    let back_px = dets[1].as_ref().unwrap().blobs[2].center_px;
+    dets[1].as_mut().unwrap().blobs[0].center_px = back_px;
+    let out_markers = t.triangulate(&dets);
+    let (markers, mut rejected) = out_markers;
+    assert!(
+        markers.iter().all(|m| m.marker != 0),
+        "front must not be triangulated"
+    );
+    assert!(rejected.iter().any(|r| r.marker == 0), "{rejected:?}");
+    let got = t.solve_pose(0, &markers, &mut rejected).unwrap();
+    let (dt, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-9);
+    assert_eq!(got.markers_used, vec![1, 2, 3]);
+}
+
+#[test]
+fn two_markers_are_not_a_pose() {
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    for d in dets.iter_mut() {
+        d.as_mut().unwrap().blobs.retain(|b| b.marker < 2);
+    }
+    let (markers, mut rejected) = t.triangulate(&dets);
+    let e = t.solve_pose(0, &markers, &mut rejected).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "only 2 marker(s) triangulated (front, right); a pose needs 3"
+    );
+}
+
+#[test]
+fn a_marker_seen_by_one_camera_is_reported() {
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    dets[0] = Err("no image".into());
+    let (markers, rejected) = t.triangulate(&dets);
+    assert!(markers.is_empty());
+    assert_eq!(rejected.len(), 3);
+    assert!(rejected[0].reason.contains("seen only by camera \"right\""));
+}
+
+#[test]
+fn a_marker_off_the_body_geometry_is_dropped() {
+    // Given a 3-D marker displaced by 5 cm (a reflection mistaken for it), the fit
+    // residual with it is ≈ 2 cm, above the 15 mm limit; without it, exact.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let t = tracker();
+    let dets = exact_detections(&rig, &body, &pose);
+    let (mut markers, mut rejected) = t.triangulate(&dets);
+    markers[2].point_in_ref_m.x += 0.05;
+    let got = t.solve_pose(0, &markers, &mut rejected).unwrap();
+    assert_eq!(got.markers_used, vec![0, 1, 3]);
+    assert!(
+        rejected
+            .iter()
+            .any(|r| r.marker == 2 && r.reason.contains("does not fit"))
+    );
+}
+
+#[test]
+fn world_frame_starts_at_the_first_pose() {
+    let pose = true_pose();
+    let mut w = WorldFrame::new(FrameOfReference::World, None);
+    let first = w.convert(&pose);
+    assert!(
+        (first.to_homogeneous() - Isometry3::<f64>::identity().to_homogeneous())
+            .abs()
+            .max()
+            < 1e-12
+    );
+    // Move 10 cm forward along the body x axis: the world pose says exactly that.
+    let moved = pose * Isometry3::translation(0.1, 0.0, 0.0);
+    let w2 = w.convert(&moved);
+    assert!((w2.translation.vector - Vector3::new(0.1, 0.0, 0.0)).norm() < 1e-12);
+    // Camera mode is the identity map.
+    let mut c = WorldFrame::new(FrameOfReference::Camera, None);
+    assert_eq!(c.convert(&moved), moved);
+}
+
+#[test]
+fn a_stored_origin_is_used() {
+    let pose = true_pose();
+    let mut w = WorldFrame::new(
+        FrameOfReference::World,
+        Some(pose * Isometry3::translation(0.0, 0.0, -1.0)),
+    );
+    let got = w.convert(&pose);
+    // The stored start was 1 m above (z down): the vehicle is 1 m below it.
+    assert!((got.translation.vector - Vector3::new(0.0, 0.0, 1.0)).norm() < 1e-12);
+}
+
+#[test]
+fn one_camera_rig_is_refused() {
+    let mut rig = paper_rig();
+    rig.cameras.truncate(1);
+    let e = Tracker::new(&rig, &quad(), TrackerConfig::default())
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("needs at least 2"));
+}
