@@ -17,6 +17,9 @@ pub enum DropReason {
     BehindCamera,
     /// This view's pixel could not be undistorted.
     UndistortionFailed,
+    /// All views together gave no finite point (e.g. at infinity); without this view
+    /// they did.
+    NoSolutionWithView,
 }
 
 impl std::fmt::Display for DropReason {
@@ -31,6 +34,9 @@ impl std::fmt::Display for DropReason {
             ),
             DropReason::BehindCamera => write!(f, "point behind this camera"),
             DropReason::UndistortionFailed => write!(f, "pixel could not be undistorted"),
+            DropReason::NoSolutionWithView => {
+                write!(f, "no finite point with this view, one without it")
+            }
         }
     }
 }
