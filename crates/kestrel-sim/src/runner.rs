@@ -1,0 +1,879 @@
+//! The closed loop: one simulated clock at 1 kHz drives the vehicle, its IMU, the
+//! black box, the on-board flight controller, the cameras, the ground station and the
+//! link.
+//!
+//! Per tick `t` (1 ms):
+//! 1. link messages that have arrived by `t` go to [`FlightController::on_link`];
+//! 2. the IMU samples the true rate and specific force; the black box updates its
+//!    attitude estimate; the controller's [`FlightController::step`] returns a command;
+//!    the black box turns it into rotor commands;
+//! 3. the vehicle is integrated over [t, t + 1 ms] (RK4) with pushes, gusts and wind;
+//! 4. when a frame's exposure window has passed, every camera's frame is rendered from
+//!    the true poses over the exposure and the frame set goes through the [`Vision`]
+//!    pipeline (renderer + the real tracker); the result is converted to the world frame
+//!    as the ground station does (first valid pose or stored origin), and sent at
+//!    capture + camera delay + processing; the link delays it again (or loses it).
+//!
+//! In positioning-table mode the pose follows the programmed table path and only the
+//! cameras, tracker and recording run.
+
+use crate::SimError;
+use crate::dynamics::{StepInputs, Vehicle, VehicleState};
+use crate::imu::Imu;
+use crate::link::DelayLine;
+use crate::lowlevel::{LowLevel, wrap_pi};
+use crate::recording::{
+    BlobRecord, CameraMeta, CommandRecord, DetectionRecord, EstimateRecord, FORMAT, ImuRecord,
+    LinkRecord, Meta, PoseJson, PoseRecord, Recording, Summary, TruthRecord,
+};
+use crate::render::{MarkerRenderer, RenderConfig, VehicleModel};
+use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
+use kestrel_track::{FrameOfReference, Tracker, TrackerConfig, WorldFrame};
+use kestrel_types::rng::Rng;
+use kestrel_types::{
+    AttitudeCommand, Body, BodyPose, Detections, FlightController, Frame, ImageView, LinkMessage,
+    NavEstimate, OnboardInput, PixelFormat, Rig, Setpoint, TimeNs, yaw_pitch_roll,
+};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::collections::VecDeque;
+
+/// Simulation tick, nanoseconds (1 kHz).
+pub const TICK_NS: TimeNs = 1_000_000;
+
+/// Random stream ids derived from the scenario seed (one per component).
+pub mod streams {
+    /// IMU noise and biases.
+    pub const IMU: u64 = 1;
+    /// Black-box estimate bias.
+    pub const LOWLEVEL: u64 = 2;
+    /// Camera delays.
+    pub const CAMERA_DELAY: u64 = 3;
+    /// Processing delay.
+    pub const PROCESSING: u64 = 4;
+    /// Link delay and loss.
+    pub const LINK: u64 = 5;
+    /// Gusts.
+    pub const GUST: u64 = 6;
+    /// Rendering noise.
+    pub const RENDER: u64 = 7;
+    /// Clutter layout.
+    pub const CLUTTER: u64 = 8;
+}
+
+/// What the vision pipeline made of one frame set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VisionOutput {
+    /// Frames rendered for this set (one per camera).
+    pub frames_rendered: u32,
+    /// Per camera: the detections (empty when the camera's image could not be used).
+    pub detections: Vec<Detections>,
+    /// The tracked pose in the reference frame (camera 0), or why there is none.
+    pub pose: Result<BodyPose, String>,
+}
+
+/// The camera side of the simulation: render each camera's frame from the true pose and
+/// run the tracking pipeline on the frames. The real implementation renders with the
+/// marker renderer and tracks with `kestrel_track::Tracker`; tests may plug in others.
+pub trait Vision {
+    /// One frame set captured at `t_ns` (mid-exposure); `ref_from_body_over_exposure`
+    /// holds the true pose sampled evenly over the exposure (one entry: no blur).
+    fn capture(
+        &mut self,
+        t_ns: TimeNs,
+        seq: u64,
+        ref_from_body_over_exposure: &[Isometry3<f64>],
+    ) -> Result<VisionOutput, SimError>;
+}
+
+impl<F> Vision for F
+where
+    F: FnMut(TimeNs, u64, &[Isometry3<f64>]) -> Result<VisionOutput, SimError>,
+{
+    fn capture(
+        &mut self,
+        t_ns: TimeNs,
+        seq: u64,
+        ref_from_body_over_exposure: &[Isometry3<f64>],
+    ) -> Result<VisionOutput, SimError> {
+        self(t_ns, seq, ref_from_body_over_exposure)
+    }
+}
+
+/// A test double for [`Vision`] that renders nothing: it returns the mid-exposure true
+/// pose with Gaussian noise (`sigma_m` per axis, `sigma_rad` per rotation axis). Only
+/// for unit tests of the loop's timing and plumbing — real runs use the renderer and
+/// the tracker.
+#[derive(Debug, Clone)]
+pub struct NoisyTruthVision {
+    /// Position noise, metres.
+    pub sigma_m: f64,
+    /// Rotation noise, radians.
+    pub sigma_rad: f64,
+    /// Noise stream.
+    pub rng: Rng,
+}
+
+impl Vision for NoisyTruthVision {
+    fn capture(
+        &mut self,
+        t_ns: TimeNs,
+        _seq: u64,
+        poses: &[Isometry3<f64>],
+    ) -> Result<VisionOutput, SimError> {
+        let Some(mid) = poses.get(poses.len() / 2) else {
+            return Err(SimError::Vision("no pose over the exposure".to_string()));
+        };
+        let mut n = || Vector3::new(self.rng.normal(), self.rng.normal(), self.rng.normal());
+        let dp = n() * self.sigma_m;
+        let dr = n() * self.sigma_rad;
+        let pose = Isometry3::from_parts(
+            Translation3::from(mid.translation.vector + dp),
+            UnitQuaternion::from_scaled_axis(dr) * mid.rotation,
+        );
+        Ok(VisionOutput {
+            frames_rendered: 0,
+            detections: Vec::new(),
+            pose: Ok(BodyPose {
+                t_ns,
+                ref_from_body: pose,
+                residual_m: 0.0,
+                markers_used: vec![0, 1, 2, 3],
+            }),
+        })
+    }
+}
+
+/// The real camera side: every rig camera renders its frame with the marker renderer
+/// ([`crate::render::MarkerRenderer`]) and the frame set goes through
+/// `kestrel_track::Tracker` (detection, triangulation, pose) — the simulator never hands
+/// the tracker a pose.
+pub struct RenderTrackVision {
+    renderers: Vec<MarkerRenderer>,
+    frames: Vec<Frame>,
+    tracker: Tracker,
+    rng: Rng,
+}
+
+impl RenderTrackVision {
+    /// Builds one renderer per camera of the true `rig` with `config` (its
+    /// `camera_index` is set per camera) and the tracker, with its default settings, on
+    /// `calibrated` (the rig as the ground station knows it; pass `rig` again for a
+    /// perfect calibration); `rng` drives the sensor noise.
+    pub fn new(
+        rig: &Rig,
+        calibrated: &Rig,
+        body: &Body,
+        config: &RenderConfig,
+        rng: Rng,
+    ) -> Result<Self, SimError> {
+        let mut renderers = Vec::with_capacity(rig.cameras.len());
+        let mut frames = Vec::with_capacity(rig.cameras.len());
+        for (i, cam) in rig.cameras.iter().enumerate() {
+            let cfg = RenderConfig {
+                camera_index: i,
+                ..config.clone()
+            };
+            let fmt = cfg.format;
+            let r =
+                MarkerRenderer::new(cam, body, cfg).map_err(|e| SimError::Vision(e.to_string()))?;
+            let (w, h) = (cam.intrinsics.width, cam.intrinsics.height);
+            frames.push(Frame {
+                camera: i,
+                seq: 0,
+                t_ns: 0,
+                width: w,
+                height: h,
+                format: fmt,
+                data: vec![0; fmt.row_bytes(w) * h as usize],
+            });
+            renderers.push(r);
+        }
+        let tracker = Tracker::new(calibrated, body, TrackerConfig::default())
+            .map_err(|e| SimError::Vision(e.to_string()))?;
+        Ok(RenderTrackVision {
+            renderers,
+            frames,
+            tracker,
+            rng,
+        })
+    }
+
+    /// The render configuration a scenario's `[camera]` section asks for.
+    pub fn render_config(s: &Scenario) -> RenderConfig {
+        let c = &s.camera;
+        let mut cfg = RenderConfig {
+            exposure_s: c.exposure_ms * 1e-3,
+            motion_blur_samples: c.exposure_samples.max(1) as u32,
+            supersample: c.supersample,
+            blur_sigma_px: c.blur_sigma_px,
+            format: if c.yuyv {
+                PixelFormat::Yuyv
+            } else {
+                PixelFormat::Rgb8
+            },
+            ..RenderConfig::default()
+        };
+        if !c.noise {
+            cfg.noise = crate::render::SensorNoise::none();
+        }
+        if !c.occlusion {
+            cfg.vehicle = VehicleModel::None;
+        }
+        if c.clutter > 0 {
+            let colours: Vec<[u8; 3]> = s.body().markers.iter().map(|m| m.rgb).collect();
+            let mut rng = Rng::derive(s.seed, streams::CLUTTER);
+            cfg.distractors =
+                crate::render::Distractor::random_clutter(&mut rng, 640, 480, &colours, c.clutter);
+        }
+        cfg
+    }
+}
+
+impl Vision for RenderTrackVision {
+    fn capture(
+        &mut self,
+        t_ns: TimeNs,
+        seq: u64,
+        ref_from_body_over_exposure: &[Isometry3<f64>],
+    ) -> Result<VisionOutput, SimError> {
+        for (r, f) in self.renderers.iter_mut().zip(self.frames.iter_mut()) {
+            f.t_ns = t_ns;
+            f.seq = seq;
+            r.render_into(ref_from_body_over_exposure, &mut self.rng, t_ns, seq, f)
+                .map_err(|e| SimError::Vision(e.to_string()))?;
+        }
+        let views: Vec<Option<ImageView<'_>>> =
+            self.frames.iter().map(|f| Some(f.view())).collect();
+        let out = self
+            .tracker
+            .process(t_ns, &views)
+            .map_err(|e| SimError::Vision(e.to_string()))?;
+        Ok(VisionOutput {
+            frames_rendered: self.frames.len() as u32,
+            detections: out
+                .detections
+                .into_iter()
+                .enumerate()
+                .map(|(c, d)| {
+                    d.unwrap_or(Detections {
+                        camera: c,
+                        t_ns,
+                        blobs: Vec::new(),
+                    })
+                })
+                .collect(),
+            pose: out.pose.map_err(|e| e.to_string()),
+        })
+    }
+}
+
+/// An open-loop controller that replays a command schedule (each key held from its
+/// time on; before the first key, the first key).
+#[derive(Debug, Clone)]
+pub struct ScriptedController {
+    keys: Vec<(TimeNs, AttitudeCommand)>,
+}
+
+impl ScriptedController {
+    /// From `(time, command)` keys in time order.
+    pub fn new(keys: Vec<(TimeNs, AttitudeCommand)>) -> Self {
+        ScriptedController { keys }
+    }
+    /// From a scenario's `[[controller.command]]` keys; a missing thrust is the nominal
+    /// vehicle's weight (without payload: the black box does not know the payload).
+    pub fn from_scenario(s: &Scenario) -> Self {
+        let weight = s.vehicle.mass_kg * crate::dynamics::G_M_S2;
+        let keys = s
+            .controller
+            .commands
+            .iter()
+            .map(|k| {
+                let t = kestrel_types::ns_from_s(k.t_s);
+                (
+                    t,
+                    AttitudeCommand {
+                        t_ns: t,
+                        roll_rad: k.roll_deg.to_radians(),
+                        pitch_rad: k.pitch_deg.to_radians(),
+                        yaw_rate_rad_s: k.yaw_rate_deg_s.to_radians(),
+                        thrust_n: k.thrust_n.unwrap_or(weight),
+                    },
+                )
+            })
+            .collect();
+        ScriptedController { keys }
+    }
+}
+
+impl FlightController for ScriptedController {
+    fn on_link(&mut self, _now_ns: TimeNs, _msg: &LinkMessage) {}
+    fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
+        let t = input.imu.t_ns;
+        let i = self.keys.partition_point(|(tk, _)| *tk <= t);
+        let mut c = match i
+            .checked_sub(1)
+            .or(if self.keys.is_empty() { None } else { Some(0) })
+        {
+            Some(i) => self.keys[i].1,
+            None => AttitudeCommand {
+                t_ns: t,
+                roll_rad: 0.0,
+                pitch_rad: 0.0,
+                yaw_rate_rad_s: 0.0,
+                thrust_n: 0.0,
+            },
+        };
+        c.t_ns = t;
+        c
+    }
+}
+
+/// A simple position controller on the delayed link pose — a test double, not one of
+/// the paper's controllers: PD on position with the velocity from successive link poses
+/// (at their capture times), the pose extrapolated to now, an integral on height
+/// (battery sag), small-angle inversion to roll/pitch/thrust, P on yaw.
+#[derive(Debug, Clone)]
+pub struct LinkPdController {
+    /// Position gain, 1/s².
+    pub kp: f64,
+    /// Velocity gain, 1/s.
+    pub kd: f64,
+    /// Height integral gain, 1/s³.
+    pub ki_z: f64,
+    /// Yaw gain, 1/s.
+    pub k_yaw: f64,
+    /// Nominal mass used for the thrust, kg.
+    pub mass_kg: f64,
+    last: Option<(TimeNs, Vector3<f64>)>,
+    velocity: Vector3<f64>,
+    yaw: f64,
+    setpoint: Option<Setpoint>,
+    integral_z: f64,
+    last_step_ns: Option<TimeNs>,
+}
+
+impl LinkPdController {
+    /// Gains that are stable with the paper's ≈ 120 ms delays: kp 2.5, kd 2.5, ki_z 0.8.
+    pub fn new(mass_kg: f64) -> Self {
+        LinkPdController {
+            kp: 2.5,
+            kd: 2.5,
+            ki_z: 0.8,
+            k_yaw: 1.5,
+            mass_kg,
+            last: None,
+            velocity: Vector3::zeros(),
+            yaw: 0.0,
+            setpoint: None,
+            integral_z: 0.0,
+            last_step_ns: None,
+        }
+    }
+}
+
+impl FlightController for LinkPdController {
+    fn on_link(&mut self, _now_ns: TimeNs, msg: &LinkMessage) {
+        self.setpoint = Some(msg.setpoint);
+        if let Some(p) = &msg.world_from_body {
+            let pos = p.translation.vector;
+            if let Some((t0, p0)) = self.last
+                && msg.t_capture_ns > t0
+            {
+                let dt = (msg.t_capture_ns - t0) as f64 * 1e-9;
+                let v = (pos - p0) / dt;
+                self.velocity += 0.5 * (v - self.velocity);
+            }
+            self.last = Some((msg.t_capture_ns, pos));
+            self.yaw = yaw_pitch_roll(p.rotation.to_rotation_matrix().matrix())[0];
+        }
+    }
+
+    fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
+        let t = input.imu.t_ns;
+        let g = crate::dynamics::G_M_S2;
+        let dt = self
+            .last_step_ns
+            .map(|t0| t.saturating_sub(t0) as f64 * 1e-9)
+            .unwrap_or(0.0);
+        self.last_step_ns = Some(t);
+        let hover = AttitudeCommand {
+            t_ns: t,
+            roll_rad: 0.0,
+            pitch_rad: 0.0,
+            yaw_rate_rad_s: 0.0,
+            thrust_n: self.mass_kg * g,
+        };
+        let (Some(sp), Some((tc, p))) = (self.setpoint, self.last) else {
+            return hover;
+        };
+        let age = t.saturating_sub(tc) as f64 * 1e-9;
+        let p_now = p + self.velocity * age;
+        let e = sp.position_m - p_now;
+        self.integral_z = (self.integral_z + e.z * dt).clamp(-2.0, 2.0);
+        let a = self.kp * e - self.kd * self.velocity
+            + Vector3::new(0.0, 0.0, self.ki_z * self.integral_z);
+        let (s, c) = self.yaw.sin_cos();
+        // World → yaw-free body frame.
+        let ax = c * a.x + s * a.y;
+        let ay = -s * a.x + c * a.y;
+        let lim = 0.35;
+        AttitudeCommand {
+            t_ns: t,
+            roll_rad: (ay / g).clamp(-lim, lim),
+            pitch_rad: (-ax / g).clamp(-lim, lim),
+            yaw_rate_rad_s: (self.k_yaw * wrap_pi(sp.yaw_rad - self.yaw)).clamp(-1.0, 1.0),
+            thrust_n: (self.mass_kg * (g - a.z)).clamp(0.0, 3.0 * self.mass_kg * g),
+        }
+    }
+
+    fn estimate(&self) -> Option<NavEstimate> {
+        let (tc, p) = self.last?;
+        let t = self.last_step_ns.unwrap_or(tc);
+        let age = t.saturating_sub(tc) as f64 * 1e-9;
+        Some(NavEstimate {
+            t_ns: t,
+            position_m: p + self.velocity * age,
+            velocity_m_s: self.velocity,
+            yaw_rad: self.yaw,
+        })
+    }
+}
+
+/// The built-in controller a scenario's `[controller]` section names (used by
+/// `kestrel sim`; `kestrel demo` plugs in the real flight controllers).
+pub fn builtin_controller(s: &Scenario) -> Box<dyn FlightController> {
+    match s.controller.kind {
+        ControllerKind::Pd => Box::new(LinkPdController::new(s.vehicle.mass_kg)),
+        ControllerKind::Scripted => Box::new(ScriptedController::from_scenario(s)),
+    }
+}
+
+fn v3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+/// Pose history for sampling the exposure window.
+struct History {
+    samples: VecDeque<(TimeNs, Isometry3<f64>)>,
+}
+
+impl History {
+    fn push(&mut self, t_ns: TimeNs, p: Isometry3<f64>) {
+        self.samples.push_back((t_ns, p));
+        while self.samples.len() > 512 {
+            self.samples.pop_front();
+        }
+    }
+    /// Interpolated pose at `t_ns` (clamped to the stored span).
+    fn at(&self, t_ns: TimeNs) -> Option<Isometry3<f64>> {
+        let i = self.samples.partition_point(|(t, _)| *t <= t_ns);
+        match (
+            i.checked_sub(1).and_then(|j| self.samples.get(j)),
+            self.samples.get(i),
+        ) {
+            (Some((t0, p0)), Some((t1, p1))) if t1 > t0 => {
+                let a = (t_ns - t0) as f64 / (t1 - t0) as f64;
+                Some(p0.lerp_slerp(p1, a))
+            }
+            (Some((_, p0)), _) => Some(*p0),
+            (None, Some((_, p1))) => Some(*p1),
+            (None, None) => None,
+        }
+    }
+}
+
+/// Largest image motion of any marker centre between the first and the last pose of an
+/// exposure over all cameras, pixels (pinhole, distortion ignored: it changes this by a
+/// few percent at most).
+pub fn blur_px(rig: &Rig, body: &Body, ref_from_body_over_exposure: &[Isometry3<f64>]) -> f64 {
+    let (Some(a), Some(b)) = (
+        ref_from_body_over_exposure.first(),
+        ref_from_body_over_exposure.last(),
+    ) else {
+        return 0.0;
+    };
+    let mut worst: f64 = 0.0;
+    for cam in &rig.cameras {
+        let k = &cam.intrinsics;
+        let project = |p: &Isometry3<f64>, m: &nalgebra::Vector3<f64>| {
+            let pc = cam.cam_from_ref * (p * nalgebra::Point3::from(*m));
+            (pc.z > 1e-6).then(|| nalgebra::Vector2::new(k.fx * pc.x / pc.z, k.fy * pc.y / pc.z))
+        };
+        for m in &body.markers {
+            if let (Some(u0), Some(u1)) = (
+                project(a, &m.position_in_body_m),
+                project(b, &m.position_in_body_m),
+            ) {
+                worst = worst.max((u1 - u0).norm());
+            }
+        }
+    }
+    worst
+}
+
+/// Runs a scenario with a flight controller and a vision pipeline; `progress` is called
+/// with the simulated time in seconds about once per simulated second.
+///
+/// In positioning-table mode the controller is not used.
+pub fn run_with_vision(
+    scenario: &Scenario,
+    controller: &mut dyn FlightController,
+    vision: &mut dyn Vision,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Recording, SimError> {
+    scenario.validate()?;
+    let s = scenario;
+    let seed = s.seed;
+    let rig = s.rig();
+    let body = s.body();
+    let true_ref_from_world = s.true_ref_from_world();
+    let mut ground = WorldFrame::new(FrameOfReference::World, rig.ref_from_world);
+
+    let n_ticks = (s.duration_s * 1e3).round() as u64;
+    let dt = TICK_NS as f64 * 1e-9;
+    let frame_ns = (1e9 / s.rig.fps).round() as TimeNs;
+    let exposure_ns = (s.camera.exposure_ms * 1e6).round() as TimeNs;
+    let half_exp = exposure_ns / 2;
+    let exposure_offsets_s = s.camera.sub_exposure_offsets_s();
+
+    let table = s.table.map(|t| (t, table_waypoints(&t)));
+    let start_state = VehicleState::at_rest(s.vehicle.hover_rotor_rad_s());
+    let mut vehicle = Vehicle::new(s.vehicle, start_state);
+    let mut imu = Imu::new(s.imu, Rng::derive(seed, streams::IMU));
+    let mut lowlevel = LowLevel::new(s.lowlevel, s.vehicle, Rng::derive(seed, streams::LOWLEVEL));
+    let mut cam_delay_rng = Rng::derive(seed, streams::CAMERA_DELAY);
+    let mut proc_rng = Rng::derive(seed, streams::PROCESSING);
+    let mut gust_rng = Rng::derive(seed, streams::GUST);
+    let mut link: DelayLine<LinkMessage> = DelayLine::new(
+        s.delays.link,
+        s.delays.link_loss,
+        Rng::derive(seed, streams::LINK),
+    );
+    let n_cams = rig.cameras.len();
+    let mut last_cam_delivery = vec![0 as TimeNs; n_cams];
+    let mut last_sent: TimeNs = 0;
+
+    let mut rec = Recording {
+        meta: Meta {
+            format: FORMAT.to_string(),
+            scenario: s.name.clone(),
+            seed,
+            duration_s: s.duration_s,
+            fps: s.rig.fps,
+            table: s.is_table(),
+            cameras: rig
+                .cameras
+                .iter()
+                .map(|c| CameraMeta {
+                    name: c.name.clone(),
+                    width: c.intrinsics.width,
+                    height: c.intrinsics.height,
+                    fx_fy_cx_cy: [
+                        c.intrinsics.fx,
+                        c.intrinsics.fy,
+                        c.intrinsics.cx,
+                        c.intrinsics.cy,
+                    ],
+                    cam_from_ref: PoseJson::from_iso(&c.cam_from_ref),
+                })
+                .collect(),
+            markers: body.markers.iter().map(|m| m.name.clone()).collect(),
+            true_ref_from_world: PoseJson::from_iso(&true_ref_from_world),
+            summary: Summary::default(),
+        },
+        truth: Vec::new(),
+        imu: Vec::new(),
+        commands: Vec::new(),
+        estimates: Vec::new(),
+        detections: Vec::new(),
+        poses: Vec::new(),
+        link: Vec::new(),
+    };
+    let every = s.recording.every_ticks as u64;
+    let mut summary = Summary::default();
+    let mut history = History {
+        samples: VecDeque::new(),
+    };
+    let table_pose = |t_ns: TimeNs| -> Isometry3<f64> {
+        match &table {
+            Some((_, wps)) => {
+                let (p, yaw) = table_pose_at(wps, t_ns as f64 * 1e-9);
+                Isometry3::from_parts(
+                    Translation3::from(p),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+                )
+            }
+            None => Isometry3::identity(),
+        }
+    };
+    let pose_of = |v: &Vehicle| {
+        Isometry3::from_parts(Translation3::from(v.state.position_m), v.state.attitude)
+    };
+    history.push(
+        0,
+        if table.is_some() {
+            table_pose(0)
+        } else {
+            pose_of(&vehicle)
+        },
+    );
+
+    let mut gust = Vector3::zeros();
+    let gust_a = (-dt / s.wind.gust_tau_s).exp();
+    let gust_q = (1.0 - gust_a * gust_a).sqrt();
+    let gust_std = Vector3::new(
+        s.wind.gust_std_n,
+        s.wind.gust_std_n,
+        s.wind.gust_std_n * s.wind.gust_vertical_ratio,
+    );
+    if s.wind.gust_std_n > 0.0 {
+        gust = Vector3::new(gust_rng.normal(), gust_rng.normal(), gust_rng.normal())
+            .component_mul(&gust_std);
+    }
+    let wind = Vector3::from(s.wind.mean_m_s);
+
+    let mut next_capture_ns: TimeNs = frame_ns;
+    let mut frame_seq: u64 = 0;
+    let mut next_progress = 1.0;
+
+    for k in 0..n_ticks {
+        let t_ns = k * TICK_NS;
+        let t_s = t_ns as f64 * 1e-9;
+        if t_s >= next_progress {
+            progress(t_s);
+            next_progress += 1.0;
+        }
+        if table.is_none() {
+            // 1. Link messages that have arrived.
+            while let Some((_, msg)) = link.receive(t_ns) {
+                controller.on_link(t_ns, &msg);
+            }
+            // 2. Sensors, black box, controller.
+            let ext = s.push_force_at(t_s) + gust;
+            let mut inputs = StepInputs {
+                rotor_cmd_rad_s: [0.0; 4],
+                external_force_world_n: ext,
+                wind_world_m_s: wind,
+                speed_factor: s.vehicle.battery.speed_factor(t_s),
+            };
+            let f_body = vehicle.specific_force_body(&inputs);
+            let sample = imu.sample(t_ns, &vehicle.state.rate_rad_s, &f_body, dt);
+            let att = lowlevel.update_estimate(&sample);
+            let input = OnboardInput {
+                imu: sample,
+                attitude: att,
+            };
+            let cmd = controller.step(&input);
+            inputs.rotor_cmd_rad_s = lowlevel.control(&cmd, &att, &sample, dt);
+            if k % every == 0 {
+                let st = &vehicle.state;
+                rec.truth.push(TruthRecord {
+                    t_ns,
+                    position_m: v3(&st.position_m),
+                    velocity_m_s: v3(&st.velocity_m_s),
+                    quaternion_wxyz: quat(&st.attitude),
+                    yaw_pitch_roll_rad: yaw_pitch_roll(st.attitude.to_rotation_matrix().matrix()),
+                    rate_rad_s: v3(&st.rate_rad_s),
+                    rotor_rad_s: st.rotor_rad_s,
+                    battery_v: s.vehicle.battery.voltage_v(t_s),
+                    external_force_n: v3(&ext),
+                    estimate_bias_rad: lowlevel.bias_rad(),
+                });
+                rec.imu.push(ImuRecord {
+                    t_ns,
+                    seq: sample.seq,
+                    gyro_rad_s: v3(&sample.gyro_rad_s),
+                    accel_m_s2: v3(&sample.accel_m_s2),
+                    attitude_rad: [att.roll_rad, att.pitch_rad, att.yaw_rad],
+                });
+                rec.commands.push(CommandRecord {
+                    t_ns,
+                    roll_rad: cmd.roll_rad,
+                    pitch_rad: cmd.pitch_rad,
+                    yaw_rate_rad_s: cmd.yaw_rate_rad_s,
+                    thrust_n: cmd.thrust_n,
+                });
+                if let Some(e) = controller.estimate() {
+                    rec.estimates.push(EstimateRecord {
+                        t_ns,
+                        position_m: v3(&e.position_m),
+                        velocity_m_s: v3(&e.velocity_m_s),
+                        yaw_rad: e.yaw_rad,
+                    });
+                }
+            }
+            // 3. Integrate.
+            vehicle.step(dt, &inputs);
+            if !vehicle.is_finite() {
+                return Err(SimError::Diverged {
+                    t_s,
+                    message: "vehicle state".to_string(),
+                });
+            }
+            if s.wind.gust_std_n > 0.0 {
+                let n = Vector3::new(gust_rng.normal(), gust_rng.normal(), gust_rng.normal());
+                gust = gust * gust_a + n.component_mul(&gust_std) * gust_q;
+            }
+            history.push(t_ns + TICK_NS, pose_of(&vehicle));
+        } else {
+            let p = table_pose(t_ns);
+            if k % every == 0 {
+                let (p1, p0) = (table_pose(t_ns + TICK_NS), p);
+                let vel = (p1.translation.vector - p0.translation.vector) / dt;
+                rec.truth.push(TruthRecord {
+                    t_ns,
+                    position_m: v3(&p.translation.vector),
+                    velocity_m_s: v3(&vel),
+                    quaternion_wxyz: quat(&p.rotation),
+                    yaw_pitch_roll_rad: yaw_pitch_roll(p.rotation.to_rotation_matrix().matrix()),
+                    rate_rad_s: [0.0; 3],
+                    rotor_rad_s: [0.0; 4],
+                    battery_v: 0.0,
+                    external_force_n: [0.0; 3],
+                    estimate_bias_rad: [0.0; 2],
+                });
+            }
+            history.push(t_ns + TICK_NS, table_pose(t_ns + TICK_NS));
+        }
+
+        // 4. Cameras: a frame set whose exposure has ended by t + 1 ms.
+        let now_ns = t_ns + TICK_NS;
+        while next_capture_ns + half_exp <= now_ns && next_capture_ns < n_ticks * TICK_NS {
+            let tc = next_capture_ns;
+            let poses: Vec<Isometry3<f64>> = exposure_offsets_s
+                .iter()
+                .filter_map(|off| {
+                    let t = (tc as f64 + off * 1e9).max(0.0).round() as TimeNs;
+                    history.at(t).map(|wb| true_ref_from_world * wb)
+                })
+                .collect();
+            let poses = if poses.len() > 1 && blur_px(&rig, &body, &poses) < s.camera.blur_min_px {
+                vec![poses[poses.len() / 2]]
+            } else {
+                poses
+            };
+            let out = vision.capture(tc, frame_seq, &poses)?;
+            summary.frames_rendered += out.frames_rendered as u64;
+            summary.frame_sets += 1;
+            let mut delivered = tc;
+            for (c, last) in last_cam_delivery.iter_mut().enumerate() {
+                let d = (tc + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
+                *last = d;
+                delivered = delivered.max(d);
+                if let Some(det) = out.detections.get(c) {
+                    rec.detections.push(DetectionRecord {
+                        t_ns: tc,
+                        camera: c,
+                        seq: frame_seq,
+                        t_delivered_ns: d,
+                        blobs: det
+                            .blobs
+                            .iter()
+                            .map(|b| BlobRecord {
+                                marker: b.marker,
+                                center_px: [b.center_px.x, b.center_px.y],
+                                radius_px: b.radius_px,
+                                pixel_count: b.pixel_count,
+                                roundness: b.roundness,
+                                recovered: b.recovered,
+                            })
+                            .collect(),
+                    });
+                }
+            }
+            let sent = (delivered + s.delays.processing.sample_ns(&mut proc_rng)).max(last_sent);
+            last_sent = sent;
+            let true_wb = history.at(tc).unwrap_or_else(Isometry3::identity);
+            let (world_from_body, pose_rec) = match &out.pose {
+                Ok(bp) => {
+                    summary.poses_valid += 1;
+                    let wb = ground.convert(&bp.ref_from_body);
+                    (
+                        Some(wb),
+                        PoseRecord {
+                            t_capture_ns: tc,
+                            t_sent_ns: sent,
+                            seq: frame_seq,
+                            valid: true,
+                            reason: None,
+                            ref_from_body: Some(PoseJson::from_iso(&bp.ref_from_body)),
+                            world_from_body: Some(PoseJson::from_iso(&wb)),
+                            residual_m: bp.residual_m,
+                            markers_used: bp.markers_used.clone(),
+                            true_world_from_body: PoseJson::from_iso(&true_wb),
+                        },
+                    )
+                }
+                Err(reason) => (
+                    None,
+                    PoseRecord {
+                        t_capture_ns: tc,
+                        t_sent_ns: sent,
+                        seq: frame_seq,
+                        valid: false,
+                        reason: Some(reason.clone()),
+                        ref_from_body: None,
+                        world_from_body: None,
+                        residual_m: 0.0,
+                        markers_used: Vec::new(),
+                        true_world_from_body: PoseJson::from_iso(&true_wb),
+                    },
+                ),
+            };
+            rec.poses.push(pose_rec);
+            if table.is_none() {
+                let setpoint = s.setpoint_at(sent as f64 * 1e-9);
+                let msg = LinkMessage {
+                    t_capture_ns: tc,
+                    t_sent_ns: sent,
+                    world_from_body,
+                    setpoint,
+                };
+                let arrival = link.send(sent, msg);
+                summary.link_sent += 1;
+                if arrival.is_none() {
+                    summary.link_lost += 1;
+                }
+                rec.link.push(LinkRecord {
+                    t_capture_ns: tc,
+                    t_sent_ns: sent,
+                    t_arrival_ns: arrival,
+                    has_pose: world_from_body.is_some(),
+                    setpoint_m: v3(&setpoint.position_m),
+                    setpoint_yaw_rad: setpoint.yaw_rad,
+                });
+            }
+            frame_seq += 1;
+            next_capture_ns += frame_ns;
+        }
+    }
+    summary.sim_seconds = n_ticks as f64 * dt;
+    rec.meta.summary = summary;
+    Ok(rec)
+}
+
+/// Runs a scenario with a flight controller and the default vision pipeline.
+pub fn run(
+    scenario: &Scenario,
+    controller: &mut dyn FlightController,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Recording, SimError> {
+    let mut vision = default_vision(scenario)?;
+    run_with_vision(scenario, controller, vision.as_mut(), progress)
+}
+
+/// The default vision pipeline for a scenario: the marker renderer for every camera and
+/// the real tracker ([`RenderTrackVision`]).
+pub fn default_vision(scenario: &Scenario) -> Result<Box<dyn Vision>, SimError> {
+    Ok(Box::new(RenderTrackVision::new(
+        &scenario.rig(),
+        &scenario.calibrated_rig(),
+        &scenario.body(),
+        &RenderTrackVision::render_config(scenario),
+        Rng::derive(scenario.seed, streams::RENDER),
+    )?))
+}
