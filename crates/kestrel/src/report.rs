@@ -77,7 +77,7 @@ pub fn progress(done: usize, total: usize, start: Instant, what: &str) {
         return;
     }
     let step = (total / 20).max(1);
-    if done % step != 0 && done != total {
+    if !done.is_multiple_of(step) && done != total {
         return;
     }
     let eta = elapsed / done as f64 * (total - done) as f64;

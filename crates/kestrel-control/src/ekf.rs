@@ -1,0 +1,548 @@
+//! Delayed-fusion EKF (beyond the paper): propagated with the IMU at 1 kHz, fusing each
+//! vision pose at its capture time (ring buffer of past states and inputs, re-propagation
+//! to now), with χ² innovation gating and a vision-delay estimate.
+//!
+//! State (10): position `p` (world, m), velocity `v` (world, m/s), yaw offset `δψ` (rad,
+//! world yaw = IMU integrated yaw + δψ), and an acceleration bias `b` (m/s²) in the
+//! yaw-free frame 0̄. Model: `a_world = Rz(ψ_imu + δψ)·(a_0̄ − b)` with
+//! `a_0̄ = R_0̄B·f_B + g·e_z`. Because `b` lives in the level frame, it absorbs both the
+//! accelerometer bias and the roll/pitch-estimate bias of the low-level processor (a tilt
+//! error δθ appears as a horizontal acceleration g·δθ) — the design notes name the latter
+//! as what dominates the paper's wobble. `b` is a first-order Gauss–Markov process so it
+//! can follow a drifting attitude bias.
+
+use crate::controller::{Gains, PositionController};
+use crate::delay::DelayEstimator;
+use crate::failsafe::{Failsafe, FailsafeConfig, FlightMode};
+use crate::inversion::VehicleParams;
+use crate::math::{level_accel, rot_z, wrap_angle, yaw_of};
+use crate::{ControlError, require_positive};
+use kestrel_types::{
+    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, Setpoint, TimeNs,
+};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use std::collections::VecDeque;
+
+/// Number of states.
+pub const N: usize = 10;
+/// State vector.
+pub type State = SVector<f64, N>;
+/// State covariance.
+pub type Cov = SMatrix<f64, N, N>;
+
+/// Which capture time the EKF uses for a vision pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeSource {
+    /// The capture timestamp carried by the message.
+    Timestamps,
+    /// Receipt time minus the delay estimated from the data (for cameras whose timestamps
+    /// cannot be trusted); until the estimate exists, `nominal_delay_s`.
+    EstimatedDelay,
+}
+
+/// Settings of the EKF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfConfig {
+    /// Gravity, m/s².
+    pub gravity_m_s2: f64,
+    /// White acceleration noise density (accelerometer noise + unmodelled forces), m/s²/√Hz.
+    pub accel_noise_m_s2_sqrt_hz: f64,
+    /// Stationary standard deviation of the level-frame acceleration bias, m/s².
+    pub bias_sigma_m_s2: f64,
+    /// Correlation time of the bias (Gauss–Markov), s.
+    pub bias_tau_s: f64,
+    /// Random walk of the yaw offset (gyro yaw drift), rad/√s.
+    pub yaw_walk_rad_sqrt_s: f64,
+    /// Vision position noise (1σ), m.
+    pub vision_pos_sigma_m: f64,
+    /// Vision yaw noise (1σ), rad.
+    pub vision_yaw_sigma_rad: f64,
+    /// χ² gate on the 4-D innovation (18.47 = 99.9 % for 4 degrees of freedom).
+    pub gate_chi2: f64,
+    /// Rejections in a row after which the filter re-initialises from vision.
+    pub max_rejects: u32,
+    /// Length of the state/input history, s (must exceed the largest vision delay).
+    pub buffer_s: f64,
+    /// Capture-time source.
+    pub time_source: TimeSource,
+    /// Delay assumed with [`TimeSource::EstimatedDelay`] until the estimate exists, s.
+    pub nominal_delay_s: f64,
+    /// Initial 1σ of velocity, m/s.
+    pub init_velocity_sigma_m_s: f64,
+}
+
+impl Default for EkfConfig {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: 9.81,
+            accel_noise_m_s2_sqrt_hz: 0.1,
+            bias_sigma_m_s2: 0.2,
+            bias_tau_s: 10.0,
+            yaw_walk_rad_sqrt_s: 0.005,
+            vision_pos_sigma_m: 0.003,
+            vision_yaw_sigma_rad: 0.02,
+            gate_chi2: 18.47,
+            max_rejects: 8,
+            buffer_s: 0.6,
+            time_source: TimeSource::Timestamps,
+            nominal_delay_s: 0.115,
+            init_velocity_sigma_m_s: 0.3,
+        }
+    }
+}
+
+impl EkfConfig {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        require_positive("ekf.gravity_m_s2", self.gravity_m_s2)?;
+        require_positive(
+            "ekf.accel_noise_m_s2_sqrt_hz",
+            self.accel_noise_m_s2_sqrt_hz,
+        )?;
+        require_positive("ekf.bias_sigma_m_s2", self.bias_sigma_m_s2)?;
+        require_positive("ekf.bias_tau_s", self.bias_tau_s)?;
+        require_positive("ekf.yaw_walk_rad_sqrt_s", self.yaw_walk_rad_sqrt_s)?;
+        require_positive("ekf.vision_pos_sigma_m", self.vision_pos_sigma_m)?;
+        require_positive("ekf.vision_yaw_sigma_rad", self.vision_yaw_sigma_rad)?;
+        require_positive("ekf.gate_chi2", self.gate_chi2)?;
+        require_positive("ekf.buffer_s", self.buffer_s)?;
+        require_positive("ekf.init_velocity_sigma_m_s", self.init_velocity_sigma_m_s)?;
+        crate::require_non_negative("ekf.nominal_delay_s", self.nominal_delay_s)
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Slot {
+    t_ns: TimeNs,
+    x: State,
+    p: Cov,
+    a_level: Vector3<f64>,
+    imu_yaw_rad: f64,
+    dt_s: f64,
+}
+
+/// Outcome of one vision fusion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fusion {
+    /// First pose: the filter was (re)initialised.
+    Initialised,
+    /// Fused.
+    Accepted,
+    /// Rejected by the χ² gate.
+    Rejected,
+    /// Capture time older than the history (or newer than now): dropped.
+    OutOfWindow,
+}
+
+/// The delayed-fusion EKF.
+#[derive(Debug, Clone)]
+pub struct DelayedEkf {
+    cfg: EkfConfig,
+    buf: VecDeque<Slot>,
+    cap: usize,
+    initialised: bool,
+    rejects_in_row: u32,
+    /// Counters: accepted, rejected, out-of-window.
+    counts: [u64; 3],
+    last_nis: Option<f64>,
+    delay: DelayEstimator,
+    ts_delay_sum_s: f64,
+    ts_delay_n: u64,
+}
+
+fn dyaw_matrix(yaw: f64) -> Matrix3<f64> {
+    let (s, c) = yaw.sin_cos();
+    Matrix3::new(-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0)
+}
+
+impl DelayedEkf {
+    /// A filter with the given configuration (uninitialised until the first vision pose).
+    pub fn new(cfg: EkfConfig) -> Result<Self, ControlError> {
+        cfg.validate()?;
+        let cap = ((cfg.buffer_s * 1000.0).ceil() as usize).max(2);
+        Ok(Self {
+            cfg,
+            buf: VecDeque::with_capacity(cap + 1),
+            cap,
+            initialised: false,
+            rejects_in_row: 0,
+            counts: [0; 3],
+            last_nis: None,
+            delay: DelayEstimator::new(300, 5, 0.998),
+            ts_delay_sum_s: 0.0,
+            ts_delay_n: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EkfConfig {
+        &self.cfg
+    }
+
+    /// Whether a vision pose has initialised the filter.
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// The current state `[p, v, δψ, b]`.
+    pub fn state(&self) -> Option<State> {
+        self.buf.back().filter(|_| self.initialised).map(|s| s.x)
+    }
+
+    /// The current covariance.
+    pub fn covariance(&self) -> Option<Cov> {
+        self.buf.back().filter(|_| self.initialised).map(|s| s.p)
+    }
+
+    /// The IMU's integrated yaw at the latest tick, rad.
+    pub fn imu_yaw_rad(&self) -> f64 {
+        self.buf.back().map_or(0.0, |s| s.imu_yaw_rad)
+    }
+
+    /// World yaw estimate = IMU yaw + δψ, rad.
+    pub fn yaw_rad(&self) -> Option<f64> {
+        self.state().map(|x| wrap_angle(self.imu_yaw_rad() + x[6]))
+    }
+
+    /// Counts of accepted, rejected (gated) and out-of-window vision poses.
+    pub fn fusion_counts(&self) -> [u64; 3] {
+        self.counts
+    }
+
+    /// Normalised innovation squared of the last fused/gated pose.
+    pub fn last_nis(&self) -> Option<f64> {
+        self.last_nis
+    }
+
+    /// The vision delay estimated from the data (vision vs. IMU motion), s.
+    pub fn estimated_delay_s(&self) -> Option<f64> {
+        self.delay.estimate_s(30)
+    }
+
+    /// The mean capture-to-receipt delay from the message timestamps, s.
+    pub fn timestamp_delay_s(&self) -> Option<f64> {
+        (self.ts_delay_n > 0).then(|| self.ts_delay_sum_s / self.ts_delay_n as f64)
+    }
+
+    fn propagate(
+        &self,
+        x: &State,
+        p: &Cov,
+        a_level: &Vector3<f64>,
+        imu_yaw: f64,
+        dt: f64,
+    ) -> (State, Cov) {
+        let yaw = imu_yaw + x[6];
+        let r = rot_z(yaw);
+        let b = Vector3::new(x[7], x[8], x[9]);
+        let a_corr = a_level - b;
+        let a_w = r * a_corr;
+        let mut xn = *x;
+        let v = Vector3::new(x[3], x[4], x[5]);
+        let pn = Vector3::new(x[0], x[1], x[2]) + v * dt + 0.5 * a_w * dt * dt;
+        let vn = v + a_w * dt;
+        let decay = (-dt / self.cfg.bias_tau_s).exp();
+        xn.fixed_rows_mut::<3>(0).copy_from(&pn);
+        xn.fixed_rows_mut::<3>(3).copy_from(&vn);
+        xn.fixed_rows_mut::<3>(7).copy_from(&(b * decay));
+        let mut f = Cov::identity();
+        f.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(Matrix3::identity() * dt));
+        let dv_dyaw = dyaw_matrix(yaw) * a_corr * dt;
+        f.fixed_view_mut::<3, 1>(3, 6).copy_from(&dv_dyaw);
+        f.fixed_view_mut::<3, 1>(0, 6)
+            .copy_from(&(dv_dyaw * (0.5 * dt)));
+        f.fixed_view_mut::<3, 3>(3, 7).copy_from(&(-r * dt));
+        f.fixed_view_mut::<3, 3>(0, 7)
+            .copy_from(&(-r * (0.5 * dt * dt)));
+        for i in 7..10 {
+            f[(i, i)] = decay;
+        }
+        let qa = self.cfg.accel_noise_m_s2_sqrt_hz.powi(2) * dt;
+        let qb = 2.0 * self.cfg.bias_sigma_m_s2.powi(2) / self.cfg.bias_tau_s * dt;
+        let qy = self.cfg.yaw_walk_rad_sqrt_s.powi(2) * dt;
+        let mut pn_cov = f * p * f.transpose();
+        for i in 0..3 {
+            // white acceleration: velocity gets qa, position qa·dt²/3, cross qa·dt/2
+            pn_cov[(i, i)] += qa * dt * dt / 3.0;
+            pn_cov[(i, i + 3)] += qa * dt / 2.0;
+            pn_cov[(i + 3, i)] += qa * dt / 2.0;
+            pn_cov[(i + 3, i + 3)] += qa;
+            pn_cov[(i + 7, i + 7)] += qb;
+        }
+        pn_cov[(6, 6)] += qy;
+        (xn, pn_cov)
+    }
+
+    /// One IMU tick at `t_ns`: `a_level` is `R_0̄B·f_B + g·e_z` (from the low-level
+    /// processor's roll and pitch), `imu_yaw_rad` its integrated yaw.
+    pub fn predict(&mut self, t_ns: TimeNs, a_level: Vector3<f64>, imu_yaw_rad: f64) {
+        let (x, p, dt) = match self.buf.back() {
+            Some(last) if t_ns > last.t_ns => {
+                let dt = ((t_ns - last.t_ns) as f64 * 1e-9).min(0.02);
+                let (x, p) = self.propagate(&last.x, &last.p, &a_level, imu_yaw_rad, dt);
+                (x, p, dt)
+            }
+            Some(_) => return,
+            None => (State::zeros(), Cov::identity(), 0.0),
+        };
+        if let Some(xs) = self.initialised.then_some(&x) {
+            let a_w = rot_z(imu_yaw_rad + xs[6]) * a_level;
+            self.delay.push_imu(t_ns, &a_w);
+        }
+        self.buf.push_back(Slot {
+            t_ns,
+            x,
+            p,
+            a_level,
+            imu_yaw_rad,
+            dt_s: dt,
+        });
+        while self.buf.len() > self.cap {
+            self.buf.pop_front();
+        }
+    }
+
+    fn init_state(&self, pos: &Vector3<f64>, yaw_off: f64) -> (State, Cov) {
+        let mut x = State::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(pos);
+        x[6] = yaw_off;
+        let mut p = Cov::zeros();
+        for i in 0..3 {
+            p[(i, i)] = self.cfg.vision_pos_sigma_m.powi(2);
+            p[(i + 3, i + 3)] = self.cfg.init_velocity_sigma_m_s.powi(2);
+            p[(i + 7, i + 7)] = self.cfg.bias_sigma_m_s2.powi(2);
+        }
+        p[(6, 6)] = self.cfg.vision_yaw_sigma_rad.powi(2);
+        (x, p)
+    }
+
+    fn repropagate_from(&mut self, k: usize) {
+        for j in k + 1..self.buf.len() {
+            let (x, p) = {
+                let prev = &self.buf[j - 1];
+                let cur = &self.buf[j];
+                self.propagate(&prev.x, &prev.p, &cur.a_level, cur.imu_yaw_rad, cur.dt_s)
+            };
+            self.buf[j].x = x;
+            self.buf[j].p = p;
+        }
+    }
+
+    /// Fuses a vision pose (world position, world yaw) received at `now_ns`, captured at
+    /// `t_capture_ns` (used or replaced per [`TimeSource`]).
+    pub fn fuse_vision(
+        &mut self,
+        now_ns: TimeNs,
+        t_capture_ns: TimeNs,
+        position_m: &Vector3<f64>,
+        yaw_rad: f64,
+    ) -> Fusion {
+        if now_ns >= t_capture_ns {
+            self.ts_delay_sum_s += (now_ns - t_capture_ns) as f64 * 1e-9;
+            self.ts_delay_n += 1;
+        }
+        if self.initialised {
+            self.delay.push_vision(now_ns, *position_m);
+        }
+        let t_used = match self.cfg.time_source {
+            TimeSource::Timestamps => t_capture_ns,
+            TimeSource::EstimatedDelay => {
+                let d = self.estimated_delay_s().unwrap_or(self.cfg.nominal_delay_s);
+                now_ns.saturating_sub((d * 1e9) as TimeNs)
+            }
+        };
+        let k = self.buf.partition_point(|s| s.t_ns <= t_used);
+        if k == 0 || self.buf.is_empty() {
+            self.counts[2] += 1;
+            return Fusion::OutOfWindow;
+        }
+        let k = k - 1;
+        let imu_yaw_k = self.buf[k].imu_yaw_rad;
+        if !self.initialised || self.rejects_in_row >= self.cfg.max_rejects {
+            let (x, p) = self.init_state(position_m, wrap_angle(yaw_rad - imu_yaw_k));
+            self.buf[k].x = x;
+            self.buf[k].p = p;
+            self.repropagate_from(k);
+            self.initialised = true;
+            self.rejects_in_row = 0;
+            self.delay.break_sequence();
+            return Fusion::Initialised;
+        }
+        let (x, p) = (self.buf[k].x, self.buf[k].p);
+        let mut h = SMatrix::<f64, 4, N>::zeros();
+        for i in 0..3 {
+            h[(i, i)] = 1.0;
+        }
+        h[(3, 6)] = 1.0;
+        let y = nalgebra::Vector4::new(
+            position_m.x - x[0],
+            position_m.y - x[1],
+            position_m.z - x[2],
+            wrap_angle(yaw_rad - imu_yaw_k - x[6]),
+        );
+        let sp = self.cfg.vision_pos_sigma_m.powi(2);
+        let r = nalgebra::Matrix4::from_diagonal(&nalgebra::Vector4::new(
+            sp,
+            sp,
+            sp,
+            self.cfg.vision_yaw_sigma_rad.powi(2),
+        ));
+        let s = h * p * h.transpose() + r;
+        let Some(s_inv) = s.try_inverse() else {
+            self.counts[1] += 1;
+            return Fusion::Rejected;
+        };
+        let nis = (y.transpose() * s_inv * y)[(0, 0)];
+        self.last_nis = Some(nis);
+        if nis > self.cfg.gate_chi2 {
+            self.rejects_in_row += 1;
+            self.counts[1] += 1;
+            return Fusion::Rejected;
+        }
+        self.rejects_in_row = 0;
+        let kg = p * h.transpose() * s_inv;
+        let mut xn = x + kg * y;
+        xn[6] = wrap_angle(xn[6]);
+        let ikh = Cov::identity() - kg * h;
+        let pn = ikh * p * ikh.transpose() + kg * r * kg.transpose();
+        self.buf[k].x = xn;
+        self.buf[k].p = 0.5 * (pn + pn.transpose());
+        self.repropagate_from(k);
+        self.counts[0] += 1;
+        Fusion::Accepted
+    }
+
+    /// Notes that a link message arrived without a pose (breaks the delay estimator's triples).
+    pub fn vision_missing(&mut self) {
+        self.delay.break_sequence();
+    }
+}
+
+/// Settings of the EKF controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfControllerConfig {
+    /// Vehicle parameters.
+    pub vehicle: VehicleParams,
+    /// Controller gains.
+    pub gains: Gains,
+    /// Failsafe settings.
+    pub failsafe: FailsafeConfig,
+    /// The filter.
+    pub ekf: EkfConfig,
+}
+
+impl Default for EkfControllerConfig {
+    /// Tuned gains, default filter.
+    fn default() -> Self {
+        Self {
+            vehicle: VehicleParams::default(),
+            gains: Gains::tuned(),
+            failsafe: FailsafeConfig::default(),
+            ekf: EkfConfig::default(),
+        }
+    }
+}
+
+/// PID/PI control on the delayed-fusion EKF's estimate.
+#[derive(Debug, Clone)]
+pub struct EkfController {
+    ekf: DelayedEkf,
+    ctl: PositionController,
+    failsafe: Failsafe,
+    setpoint: Option<Setpoint>,
+    last_t_ns: Option<TimeNs>,
+}
+
+impl EkfController {
+    /// A controller with the given configuration.
+    pub fn new(cfg: EkfControllerConfig) -> Result<Self, ControlError> {
+        cfg.failsafe.validate()?;
+        Ok(Self {
+            ekf: DelayedEkf::new(cfg.ekf)?,
+            ctl: PositionController::new(cfg.vehicle, cfg.gains)?,
+            failsafe: Failsafe::new(cfg.failsafe),
+            setpoint: None,
+            last_t_ns: None,
+        })
+    }
+
+    /// The filter.
+    pub fn ekf(&self) -> &DelayedEkf {
+        &self.ekf
+    }
+
+    /// The flight mode.
+    pub fn mode(&self) -> FlightMode {
+        self.failsafe.mode()
+    }
+
+    /// The position controller (for inspection).
+    pub fn position_controller(&self) -> &PositionController {
+        &self.ctl
+    }
+}
+
+impl FlightController for EkfController {
+    fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
+        self.setpoint = Some(msg.setpoint);
+        self.failsafe.on_link(now_ns, msg.world_from_body.is_some());
+        match &msg.world_from_body {
+            Some(iso) => {
+                let yaw = yaw_of(iso.rotation.to_rotation_matrix().matrix());
+                self.ekf
+                    .fuse_vision(now_ns, msg.t_capture_ns, &iso.translation.vector, yaw);
+            }
+            None => self.ekf.vision_missing(),
+        }
+    }
+
+    fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
+        let t = input.imu.t_ns;
+        let dt = self
+            .last_t_ns
+            .map_or(0.0, |t0| (t.saturating_sub(t0) as f64 * 1e-9).min(0.02));
+        self.last_t_ns = Some(t);
+        let a_level = level_accel(
+            &input.imu.accel_m_s2,
+            input.attitude.roll_rad,
+            input.attitude.pitch_rad,
+            self.ctl.params.gravity_m_s2,
+        );
+        self.ekf.predict(t, a_level, input.attitude.yaw_rad);
+        let x = self.ekf.state();
+        if self.failsafe.update(t, x.map(|x| x[5])) == FlightMode::Failsafe {
+            let hover = self.ctl.hover_thrust_estimate_n();
+            let az = a_level.z - x.map_or(0.0, |x| x[9]);
+            return self.failsafe.command(t, az, dt, hover, &self.ctl.params);
+        }
+        match (x, self.ekf.yaw_rad(), self.setpoint) {
+            (Some(x), Some(yaw), Some(sp)) => {
+                let p = Vector3::new(x[0], x[1], x[2]);
+                let v = Vector3::new(x[3], x[4], x[5]);
+                self.ctl.update(
+                    t,
+                    &crate::controller::ControlState {
+                        position_m: p,
+                        velocity_m_s: v,
+                        yaw_rad: yaw,
+                        yaw_rate_rad_s: input.imu.gyro_rad_s.z,
+                    },
+                    &sp,
+                    dt,
+                )
+            }
+            _ => self.ctl.idle(t),
+        }
+    }
+
+    fn estimate(&self) -> Option<NavEstimate> {
+        let x = self.ekf.state()?;
+        Some(NavEstimate {
+            t_ns: self.last_t_ns.unwrap_or(0),
+            position_m: Vector3::new(x[0], x[1], x[2]),
+            velocity_m_s: Vector3::new(x[3], x[4], x[5]),
+            yaw_rad: self.ekf.yaw_rad()?,
+        })
+    }
+}

@@ -1,0 +1,71 @@
+//! Small rotation helpers (ZYX yaw–pitch–roll, z down).
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Wraps an angle to (−π, π].
+pub fn wrap_angle(a_rad: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut a = a_rad % two_pi;
+    if a > std::f64::consts::PI {
+        a -= two_pi;
+    } else if a <= -std::f64::consts::PI {
+        a += two_pi;
+    }
+    a
+}
+
+/// Rotation about z by `yaw_rad` (world from yaw-free frame 0̄, `R_00̄`).
+pub fn rot_z(yaw_rad: f64) -> Matrix3<f64> {
+    let (s, c) = yaw_rad.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// `R_0̄B`: the yaw-free frame from the body frame, from roll and pitch (`Ry(pitch)·Rx(roll)`).
+pub fn level_from_body(roll_rad: f64, pitch_rad: f64) -> Matrix3<f64> {
+    kestrel_types::rotation_from_yaw_pitch_roll(0.0, pitch_rad, roll_rad)
+}
+
+/// Acceleration in the yaw-free frame from a specific-force sample in the body frame:
+/// `a_0̄ = R_0̄B · f_B + g·e_z` (z down, so gravity is `+g` on z).
+pub fn level_accel(
+    accel_body_m_s2: &Vector3<f64>,
+    roll_rad: f64,
+    pitch_rad: f64,
+    g_m_s2: f64,
+) -> Vector3<f64> {
+    level_from_body(roll_rad, pitch_rad) * accel_body_m_s2 + Vector3::new(0.0, 0.0, g_m_s2)
+}
+
+/// The world yaw of a rotation matrix (ZYX).
+pub fn yaw_of(r: &Matrix3<f64>) -> f64 {
+    kestrel_types::yaw_pitch_roll(r)[0]
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn wrap_angle_maps_into_half_open_interval() {
+        // Given angles beyond ±π, when wrapped, then they land in (−π, π] with the same sine/cosine.
+        for a in [-10.0, -std::f64::consts::PI, 0.3, 4.0, 7.0, 100.0] {
+            let w = wrap_angle(a);
+            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
+            assert_relative_eq!(w.sin(), f64::sin(a), epsilon = 1e-12);
+            assert_relative_eq!(w.cos(), f64::cos(a), epsilon = 1e-12);
+        }
+    }
+
+    #[test]
+    fn level_accel_is_zero_at_rest_for_any_tilt() {
+        // Given a vehicle at rest tilted by (roll, pitch), its accelerometer reads R_B0̄·(−g e_z);
+        // when rotated back, then the level acceleration is zero.
+        let g = 9.81;
+        let (roll, pitch) = (0.2, -0.15);
+        let f_body = level_from_body(roll, pitch).transpose() * Vector3::new(0.0, 0.0, -g);
+        let a = level_accel(&f_body, roll, pitch, g);
+        assert_relative_eq!(a.norm(), 0.0, epsilon = 1e-12);
+    }
+}

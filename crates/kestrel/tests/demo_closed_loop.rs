@@ -1,0 +1,123 @@
+//! Closed-loop checks of `kestrel demo` on the real simulator (frames rendered and tracked).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use kestrel_control::metrics::{TrackSample, hover_metrics};
+use kestrel_control::{
+    ComplementaryConfig, ComplementaryController, EkfController, EkfControllerConfig, Gains,
+    VehicleParams, VisionOnlyConfig, VisionOnlyController,
+};
+use kestrel_sim::scenario::Scenario;
+use kestrel_types::FlightController;
+
+fn hover_rms_xy(ctl: &mut dyn FlightController, seconds: f64) -> f64 {
+    let mut s = Scenario::builtin("hover").unwrap();
+    s.duration_s = seconds;
+    s.recording.every_ticks = 10;
+    let rec = kestrel_sim::runner::run(&s, ctl, &mut |_| {}).unwrap();
+    let samples: Vec<TrackSample> = rec
+        .truth
+        .iter()
+        .map(|t| TrackSample {
+            t_s: t.t_ns as f64 * 1e-9,
+            position_m: t.position_m,
+            setpoint_m: [0.0; 3],
+            yaw_rad: t.yaw_pitch_roll_rad[0],
+            yaw_setpoint_rad: 0.0,
+        })
+        .collect();
+    hover_metrics(&samples, 5.0, seconds).unwrap().rms_xy_m
+}
+
+#[test]
+fn hover_rms_orders_ekf_below_complementary_below_vision_only() {
+    // Given the seeded hover scenario (paper delays, gusts, drifting attitude bias), when
+    // each estimator flies it for 20 s with the demo's gains (the paper's for vision-only,
+    // tuned for the IMU-fused ones), then hover RMS orders EKF < complementary < vision-only.
+    let s = Scenario::builtin("hover").unwrap();
+    let vehicle = VehicleParams::for_mass(s.vehicle.total_mass_kg());
+    let mut vo = VisionOnlyController::new(VisionOnlyConfig {
+        vehicle,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut co = ComplementaryController::new(ComplementaryConfig {
+        vehicle,
+        gains: Gains::tuned(),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut ek = EkfController::new(EkfControllerConfig {
+        vehicle,
+        ..Default::default()
+    })
+    .unwrap();
+    let r_vo = hover_rms_xy(&mut vo, 20.0);
+    let r_co = hover_rms_xy(&mut co, 20.0);
+    let r_ek = hover_rms_xy(&mut ek, 20.0);
+    eprintln!("hover rms xy: vision-only {r_vo:.4}, complementary {r_co:.4}, ekf {r_ek:.4}");
+    assert!(r_ek < r_co, "ekf {r_ek} !< complementary {r_co}");
+    assert!(r_co < r_vo, "complementary {r_co} !< vision-only {r_vo}");
+}
+
+#[test]
+fn demo_json_has_the_documented_keys() {
+    // Given a short run of one scenario and estimator, when `kestrel demo --json` runs, then
+    // stdout is one JSON document with the keys, null where they do not apply, and
+    // the plot and recording are written.
+    let out = std::env::temp_dir().join(format!("kestrel_demo_test_{}", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args([
+            "demo",
+            "--scenario",
+            "hover",
+            "--estimator",
+            "ekf",
+            "--seconds",
+            "8",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let runs = doc["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 1);
+    let r = &runs[0];
+    for key in [
+        "scenario",
+        "estimator",
+        "hover_rms_xy_m",
+        "hover_rms_z_m",
+        "hover_p2p_xy_m",
+        "disturbance_max_m",
+        "disturbance_recovery_s",
+        "trajectory_rms_m",
+        "yaw_rms_deg",
+        "vision_delay_est_ms",
+    ] {
+        assert!(r.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(r["scenario"], "hover");
+    assert!(r["hover_rms_xy_m"].as_f64().unwrap() > 0.0);
+    assert!(r["disturbance_max_m"].is_null() && r["trajectory_rms_m"].is_null());
+    assert!(out.join("hover.png").is_file());
+    assert!(out.join("hover_ekf").join("meta.json").is_file());
+    assert!(out.join("hover_ekf").join("truth.jsonl").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn demo_rejects_an_unknown_estimator() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["demo", "--estimator", "magic"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("vision-only, complementary, ekf"));
+}
