@@ -1,10 +1,202 @@
-//! `kestrel render` (placeholder until its issue lands; it reports that it is not built yet).
+//! `kestrel render`: the synthetic camera. Draws the body's markers as glowing spheres
+//! for each pose of a list, through every rig camera, and writes a frame folder plus
+//! `truth.jsonl` (what was drawn).
+
+use crate::report::progress;
+use anyhow::Context;
+use kestrel_io::{TruthLine, TruthMarker, read_pose_list, rows, to_line, write_png};
+use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, SensorNoise, VehicleModel};
+use kestrel_types::{ns_from_s, rng::Rng, s_from_ns};
+use nalgebra::Isometry3;
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `kestrel render`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// The rig file (cameras).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// The body file (markers).
+    #[arg(long)]
+    pub body: PathBuf,
+    /// A JSON list of `{"position_m": [..], "rotation": [[..],[..],[..]]}` (ref_from_body,
+    /// camera-0 frame), one per frame.
+    #[arg(long)]
+    pub poses: PathBuf,
+    /// Output frame folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frame rate: frame i is captured at i / fps seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Seed for noise and clutter (same seed → identical frames).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Gaussian read noise, DN (shot noise is added on top unless --no-noise).
+    #[arg(long, default_value_t = 1.5)]
+    pub noise_dn: f64,
+    /// No sensor noise at all.
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Gaussian lens blur σ, pixels.
+    #[arg(long, default_value_t = 0.0)]
+    pub blur_px: f64,
+    /// Number of similar-coloured distractors (posters, lamps, specks) in the background.
+    #[arg(long, default_value_t = 0)]
+    pub clutter: usize,
+    /// Do not draw the vehicle's booms, motors and hub (no self-occlusion).
+    #[arg(long)]
+    pub no_vehicle: bool,
+    /// Motion blur: sub-exposure samples, poses interpolated towards the neighbouring
+    /// frames (1 = none).
+    #[arg(long, default_value_t = 1)]
+    pub motion_blur_samples: u32,
+    /// Exposure time, seconds (only matters with motion blur).
+    #[arg(long, default_value_t = 0.01)]
+    pub exposure_s: f64,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Pose at `offset_s` from frame `i`, interpolated along the list (clamped at its ends).
+fn pose_at(poses: &[Isometry3<f64>], i: usize, offset_s: f64, fps: f64) -> Isometry3<f64> {
+    let x = (i as f64 + offset_s * fps).clamp(0.0, (poses.len() - 1) as f64);
+    let k = (x.floor() as usize).min(poses.len().saturating_sub(2));
+    let a = poses[k];
+    let Some(b) = poses.get(k + 1) else {
+        return a;
+    };
+    a.lerp_slerp(b, x - k as f64)
+}
 
 /// Runs `kestrel render`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`kestrel render` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let rig = kestrel_io::read_rig(&args.rig)?;
+    let body = kestrel_io::read_body(&args.body)?;
+    let poses = read_pose_list(&args.poses)?;
+    anyhow::ensure!(
+        !poses.is_empty(),
+        "{}: the pose list is empty",
+        args.poses.display()
+    );
+    anyhow::ensure!(
+        args.fps.is_finite() && args.fps > 0.0,
+        "--fps {}: expected a positive frame rate",
+        args.fps
+    );
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("{}: cannot create", args.out.display()))?;
+
+    let colours: Vec<[u8; 3]> = body.markers.iter().map(|m| m.rgb).collect();
+    let mut renderers = Vec::new();
+    for (i, cam) in rig.cameras.iter().enumerate() {
+        let mut clutter_rng = Rng::derive(args.seed, 1000 + i as u64);
+        let config = RenderConfig {
+            exposure_s: args.exposure_s,
+            motion_blur_samples: args.motion_blur_samples.max(1),
+            noise: if args.no_noise {
+                SensorNoise::none()
+            } else {
+                SensorNoise {
+                    read_noise_dn: args.noise_dn,
+                    ..SensorNoise::default()
+                }
+            },
+            blur_sigma_px: args.blur_px,
+            distractors: Distractor::random_clutter(
+                &mut clutter_rng,
+                cam.intrinsics.width,
+                cam.intrinsics.height,
+                &colours,
+                args.clutter,
+            ),
+            vehicle: if args.no_vehicle {
+                VehicleModel::None
+            } else {
+                VehicleModel::Hummingbird
+            },
+            camera_index: i,
+            ..RenderConfig::default()
+        };
+        let offsets = config.sub_exposure_offsets_s();
+        let r = MarkerRenderer::new(cam, &body, config)
+            .with_context(|| format!("camera {:?}", cam.name))?;
+        renderers.push((r, offsets, Rng::derive(args.seed, i as u64)));
+    }
+
+    let mut truth_out = std::io::BufWriter::new(
+        std::fs::File::create(args.out.join("truth.jsonl"))
+            .with_context(|| format!("{}: cannot create truth.jsonl", args.out.display()))?,
+    );
+    let mut ts = String::from("frame,t_s\n");
+    let start = Instant::now();
+    for (i, pose) in poses.iter().enumerate() {
+        let t_ns = ns_from_s(i as f64 / args.fps);
+        ts.push_str(&format!("{i},{:.9}\n", s_from_ns(t_ns)));
+        let mut markers: BTreeMap<String, TruthMarker> = BTreeMap::new();
+        for (cam, (renderer, offsets, rng)) in rig.cameras.iter().zip(renderers.iter_mut()) {
+            let exposure: Vec<Isometry3<f64>> = offsets
+                .iter()
+                .map(|&o| pose_at(&poses, i, o, args.fps))
+                .collect();
+            let (frame, truth) = renderer
+                .render(&exposure, rng, t_ns, i as u64)
+                .with_context(|| format!("frame {i}, camera {:?}", cam.name))?;
+            write_png(
+                &args.out.join(&cam.name).join(format!("{i:06}.png")),
+                &frame,
+            )?;
+            for m in &truth.markers {
+                let name = &body.markers[m.marker].name;
+                let entry = markers.entry(name.clone()).or_insert_with(|| TruthMarker {
+                    position_m: m.center_in_ref_m.coords.into(),
+                    projected_px: BTreeMap::new(),
+                    visible_fraction: BTreeMap::new(),
+                    radius_px: BTreeMap::new(),
+                });
+                entry
+                    .projected_px
+                    .insert(cam.name.clone(), m.center_px.map(|p| [p.x, p.y]));
+                entry
+                    .visible_fraction
+                    .insert(cam.name.clone(), m.visible_fraction);
+                entry.radius_px.insert(cam.name.clone(), m.radius_px);
+            }
+        }
+        let line = TruthLine {
+            frame: i,
+            t_s: s_from_ns(t_ns),
+            position_m: pose.translation.vector.into(),
+            rotation: rows(pose.rotation.to_rotation_matrix().matrix()),
+            markers,
+        };
+        writeln!(truth_out, "{}", to_line(&line)).context("writing truth.jsonl")?;
+        progress(i + 1, poses.len(), start, "frames rendered");
+    }
+    truth_out.flush().context("writing truth.jsonl")?;
+    kestrel_io::write_atomic(&args.out.join("timestamps.csv"), ts.as_bytes())?;
+    let wall_s = start.elapsed().as_secs_f64();
+    if args.json {
+        let summary = json!({
+            "frames": poses.len(),
+            "cameras": rig.cameras.iter().map(|c| c.name.clone()).collect::<Vec<_>>(),
+            "out": args.out.display().to_string(),
+            "wall_s": wall_s,
+        });
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        eprintln!(
+            "rendered {} frames × {} cameras into {} ({:.2} s)",
+            poses.len(),
+            rig.cameras.len(),
+            args.out.display(),
+            wall_s
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,219 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! `kestrel render` + `kestrel track` end to end through the binary, and the bad inputs
+//! of issue 2: corrupt and truncated PNGs, wrong image size, missing camera folder,
+//! unequal frame counts, too few markers — clear errors or invalid frames with a reason,
+//! never a panic, and the other frames still processed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn kestrel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kestrel")).args(args).output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kestrel-track-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Renders the first `n` poses of the example circle into `dir/frames`.
+fn render(dir: &Path, n: usize) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let poses = dir.join("poses.json");
+    std::fs::write(&poses, serde_json::to_string(&list[..n]).unwrap()).unwrap();
+    let frames = dir.join("frames");
+    let out = kestrel(&[
+        "render",
+        "--rig",
+        s(&root().join("configs/paper_rig.toml")),
+        "--body",
+        s(&root().join("configs/quad.toml")),
+        "--poses",
+        s(&poses),
+        "--out",
+        s(&frames),
+        "--seed",
+        "3",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    frames
+}
+
+fn track(frames: &Path, out: &Path, extra: &[&str]) -> Output {
+    let rig = root().join("configs/paper_rig.toml");
+    let body = root().join("configs/quad.toml");
+    let mut args = vec![
+        "track",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(frames),
+        "--out",
+        s(out),
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    kestrel(&args)
+}
+
+fn lines(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn render_then_track_recovers_the_rendered_poses() {
+    let dir = tmp("ok");
+    let frames = render(&dir, 12);
+    let out = dir.join("poses.jsonl");
+    let o = track(&frames, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["frames"], 12);
+    for key in ["valid_poses", "markers_found", "stage_ms", "invalid_reasons"] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
+    }
+    let poses = lines(&out);
+    assert_eq!(poses.len(), 12);
+    let truth: Vec<serde_json::Value> = lines(&frames.join("truth.jsonl"));
+    let mut valid = 0;
+    for (p, t) in poses.iter().zip(&truth) {
+        assert_eq!(p["frame_of_reference"], "camera");
+        if p["valid"] == true {
+            valid += 1;
+            for k in 0..3 {
+                let d = p["position_m"][k].as_f64().unwrap() - t["position_m"][k].as_f64().unwrap();
+                // Sub-millimetre tracking (issue 2); 5 mm leaves room for a marker
+                // half-hidden by a boom in an odd frame.
+                assert!(d.abs() < 5e-3, "frame {}: axis {k} off by {d} m", p["frame"]);
+            }
+            assert!(p["yaw_pitch_roll_deg"].is_array());
+            assert!(p["residual_m"].as_f64().unwrap() < 0.01);
+        } else {
+            assert!(p["reason"].is_string());
+        }
+    }
+    assert!(valid >= 10, "only {valid}/12 valid");
+    // World frame: the first valid pose is the origin.
+    let out_w = dir.join("world.jsonl");
+    let o = track(&frames, &out_w, &["--frame-of-reference", "world"]);
+    assert!(o.status.success());
+    let w = lines(&out_w);
+    let first = w.iter().find(|p| p["valid"] == true).unwrap();
+    assert_eq!(first["frame_of_reference"], "world");
+    for k in 0..3 {
+        assert!(first["position_m"][k].as_f64().unwrap().abs() < 1e-9);
+    }
+}
+
+#[test]
+fn corrupt_truncated_and_wrongly_sized_frames_are_invalid_with_a_reason() {
+    let dir = tmp("bad");
+    let frames = render(&dir, 6);
+    // Frame 1: garbage; frame 2: truncated; frame 3: a valid PNG of the wrong size.
+    std::fs::write(frames.join("left/000001.png"), b"this is not a png").unwrap();
+    let good = std::fs::read(frames.join("right/000002.png")).unwrap();
+    std::fs::write(frames.join("right/000002.png"), &good[..good.len() / 3]).unwrap();
+    let small = image::RgbImage::new(320, 240);
+    small.save(frames.join("left/000003.png")).unwrap();
+    let out = dir.join("poses.jsonl");
+    let o = track(&frames, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = lines(&out);
+    assert_eq!(p.len(), 6, "every frame still has a line");
+    let reason = |i: usize| p[i]["reason"].as_str().unwrap_or("").to_string();
+    assert_eq!(p[1]["valid"], false);
+    assert!(reason(1).contains("left/000001.png") && reason(1).contains("not a readable PNG"), "{}", reason(1));
+    assert_eq!(p[2]["valid"], false);
+    assert!(reason(2).contains("right/000002.png"), "{}", reason(2));
+    assert_eq!(p[3]["valid"], false);
+    assert!(reason(3).contains("320x240") && reason(3).contains("640x480"), "{}", reason(3));
+    // The frames around them are still tracked.
+    assert_eq!(p[0]["valid"], true, "{}", reason(0));
+    assert_eq!(p[4]["valid"], true, "{}", reason(4));
+}
+
+#[test]
+fn folder_problems_are_clear_errors() {
+    let dir = tmp("folders");
+    let frames = render(&dir, 3);
+    // Unequal frame counts.
+    std::fs::remove_file(frames.join("right/000002.png")).unwrap();
+    let o = track(&frames, &dir.join("p.jsonl"), &[]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("unequal frame counts") && e.contains("left has 3") && e.contains("right has 2"), "{e}");
+    // A missing camera folder.
+    std::fs::remove_dir_all(frames.join("right")).unwrap();
+    let o = track(&frames, &dir.join("p.jsonl"), &[]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("right") && e.contains("missing folder for camera"), "{e}");
+    // A bad rig file names the file and the field.
+    let rig = dir.join("rig.toml");
+    let text = std::fs::read_to_string(root().join("configs/paper_rig.toml")).unwrap();
+    std::fs::write(&rig, text.replacen("fx = 554.2562584220408", "fx = -1.0", 1)).unwrap();
+    let o = kestrel(&[
+        "track",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&root().join("configs/quad.toml")),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("p.jsonl")),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("rig.toml") && e.contains("fx") && e.contains("positive focal length"), "{e}");
+}
+
+#[test]
+fn too_few_markers_is_invalid_with_the_reason() {
+    let dir = tmp("few");
+    // Poses far outside both cameras' view: no marker visible at all.
+    let poses = dir.join("poses.json");
+    std::fs::write(
+        &poses,
+        r#"[{"position_m": [0.0, 0.0, -3.0], "rotation": [[1,0,0],[0,1,0],[0,0,1]]},
+            {"position_m": [30.0, 0.0, 3.0], "rotation": [[1,0,0],[0,1,0],[0,0,1]]}]"#,
+    )
+    .unwrap();
+    let frames = dir.join("frames");
+    let o = kestrel(&[
+        "render",
+        "--rig",
+        s(&root().join("configs/paper_rig.toml")),
+        "--body",
+        s(&root().join("configs/quad.toml")),
+        "--poses",
+        s(&poses),
+        "--out",
+        s(&frames),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.join("p.jsonl");
+    let o = track(&frames, &out, &[]);
+    assert!(o.status.success());
+    for p in lines(&out) {
+        assert_eq!(p["valid"], false);
+        assert!(p["reason"].as_str().unwrap().contains("a pose needs 3"), "{p}");
+    }
+}
