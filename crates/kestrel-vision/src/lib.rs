@@ -1,1 +1,864 @@
-//! See the crate description.
+//! Marker detection (paper §III-A) on RGB8 and YUYV 4:2:2 frames.
+//!
+//! One [`MarkerDetector`] per camera: [`MarkerDetector::new`] allocates every buffer
+//! once, [`MarkerDetector::process`] runs per frame:
+//!
+//! 1. **Classify** — one pass over the frame (or over the regions of interest) tests
+//!    every pixel against all marker colour boxes at once (a bit per class,
+//!    `ylut[Y] & ulut[U] & vlut[V]`). YUYV is thresholded in its own space; RGB pixels
+//!    are converted one at a time with exact integer BT.601 ([`yuv_from_rgb_fixed`]),
+//!    after an early reject of dark pixels (`max(R, G, B) < min Y of all boxes`) that
+//!    skips whole 16-pixel chunks of background.
+//! 2. **Group** — run-length connected components (8-connected) per class.
+//! 3. **Evaluate** — pixel count, bounding box, second moments. A blob is rejected when
+//!    its size cannot be the marker at any plausible distance ([`MarkerClass`] radius
+//!    range: specks, lamps, posters), when it fills its bounding box like a rectangle
+//!    (exit sign, square sticker), when hits stick out of its circle (corners of a
+//!    diamond or rotated square), or when it is neither round nor recoverable as an
+//!    occluded circle.
+//! 4. **Centre** — round blobs: the paper's robust centre of gravity (hits near the
+//!    medians of x and y), refined to sub-pixel by a luma-weighted soft centroid
+//!    seeded by it (weights ∝ coverage, so the anti-aliased rim counts by its share).
+//!    Non-round blobs: occlusion recovery — 3×3 closing of the blob's mask, edge pixels
+//!    moved to the sub-pixel luma crossing, deterministic RANSAC + Kåsa + Gauss–Newton
+//!    circle fit that drops edge points inside the circle and on the occluder's straight
+//!    cut, and never treats the image border as an edge.
+//! 5. **Choose** — at most one blob per marker: the candidate nearest the marker's last
+//!    position (which must lie inside its ROI), or with no history the most marker-like
+//!    (unrecovered before recovered, then roundest, then fill nearest π/4). Distinct
+//!    blobs are never merged.
+//! 6. **Track** — the next frame searches only ROIs around found markers; if any marker
+//!    is lost, the next frame is a full-frame search.
+//!
+//! [`Blob2::roundness`] is `n / (4π λ₁)` (λ₁ the larger second moment of the hits, +1/12)
+//! for COG blobs and the visible fraction `n / (π r²)` of the fitted circle for
+//! recovered ones; both are 1 for a whole disc.
+//!
+//! Limits: a same-coloured disc of plausible size is indistinguishable from the marker
+//! in one image (with history the nearer one wins); a square sticker under ≈ 12 px at an
+//! arbitrary angle differs from the disc of equal area by ≲ 1 px and can pass; a marker
+//! touching a same-coloured distractor merges with it and is rejected.
+
+mod cc;
+mod circle;
+mod classify;
+mod refine;
+
+#[cfg(test)]
+mod tests;
+#[cfg(test)]
+mod testutil;
+
+pub use classify::{MAX_CLASSES, yuv_from_rgb_fixed};
+
+use cc::{Component, Labeller};
+use circle::{FitParams, RecoveryScratch};
+use classify::ColourLut;
+use kestrel_types::{Blob2, Detections, ImageView, MarkerSpec, PixelFormat, TimeNs, YuvBox};
+use nalgebra::Point2;
+use refine::{SoftScratch, Src, fceil, ffloor};
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    /// The image is not the size the detector was built for.
+    #[error(
+        "image is {got_width}x{got_height} px, expected {expected_width}x{expected_height} px (the size the detector was configured with)"
+    )]
+    SizeMismatch {
+        /// Configured width.
+        expected_width: u32,
+        /// Configured height.
+        expected_height: u32,
+        /// Width of the image passed in.
+        got_width: u32,
+        /// Height of the image passed in.
+        got_height: u32,
+    },
+    /// The buffer length does not match width, height and format.
+    #[error("{format:?} image of {width}x{height} px needs {expected} bytes, buffer has {got}")]
+    BufferLength {
+        /// Pixel format.
+        format: PixelFormat,
+        /// Width.
+        width: u32,
+        /// Height.
+        height: u32,
+        /// Bytes expected.
+        expected: usize,
+        /// Bytes present.
+        got: usize,
+    },
+    /// A format without colour (or otherwise unsupported) was passed.
+    #[error("pixel format {0:?} carries no colour; marker detection needs Rgb8 or Yuyv")]
+    UnsupportedFormat(PixelFormat),
+    /// YUYV needs pixel pairs.
+    #[error("YUYV images need an even width, got {0}")]
+    OddWidth(u32),
+    /// A configuration value is out of range.
+    #[error("detector config: {field} = {value}, expected {expected}")]
+    InvalidConfig {
+        /// Field name.
+        field: &'static str,
+        /// Value given.
+        value: String,
+        /// What is allowed.
+        expected: &'static str,
+    },
+    /// A marker class is invalid.
+    #[error("marker class {index}: {reason}")]
+    InvalidClass {
+        /// Index in the class list.
+        index: usize,
+        /// What is wrong and what is expected.
+        reason: String,
+    },
+}
+
+/// Detector tuning. Every default is derived in its field's documentation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorConfig {
+    /// ROI half-size added to `roi_radius_factor · r` around a marker's last centre, px.
+    /// Default 24: a vehicle at 1 m/s, 2 m from a VGA camera with fx ≈ 554 px moves
+    /// ≈ 18 px between frames at 15 FPS; 24 px leaves a third more.
+    pub roi_margin_px: f64,
+    /// ROI half-size per pixel of the marker's last radius. Default 2: the marker itself
+    /// (1 r) plus its own size again for growth when the vehicle approaches.
+    pub roi_radius_factor: f64,
+    /// Relative tolerance on a class's `[min_radius_px, max_radius_px]`. Default 0.25:
+    /// a sphere 30° off-axis images ≈ 1/cos 30° = 1.15× longer radially, plus lens
+    /// distortion at the corners.
+    pub radius_tolerance: f64,
+    /// Absolute tolerance on the radius range, px. Default 0.5: the bounding box of the
+    /// hits of a disc of radius r spans 2r ± 1 px (pixel quantisation). Kept small so a
+    /// 3×3 speck (bounding radius 1.5) is below a marker of 3 px radius.
+    pub radius_slack_px: f64,
+    /// Fewest hits a blob needs. Default 5: a disc of the smallest supported radius
+    /// (2.5 px, ≥ 5 px across) has ≈ π·2² ≈ 12 hits even when the box only admits the
+    /// inner 2 px; 1–4 px specks of noise fall below.
+    pub min_pixels: u32,
+    /// Roundness `count / (4π λ₁)` (λ₁ the largest second moment, +1/12 for the pixel
+    /// area) at or above which a large blob is a full disc and takes the COG path; below
+    /// it occlusion recovery is tried. Default 0.8: a full disc gives 1, a disc with 40 %
+    /// hidden by a straight edge ≈ 0.56, a 2:1 rectangle 0.48. Lowered for small blobs
+    /// by [`DetectorConfig::roundness_slack_px`].
+    pub min_roundness: f64,
+    /// Size allowance of the roundness test, px: the threshold is
+    /// `min_roundness − roundness_slack_px / r` for a blob of bounding-box radius `r`.
+    /// Default 0.5: the roundness of a digitised disc falls with size (pixel centres
+    /// inside r, random offsets: worst 0.77 at r = 2.5, 0.86 at 4, 0.90 at 5, 0.95 at 8,
+    /// 0.98 at 15); the threshold (0.60, 0.68, 0.70, 0.74, 0.77) stays below all of them
+    /// with noise to spare, and above a 40 % cut (≈ 0.56).
+    pub roundness_slack_px: f64,
+    /// Largest fill ratio `count / (w·h)` of the bounding box. Default 0.95: a disc fills
+    /// π/4 ≈ 0.785, a disc cut by a straight edge at most ≈ 0.85, a digitised disc with
+    /// a ≥ 5 px box at most 0.92 (a 7×7 box less its four corners); an axis-aligned
+    /// rectangle (exit sign, poster, square sticker) fills 1.
+    pub max_fill: f64,
+    /// Allowance of the disc fill test, px: a blob goes the COG path only if its fill
+    /// ratio is at most `π/4 + 0.02 + disc_fill_slack_px / r`; fuller blobs (a rounded
+    /// square sticker) must pass the circle fit. Default 0.6: digitised discs (pixel
+    /// centres inside r, random offsets) fill at most π/4 plus 0.09 at r = 5, 0.07 at 8,
+    /// 0.05 at 10 and 0.04 at 15, all below the bound; a whole disc sent to the fit by
+    /// mistake comes back to the COG path (see `full_visible_fraction`).
+    pub disc_fill_slack_px: f64,
+    /// Smallest fill ratio for the COG path. Default 0.55: digitised discs with a ≥ 5 px
+    /// box fill ≥ 0.6; a square rotated 45° fills 0.5 and must pass the circle fit.
+    pub min_fill: f64,
+    /// The fill tests apply only when both bounding-box sides have at least this many
+    /// pixels. Default 5: smaller digitised discs are nearly square.
+    pub fill_check_min_px: u32,
+    /// Half-window of the robust COG around the medians, as a multiple of the blob's
+    /// area radius `√(n/π)`. Default 1.5: every hit of a full or partly occluded disc
+    /// lies within 1 r of the medians, so all of it is kept, while spurs and attached
+    /// specks farther out are dropped.
+    pub robust_cog_factor: f64,
+    /// Pixels added to the radius for the soft-centroid window. Default 2.5: covers the
+    /// anti-aliased rim (1 px) and the glow of the renderer, the ring beyond gives the
+    /// background level.
+    pub soft_pad_px: f64,
+    /// An accepted blob must have no more than `max(2, max_outside_fraction · n)` hits
+    /// farther than `r + outside_margin_px` from its centre (r: the fitted radius of a
+    /// recovered circle, the area radius √(n/π) otherwise). Defaults 1 px and 0.02:
+    /// hits are pixels of coverage ≳ ½, whose centres lie within r + ½ px of a true circle
+    /// (+ noise); the corners of a diamond, an octagon or a rectangle stick out by more
+    /// (a diamond: ≈ 6 % of its pixels beyond its area radius + 1 px).
+    pub outside_margin_px: f64,
+    /// See [`DetectorConfig::outside_margin_px`].
+    pub max_outside_fraction: f64,
+    /// Smallest visible fraction `n / (π r²)` of a recovered circle. Default 0.3: with
+    /// more than 70 % hidden the arc left is too short for a trustworthy centre.
+    pub min_visible_fraction: f64,
+    /// A recovered circle showing at least this fraction `n / (π r²)` is a whole disc
+    /// after all (irregular mask, not occluded) and takes the soft-centroid path.
+    /// Default 0.9: hits cover ≈ π r² ± perimeter·½ px for a whole disc (≥ 0.9 for
+    /// r ≥ 5 px).
+    pub full_visible_fraction: f64,
+    /// Try occlusion recovery on non-round blobs. Default true.
+    pub occlusion_recovery: bool,
+    /// Smallest bounding-box radius for recovery, px. Default 3: below it the outline has
+    /// too few edge pixels (≈ 2π·3 ≈ 19) for a credible circle fit.
+    pub min_recovery_radius_px: f64,
+    /// Radius of the square structuring element of the closing, px. Default 1 (3×3):
+    /// fills single-pixel gaps from noise without rounding off the occluder's cut.
+    pub closing_radius_px: u32,
+    /// Largest RMS residual of the edge pixels on the fitted circle, px. Default 0.75:
+    /// boundary-pixel centres scatter uniformly over ≈ 1 px around the circle (σ ≈ 0.3);
+    /// 2.5σ.
+    pub max_fit_rms_px: f64,
+    /// Smallest share of edge pixels on the fitted circle. Default 0.5: with 40 % of the
+    /// area hidden by a straight edge, ≈ 64 % of the outline is still arc; a 50 % cut
+    /// leaves π/(π+2) = 61 %. A rectangle's corners give far less.
+    pub min_inlier_fraction: f64,
+    /// Smallest arc the fitted edge pixels must span, degrees. Default 150: a 40 % cut
+    /// leaves ≈ 200°.
+    pub min_arc_deg: f64,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            roi_margin_px: 24.0,
+            roi_radius_factor: 2.0,
+            radius_tolerance: 0.25,
+            radius_slack_px: 0.5,
+            min_pixels: 5,
+            min_roundness: 0.8,
+            roundness_slack_px: 0.5,
+            max_fill: 0.95,
+            min_fill: 0.55,
+            disc_fill_slack_px: 0.6,
+            fill_check_min_px: 5,
+            robust_cog_factor: 1.5,
+            soft_pad_px: 2.5,
+            outside_margin_px: 0.5,
+            max_outside_fraction: 0.02,
+            min_visible_fraction: 0.3,
+            full_visible_fraction: 0.9,
+            occlusion_recovery: true,
+            min_recovery_radius_px: 3.0,
+            closing_radius_px: 1,
+            max_fit_rms_px: 0.75,
+            min_inlier_fraction: 0.5,
+            min_arc_deg: 150.0,
+        }
+    }
+}
+
+impl DetectorConfig {
+    fn validate(&self) -> Result<(), VisionError> {
+        let pos = |field: &'static str, v: f64, allow_zero: bool| {
+            if v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) {
+                Ok(())
+            } else {
+                Err(VisionError::InvalidConfig {
+                    field,
+                    value: v.to_string(),
+                    expected: if allow_zero {
+                        "a finite value >= 0"
+                    } else {
+                        "a finite value > 0"
+                    },
+                })
+            }
+        };
+        let unit = |field: &'static str, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(VisionError::InvalidConfig {
+                    field,
+                    value: v.to_string(),
+                    expected: "a value in [0, 1]",
+                })
+            }
+        };
+        pos("roi_margin_px", self.roi_margin_px, true)?;
+        pos("roi_radius_factor", self.roi_radius_factor, true)?;
+        pos("radius_tolerance", self.radius_tolerance, true)?;
+        pos("radius_slack_px", self.radius_slack_px, true)?;
+        pos("robust_cog_factor", self.robust_cog_factor, false)?;
+        pos("soft_pad_px", self.soft_pad_px, true)?;
+        pos("min_recovery_radius_px", self.min_recovery_radius_px, true)?;
+        pos("max_fit_rms_px", self.max_fit_rms_px, false)?;
+        pos("min_arc_deg", self.min_arc_deg, true)?;
+        unit("min_roundness", self.min_roundness)?;
+        pos("roundness_slack_px", self.roundness_slack_px, true)?;
+        pos("disc_fill_slack_px", self.disc_fill_slack_px, true)?;
+        pos("outside_margin_px", self.outside_margin_px, true)?;
+        unit("max_outside_fraction", self.max_outside_fraction)?;
+        unit("min_visible_fraction", self.min_visible_fraction)?;
+        unit("full_visible_fraction", self.full_visible_fraction)?;
+        unit("max_fill", self.max_fill)?;
+        unit("min_fill", self.min_fill)?;
+        unit("min_inlier_fraction", self.min_inlier_fraction)?;
+        if self.closing_radius_px > 8 {
+            return Err(VisionError::InvalidConfig {
+                field: "closing_radius_px",
+                value: self.closing_radius_px.to_string(),
+                expected: "at most 8",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the detector looks for: one marker's colour box and plausible image radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerClass {
+    /// Colour box; pixels inside it are this marker's *hits*.
+    pub yuv: YuvBox,
+    /// Smallest plausible image radius, px (marker at the largest distance).
+    pub min_radius_px: f64,
+    /// Largest plausible image radius, px (marker at the smallest distance).
+    pub max_radius_px: f64,
+}
+
+impl MarkerClass {
+    /// The class of a marker seen by a camera of focal length `fx` (px) from
+    /// `min_distance_m` to `max_distance_m` (metres, centre of the sphere).
+    ///
+    /// A sphere of radius R at distance d subtends the half-angle asin(R/d), so on the
+    /// optical axis its image radius is `fx · R / √(d² − R²)`. Off-axis stretching is
+    /// covered by [`DetectorConfig::radius_tolerance`].
+    pub fn from_marker(
+        spec: &MarkerSpec,
+        fx: f64,
+        min_distance_m: f64,
+        max_distance_m: f64,
+    ) -> Result<Self, VisionError> {
+        let radius_m = 0.5 * spec.diameter_m;
+        let bad = |reason: String| VisionError::InvalidClass { index: 0, reason };
+        if !(fx.is_finite() && fx > 0.0) {
+            return Err(bad(format!(
+                "focal length fx = {fx}, expected a finite value > 0 px"
+            )));
+        }
+        if !(radius_m.is_finite() && radius_m > 0.0) {
+            return Err(bad(format!(
+                "marker '{}' diameter = {} m, expected a finite value > 0",
+                spec.name, spec.diameter_m
+            )));
+        }
+        if !(min_distance_m.is_finite()
+            && max_distance_m.is_finite()
+            && min_distance_m > radius_m
+            && max_distance_m >= min_distance_m)
+        {
+            return Err(bad(format!(
+                "distance range [{min_distance_m}, {max_distance_m}] m, expected finite with \
+                 marker radius {radius_m} m < min <= max"
+            )));
+        }
+        let image_radius = |d: f64| fx * radius_m / (d * d - radius_m * radius_m).sqrt();
+        let class = MarkerClass {
+            yuv: spec.yuv,
+            min_radius_px: image_radius(max_distance_m),
+            max_radius_px: image_radius(min_distance_m),
+        };
+        class.validate(0)?;
+        Ok(class)
+    }
+
+    fn validate(&self, index: usize) -> Result<(), VisionError> {
+        let bad = |reason: String| Err(VisionError::InvalidClass { index, reason });
+        for (ch, name) in ["Y", "U", "V"].iter().enumerate() {
+            if self.yuv.min[ch] > self.yuv.max[ch] {
+                return bad(format!(
+                    "yuv_min {name} = {} > yuv_max {name} = {}, expected min <= max",
+                    self.yuv.min[ch], self.yuv.max[ch]
+                ));
+            }
+        }
+        if !(self.min_radius_px.is_finite()
+            && self.max_radius_px.is_finite()
+            && self.min_radius_px > 0.0
+            && self.max_radius_px >= self.min_radius_px)
+        {
+            return bad(format!(
+                "radius range [{}, {}] px, expected finite with 0 < min <= max",
+                self.min_radius_px, self.max_radius_px
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The runs of component `ci`, in row order.
+fn comp_runs(l: &Labeller, ci: u32) -> impl Iterator<Item = &cc::Run> + Clone {
+    l.runs
+        .iter()
+        .zip(&l.comp_of_run)
+        .filter(move |(_, c)| **c == ci)
+        .map(|(r, _)| r)
+}
+
+/// Number of hits of component `ci` farther than `reach` from `(cu, cv)`.
+fn hits_outside(l: &Labeller, ci: u32, cu: f64, cv: f64, reach: f64) -> u32 {
+    let reach2 = reach * reach;
+    comp_runs(l, ci)
+        .map(|r| {
+            let dy2 = (r.y as f64 - cv).powi(2);
+            let inside2 = reach2 - dy2;
+            if inside2 < 0.0 {
+                return r.len();
+            }
+            // Pixels of the run within [cu − s, cu + s] are inside.
+            let s = inside2.sqrt();
+            let (a, b) = (r.x0 as f64, r.x1 as f64);
+            let lo = a.max(fceil(cu - s));
+            let hi = b.min(ffloor(cu + s));
+            let inside = if hi >= lo { (hi - lo) as u32 + 1 } else { 0 };
+            r.len() - inside
+        })
+        .sum()
+}
+
+/// Last known image of a tracked marker.
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    u: f64,
+    v: f64,
+    r: f64,
+}
+
+/// A pixel rectangle `[x0, x1) × [y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rect {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Rect {
+    fn overlaps(&self, o: &Rect) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+    fn union(&self, o: &Rect) -> Rect {
+        Rect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Candidate {
+    blob: Blob2,
+    score: f64,
+}
+
+/// Per-camera marker detector with ROI tracking state (see the crate docs).
+#[derive(Debug)]
+pub struct MarkerDetector {
+    config: DetectorConfig,
+    classes: Vec<MarkerClass>,
+    width: u32,
+    height: u32,
+    camera: usize,
+    lut: ColourLut,
+    labeller: Labeller,
+    row_mask: Vec<u16>,
+    tracks: Vec<Option<Track>>,
+    rois: Vec<Option<Rect>>,
+    best: Vec<Option<Candidate>>,
+    rects: Vec<Rect>,
+    hist: Vec<i64>,
+    soft: SoftScratch,
+    rec: RecoveryScratch,
+}
+
+impl MarkerDetector {
+    /// A detector for `width × height` frames looking for `classes` (one per marker, in
+    /// body order; `Blob2::marker` is the index into this list). Allocates all buffers.
+    ///
+    /// # Errors
+    /// [`VisionError::InvalidConfig`] for a configuration value out of range, a zero or
+    /// huge image size, or more than [`MAX_CLASSES`] classes; [`VisionError::InvalidClass`]
+    /// for a colour box with `min > max` or a radius range that is not `0 < min <= max`.
+    pub fn new(
+        config: DetectorConfig,
+        classes: Vec<MarkerClass>,
+        width: u32,
+        height: u32,
+    ) -> Result<Self, VisionError> {
+        config.validate()?;
+        if width == 0 || height == 0 || width > 1 << 15 || height > 1 << 15 {
+            return Err(VisionError::InvalidConfig {
+                field: "width x height",
+                value: format!("{width}x{height}"),
+                expected: "1..=32768 px each",
+            });
+        }
+        if classes.len() > MAX_CLASSES {
+            return Err(VisionError::InvalidConfig {
+                field: "classes",
+                value: classes.len().to_string(),
+                expected: "at most 16 marker classes",
+            });
+        }
+        for (i, c) in classes.iter().enumerate() {
+            c.validate(i)?;
+        }
+        let boxes: Vec<YuvBox> = classes.iter().map(|c| c.yuv).collect();
+        let n = classes.len();
+        let max_r = classes
+            .iter()
+            .map(|c| c.max_radius_px * (1.0 + config.radius_tolerance) + config.radius_slack_px)
+            .fold(0.0, f64::max);
+        let win = (2.0 * (max_r + config.soft_pad_px + 4.0)).ceil() as usize;
+        let mut soft = SoftScratch::default();
+        soft.ring.reserve(8 * win);
+        soft.core.reserve(win * win);
+        Ok(MarkerDetector {
+            config,
+            classes,
+            width,
+            height,
+            camera: 0,
+            lut: ColourLut::new(&boxes),
+            labeller: Labeller::new(width as usize, n, 8 * height as usize + 1024),
+            row_mask: vec![0; width as usize],
+            tracks: vec![None; n],
+            rois: vec![None; n],
+            best: vec![None; n],
+            rects: Vec::with_capacity(n + 1),
+            hist: Vec::with_capacity(3 * win),
+            soft,
+            rec: RecoveryScratch::default(),
+        })
+    }
+
+    /// Sets the camera index written into [`Detections::camera`] (default 0).
+    pub fn set_camera(&mut self, camera: usize) {
+        self.camera = camera;
+    }
+
+    /// Forgets all ROIs: the next frame is a full-frame search with no history.
+    pub fn reset(&mut self) {
+        self.tracks.iter_mut().for_each(|t| *t = None);
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.config
+    }
+
+    /// The marker classes, in `Blob2::marker` order.
+    pub fn classes(&self) -> &[MarkerClass] {
+        &self.classes
+    }
+
+    /// Whether the next frame searches only ROIs (every marker currently tracked).
+    pub fn tracking_all(&self) -> bool {
+        !self.tracks.is_empty() && self.tracks.iter().all(Option::is_some)
+    }
+
+    /// Detects the markers in one frame captured at `t_ns`: at most one [`Blob2`] per
+    /// class, sorted by marker index. Updates the ROI state.
+    ///
+    /// # Errors
+    /// [`VisionError::UnsupportedFormat`] for `Gray8`, [`VisionError::SizeMismatch`] for
+    /// an image of another size than configured, [`VisionError::OddWidth`] for YUYV of
+    /// odd width, [`VisionError::BufferLength`] when `data` is not `height` rows of
+    /// `format.row_bytes(width)` bytes. The ROI state is untouched on error.
+    pub fn process(
+        &mut self,
+        image: &ImageView<'_>,
+        t_ns: TimeNs,
+    ) -> Result<Detections, VisionError> {
+        let yuyv = match image.format {
+            PixelFormat::Rgb8 => false,
+            PixelFormat::Yuyv => true,
+            other => return Err(VisionError::UnsupportedFormat(other)),
+        };
+        if image.width != self.width || image.height != self.height {
+            return Err(VisionError::SizeMismatch {
+                expected_width: self.width,
+                expected_height: self.height,
+                got_width: image.width,
+                got_height: image.height,
+            });
+        }
+        if yuyv && !image.width.is_multiple_of(2) {
+            return Err(VisionError::OddWidth(image.width));
+        }
+        let row_bytes = image.format.row_bytes(image.width);
+        let expected = row_bytes * image.height as usize;
+        if image.data.len() != expected {
+            return Err(VisionError::BufferLength {
+                format: image.format,
+                width: image.width,
+                height: image.height,
+                expected,
+                got: image.data.len(),
+            });
+        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        let src = Src {
+            data: image.data,
+            width: w,
+            height: h,
+            yuyv,
+        };
+        self.plan_regions(yuyv);
+        self.best.iter_mut().for_each(|b| *b = None);
+        for ri in 0..self.rects.len() {
+            let rect = self.rects[ri];
+            self.scan_region(&src, rect, row_bytes);
+            self.labeller.finish();
+            for ci in 0..self.labeller.comps.len() {
+                let comp = self.labeller.comps[ci];
+                self.consider(&src, ci, &comp);
+            }
+        }
+        let mut out = Detections {
+            camera: self.camera,
+            t_ns,
+            blobs: Vec::with_capacity(self.classes.len()),
+        };
+        for (k, best) in self.best.iter_mut().enumerate() {
+            self.tracks[k] = best.as_ref().map(|c| Track {
+                u: c.blob.center_px.x,
+                v: c.blob.center_px.y,
+                r: c.blob.radius_px,
+            });
+            if let Some(c) = best.take() {
+                out.blobs.push(c.blob);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Fills `self.rects` (disjoint regions to scan) and `self.rois` (per-class ROI).
+    fn plan_regions(&mut self, yuyv: bool) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        self.rects.clear();
+        let full = Rect {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
+        for (roi, track) in self.rois.iter_mut().zip(&self.tracks) {
+            *roi = track.map(|t| {
+                let half = self.config.roi_radius_factor * t.r + self.config.roi_margin_px;
+                let clampi = |x: f64, hi: usize| x.clamp(0.0, hi as f64) as usize;
+                let mut r = Rect {
+                    x0: clampi((t.u - half).floor(), w),
+                    y0: clampi((t.v - half).floor(), h),
+                    x1: clampi((t.u + half).ceil() + 1.0, w),
+                    y1: clampi((t.v + half).ceil() + 1.0, h),
+                };
+                if yuyv {
+                    r.x0 &= !1;
+                    r.x1 = (r.x1 + 1).min(w) & !1;
+                }
+                r
+            });
+        }
+        if self.classes.is_empty() {
+            return;
+        }
+        if self.rois.iter().any(Option::is_none) {
+            self.rects.push(full);
+            return;
+        }
+        for r in self.rois.iter().flatten() {
+            if r.x1 > r.x0 && r.y1 > r.y0 {
+                self.rects.push(*r);
+            }
+        }
+        // Merge overlapping rectangles until disjoint, so no pixel is classified twice.
+        let mut merged = true;
+        while merged {
+            merged = false;
+            'outer: for i in 0..self.rects.len() {
+                for j in i + 1..self.rects.len() {
+                    if self.rects[i].overlaps(&self.rects[j]) {
+                        let u = self.rects[i].union(&self.rects[j]);
+                        self.rects[i] = u;
+                        self.rects.swap_remove(j);
+                        merged = true;
+                        break 'outer;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Classifies and labels one rectangle.
+    fn scan_region(&mut self, src: &Src<'_>, rect: Rect, row_bytes: usize) {
+        self.labeller.clear();
+        let n = rect.x1 - rect.x0;
+        let mask = &mut self.row_mask[..n];
+        for y in rect.y0..rect.y1 {
+            let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
+            let any = if src.yuyv {
+                classify::classify_row_yuyv(&self.lut, row, rect.x0, rect.x1, mask)
+            } else {
+                classify::classify_row_rgb(&self.lut, row, rect.x0, rect.x1, mask)
+            };
+            if any {
+                self.labeller.push_row(y as u32, rect.x0 as u32, mask);
+            } else {
+                self.labeller.break_rows();
+            }
+        }
+    }
+
+    /// Evaluates one component and keeps it if it beats the class's best candidate.
+    fn consider(&mut self, src: &Src<'_>, ci: usize, comp: &Component) {
+        let k = comp.class as usize;
+        let Some(class) = self.classes.get(k).copied() else {
+            return;
+        };
+        let cfg = self.config;
+        if comp.count < cfg.min_pixels {
+            return;
+        }
+        // A tracked marker accepts only blobs strictly inside its ROI (touching the ROI
+        // border would mean a cut blob; the image border is fine).
+        if let Some(roi) = self.rois[k] {
+            let (w, h) = (src.width, src.height);
+            let inside = (comp.x_min as usize > roi.x0 || roi.x0 == 0)
+                && (comp.y_min as usize > roi.y0 || roi.y0 == 0)
+                && ((comp.x_max as usize) + 1 < roi.x1 || roi.x1 == w)
+                && ((comp.y_max as usize) + 1 < roi.y1 || roi.y1 == h);
+            if !inside {
+                return;
+            }
+        }
+        let (bw, bh) = (comp.width(), comp.height());
+        let r_bb = 0.5 * bw.max(bh) as f64;
+        let r_lo = class.min_radius_px * (1.0 - cfg.radius_tolerance) - cfg.radius_slack_px;
+        let r_hi = class.max_radius_px * (1.0 + cfg.radius_tolerance) + cfg.radius_slack_px;
+        if r_bb < r_lo || r_bb > r_hi {
+            return;
+        }
+        let fill = comp.count as f64 / (bw as f64 * bh as f64);
+        let fill_checked = bw.min(bh) >= cfg.fill_check_min_px;
+        if fill_checked && fill > cfg.max_fill {
+            return;
+        }
+        let (cxx, cyy, cxy) = comp.central_moments();
+        let lambda1 =
+            0.5 * (cxx + cyy) + (0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy).sqrt() + 1.0 / 12.0;
+        let count = comp.count as f64;
+        let roundness = (count / (4.0 * std::f64::consts::PI * lambda1)).min(1.0);
+        let bbox = (comp.x_min, comp.x_max, comp.y_min, comp.y_max);
+        let ci32 = ci as u32;
+        let min_round = cfg.min_roundness - cfg.roundness_slack_px / r_bb;
+        let disc_fill_max = std::f64::consts::FRAC_PI_4 + 0.02 + cfg.disc_fill_slack_px / r_bb;
+        let round = roundness >= min_round
+            && (!fill_checked || (fill >= cfg.min_fill && fill <= disc_fill_max));
+        let mut recovered = None;
+        if !round {
+            if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
+                return;
+            }
+            let params = FitParams {
+                closing_radius: cfg.closing_radius_px as usize,
+                min_inlier_fraction: cfg.min_inlier_fraction,
+                max_rms_px: cfg.max_fit_rms_px,
+                min_arc_rad: cfg.min_arc_deg.to_radians(),
+            };
+            let runs = comp_runs(&self.labeller, ci32);
+            let Some(fit) = circle::recover(runs, bbox, src, &params, &mut self.rec) else {
+                return;
+            };
+            // Edge points sit at the coverage-½ outline: the fitted radius is the disc's.
+            if fit.r < r_lo || fit.r > r_hi {
+                return;
+            }
+            // An occluder only removes pixels: hits well outside the circle mean the blob
+            // is no circle at all (a diamond, a rectangle whose sides were fitted).
+            let outside = hits_outside(
+                &self.labeller,
+                ci32,
+                fit.cu,
+                fit.cv,
+                fit.r + cfg.outside_margin_px,
+            );
+            if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+                return;
+            }
+            let visible = count / (std::f64::consts::PI * fit.r * fit.r);
+
+            if visible < cfg.min_visible_fraction {
+                return;
+            }
+            if visible < cfg.full_visible_fraction {
+                recovered = Some(Blob2 {
+                    marker: k,
+                    center_px: Point2::new(fit.cu, fit.cv),
+                    radius_px: fit.r,
+                    pixel_count: comp.count,
+                    roundness: visible.min(1.0),
+                    recovered: true,
+                });
+            }
+            // else: the circle says nothing is hidden (an irregular but whole disc):
+            // the soft centroid below is more precise.
+        }
+        let blob = match recovered {
+            Some(b) => b,
+            None => {
+                let area_r = (count / std::f64::consts::PI).sqrt();
+                let Some((gu, gv, _)) = refine::robust_cog(
+                    comp_runs(&self.labeller, ci32),
+                    bbox,
+                    comp.count,
+                    cfg.robust_cog_factor * area_r,
+                    &mut self.hist,
+                ) else {
+                    return;
+                };
+                let soft =
+                    refine::soft_centroid(src, (gu, gv), r_bb, cfg.soft_pad_px, &mut self.soft);
+                let (u, v, radius) = match soft {
+                    Some(s) if (s.u - gu).abs() <= 1.0 && (s.v - gv).abs() <= 1.0 => {
+                        (s.u, s.v, s.radius)
+                    }
+                    // The soft centroid strayed (a bright neighbour in the window): keep
+                    // the robust COG.
+                    _ => (gu, gv, area_r),
+                };
+                // The same shape check as for recovered circles, against the disc of the
+                // blob's own area: a diamond or an octagonal sticker is round by moments
+                // but sticks out of that disc at its corners.
+                let outside =
+                    hits_outside(&self.labeller, ci32, u, v, area_r + cfg.outside_margin_px);
+                if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+                    return;
+                }
+                Blob2 {
+                    marker: k,
+                    center_px: Point2::new(u, v),
+                    radius_px: radius,
+                    pixel_count: comp.count,
+                    roundness,
+                    recovered: false,
+                }
+            }
+        };
+        let score = match self.tracks[k] {
+            Some(t) => (blob.center_px.x - t.u).hypot(blob.center_px.y - t.v),
+            None => {
+                f64::from(u8::from(blob.recovered)) * 10.0
+                    + (1.0 - blob.roundness)
+                    + (fill - std::f64::consts::FRAC_PI_4).abs()
+            }
+        };
+        let better = match &self.best[k] {
+            Some(c) => score < c.score,
+            None => true,
+        };
+        if better {
+            self.best[k] = Some(Candidate { blob, score });
+        }
+    }
+}

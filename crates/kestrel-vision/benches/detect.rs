@@ -1,0 +1,193 @@
+//! Marker detection on a VGA frame with 4 markers on a dark noisy background.
+//!
+//! `cargo bench -p kestrel-vision --bench detect`
+//!
+//! - `full_frame/*`: the detector with no history (reset before each frame).
+//! - `roi/*`: steady-state ROI tracking of the 4 markers.
+//! - `full_frame/rgb8_bright_background`: the same frame brightened by 140 DN, where
+//!   the dark-pixel early reject never fires (worst case of the classification).
+//! - `naive_baseline/rgb8`: per-pixel float RGB→YUV of the whole frame into a buffer,
+//!   then one thresholding pass per colour with a plain centroid — the textbook
+//!   pipeline, for a ratio measured in the same run.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use kestrel_types::{ImageView, PixelFormat, YuvBox, rng::Rng};
+use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector};
+use std::hint::black_box;
+
+const W: usize = 640;
+const H: usize = 480;
+const COLOURS: [[f64; 3]; 4] = [
+    [255.0, 40.0, 40.0],
+    [40.0, 255.0, 60.0],
+    [60.0, 100.0, 255.0],
+    [255.0, 60.0, 255.0],
+];
+
+fn yuv_f([r, g, b]: [f64; 3]) -> [f64; 3] {
+    [
+        0.299 * r + 0.587 * g + 0.114 * b,
+        128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b,
+        128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b,
+    ]
+}
+
+/// Linear canvas with four anti-aliased discs (r = 9 px), σ = 3 DN noise.
+fn canvas() -> Vec<[f64; 3]> {
+    let mut px = vec![[12.0, 14.0, 18.0]; W * H];
+    let centres = [
+        (200.3, 180.6),
+        (420.7, 190.2),
+        (230.1, 330.9),
+        (440.5, 320.4),
+    ];
+    for (&(cu, cv), col) in centres.iter().zip(COLOURS) {
+        let r = 9.0;
+        for y in (cv - r - 2.0) as usize..(cv + r + 2.0) as usize {
+            for x in (cu - r - 2.0) as usize..(cu + r + 2.0) as usize {
+                let mut n = 0;
+                for j in 0..8 {
+                    for i in 0..8 {
+                        let u = x as f64 - 0.5 + (i as f64 + 0.5) / 8.0;
+                        let v = y as f64 - 0.5 + (j as f64 + 0.5) / 8.0;
+                        n += usize::from((u - cu).powi(2) + (v - cv).powi(2) <= r * r);
+                    }
+                }
+                let c = n as f64 / 64.0;
+                let p = &mut px[y * W + x];
+                for k in 0..3 {
+                    p[k] = p[k] * (1.0 - c) + col[k] * c;
+                }
+            }
+        }
+    }
+    px
+}
+
+fn q(x: f64) -> u8 {
+    x.round().clamp(0.0, 255.0) as u8
+}
+
+fn rgb8(px: &[[f64; 3]], rng: &mut Rng) -> Vec<u8> {
+    px.iter()
+        .flat_map(|p| p.map(|c| c + 3.0 * rng.normal()))
+        .map(q)
+        .collect()
+}
+
+fn yuyv(px: &[[f64; 3]], rng: &mut Rng) -> Vec<u8> {
+    let mut out = Vec::with_capacity(W * H * 2);
+    for pair in px.chunks_exact(2) {
+        let mean = [0, 1, 2].map(|k| 0.5 * (pair[0][k] + pair[1][k]));
+        let [_, u, v] = yuv_f(mean);
+        for val in [yuv_f(pair[0])[0], u, yuv_f(pair[1])[0], v] {
+            out.push(q(val + 3.0 * rng.normal()));
+        }
+    }
+    out
+}
+
+fn classes() -> Vec<MarkerClass> {
+    COLOURS
+        .iter()
+        .map(|&c| {
+            let [y, u, v] = yuv_f(c);
+            MarkerClass {
+                yuv: YuvBox {
+                    min: [q(0.55 * y), q(u - 30.0), q(v - 30.0)],
+                    max: [255, q(u + 30.0), q(v + 30.0)],
+                },
+                min_radius_px: 3.0,
+                max_radius_px: 15.0,
+            }
+        })
+        .collect()
+}
+
+/// The textbook pipeline: whole-frame float conversion, then one pass per colour.
+fn naive(data: &[u8], yuv: &mut [[f32; 3]], boxes: &[YuvBox]) -> Vec<(f32, f32)> {
+    for (p, o) in data.chunks_exact(3).zip(yuv.iter_mut()) {
+        let (r, g, b) = (p[0] as f32, p[1] as f32, p[2] as f32);
+        *o = [
+            (0.299 * r + 0.587 * g + 0.114 * b).round(),
+            (128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b).round(),
+            (128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b).round(),
+        ];
+    }
+    boxes
+        .iter()
+        .map(|bx| {
+            let (mut n, mut sx, mut sy) = (0f32, 0f32, 0f32);
+            for (i, p) in yuv.iter().enumerate() {
+                let inside = (0..3).all(|c| p[c] >= bx.min[c] as f32 && p[c] <= bx.max[c] as f32);
+                if inside {
+                    n += 1.0;
+                    sx += (i % W) as f32;
+                    sy += (i / W) as f32;
+                }
+            }
+            (sx / n, sy / n)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut rng = Rng::new(1);
+    let px = canvas();
+    let rgb = rgb8(&px, &mut rng);
+    let yuv = yuyv(&px, &mut rng);
+    let cfg = DetectorConfig::default();
+    for (name, data, format) in [
+        ("rgb8", &rgb, PixelFormat::Rgb8),
+        ("yuyv", &yuv, PixelFormat::Yuyv),
+    ] {
+        let view = ImageView {
+            width: W as u32,
+            height: H as u32,
+            format,
+            data,
+        };
+        let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
+        assert_eq!(det.process(&view, 0).unwrap().blobs.len(), 4);
+        c.bench_function(&format!("full_frame/{name}"), |b| {
+            b.iter(|| {
+                det.reset();
+                black_box(det.process(black_box(&view), 0).unwrap())
+            })
+        });
+        det.process(&view, 0).unwrap();
+        assert!(det.tracking_all());
+        c.bench_function(&format!("roi/{name}"), |b| {
+            b.iter(|| black_box(det.process(black_box(&view), 0).unwrap()))
+        });
+    }
+    // Worst case for the dark-pixel early reject: a bright grey background (Y ≈ 150),
+    // so every pixel is converted and tested.
+    let bright: Vec<u8> = rgb.iter().map(|&b| b.saturating_add(140)).collect();
+    let view = ImageView {
+        width: W as u32,
+        height: H as u32,
+        format: PixelFormat::Rgb8,
+        data: &bright,
+    };
+    let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
+    c.bench_function("full_frame/rgb8_bright_background", |b| {
+        b.iter(|| {
+            det.reset();
+            black_box(det.process(black_box(&view), 0).unwrap())
+        })
+    });
+    let boxes: Vec<YuvBox> = classes().iter().map(|c| c.yuv).collect();
+    let mut buf = vec![[0f32; 3]; W * H];
+    c.bench_function("naive_baseline/rgb8", |b| {
+        b.iter(|| black_box(naive(black_box(&rgb), &mut buf, &boxes)))
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
+    targets = bench
+}
+criterion_main!(benches);

@@ -1,0 +1,941 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use crate::classify::ColourLut;
+use crate::testutil::*;
+use crate::*;
+use kestrel_types::{ImageView, PixelFormat, rng::Rng, yuv_from_rgb};
+
+fn view(data: &[u8], w: usize, h: usize, format: PixelFormat) -> ImageView<'_> {
+    ImageView {
+        width: w as u32,
+        height: h as u32,
+        format,
+        data,
+    }
+}
+
+fn classes4(min_r: f64, max_r: f64) -> Vec<MarkerClass> {
+    COLOURS
+        .iter()
+        .map(|&c| class_for(c, min_r, max_r))
+        .collect()
+}
+
+fn err(a: (f64, f64), b: Point2<f64>) -> f64 {
+    (a.0 - b.x).hypot(a.1 - b.y)
+}
+
+/// Mean of the hit pixels' centres (the plain binary centroid) of class `k`.
+fn binary_centroid(data: &[u8], w: usize, class: &MarkerClass) -> (f64, f64) {
+    let (mut n, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for (i, p) in data.chunks_exact(3).enumerate() {
+        let [y, u, v] = yuv_from_rgb(p[0], p[1], p[2]);
+        if class.yuv.contains(y, u, v) {
+            n += 1.0;
+            sx += (i % w) as f64;
+            sy += (i / w) as f64;
+        }
+    }
+    (sx / n, sy / n)
+}
+
+// ------------------------------------------------------------------------------------
+// Colour
+// ------------------------------------------------------------------------------------
+
+/// Exhaustive: the integer conversion equals the reference for all 2²⁴ colours, and the
+/// per-pixel class mask equals `YuvBox::contains` on the reference conversion for boxes
+/// whose bounds are drawn at random (so tie boundaries are hit somewhere).
+#[test]
+fn fixed_point_yuv_and_masks_match_reference_for_all_colours() {
+    let mut rng = Rng::new(7);
+    let boxes: Vec<YuvBox> = (0..3)
+        .map(|_| {
+            let mut b = YuvBox {
+                min: [0; 3],
+                max: [0; 3],
+            };
+            for ch in 0..3 {
+                let a = (rng.uniform() * 256.0) as u8;
+                let c = (rng.uniform() * 256.0) as u8;
+                b.min[ch] = a.min(c);
+                b.max[ch] = a.max(c);
+            }
+            b
+        })
+        .collect();
+    let lut = ColourLut::new(&boxes);
+    let mut bad = 0u64;
+    for r in 0..=255u8 {
+        for g in 0..=255u8 {
+            for b in 0..=255u8 {
+                let reference = yuv_from_rgb(r, g, b);
+                if yuv_from_rgb_fixed(r, g, b) != reference {
+                    bad += 1;
+                }
+                let m = lut.mask_rgb(r, g, b);
+                for (k, bx) in boxes.iter().enumerate() {
+                    let want = bx.contains(reference[0], reference[1], reference[2]);
+                    if (m >> k) & 1 != u16::from(want) {
+                        bad += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(bad, 0);
+}
+
+// ------------------------------------------------------------------------------------
+// Accuracy
+// ------------------------------------------------------------------------------------
+
+/// One marker at a random sub-pixel position and radius in 2.5–15 px, σ = 3 DN.
+/// Returns (soft-centre errors, binary-centroid errors).
+fn accuracy_run(format: PixelFormat, trials: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = Rng::new(seed);
+    let (w, h) = (64usize, 64usize);
+    let class = class_for(RED, 2.0, 16.0);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32).unwrap();
+    let (mut errs, mut bin) = (Vec::new(), Vec::new());
+    for _ in 0..trials {
+        let r = rng.range(2.5, 15.0);
+        let cu = rng.range(24.0, 40.0);
+        let cv = rng.range(24.0, 40.0);
+        let mut cv_ = Canvas::new(w, h, BG);
+        cv_.disc(cu, cv, r, RED);
+        let sigma = rng.range(2.0, 4.0);
+        let data = match format {
+            PixelFormat::Yuyv => cv_.to_yuyv(sigma, &mut rng),
+            _ => cv_.to_rgb8(sigma, &mut rng),
+        };
+        det.reset();
+        let d = det.process(&view(&data, w, h, format), 0).unwrap();
+        assert_eq!(d.blobs.len(), 1, "r = {r}, at ({cu}, {cv})");
+        let b = &d.blobs[0];
+        assert!(!b.recovered, "unoccluded marker r = {r} went to recovery");
+        errs.push(err((cu, cv), b.center_px));
+        if format == PixelFormat::Rgb8 {
+            let c = binary_centroid(&data, w, &class);
+            bin.push((c.0 - cu).hypot(c.1 - cv));
+        }
+    }
+    (errs, bin)
+}
+
+/// Issue 2 figure: median centre error ≤ 0.1 px for unoccluded markers ≥ 5 px across
+/// with noise. Expected error of the soft centroid (see `refine::soft_centroid`): noise
+/// σ_w = 3/92 of the plateau per pixel over a window of (2r + 5)² px gives
+/// σ ≈ σ_w·√(Σ dx²)/Σw ≈ 0.01 px; the coverage-at-pixel-centre approximation a few
+/// 0.01 px. The bound is the issue's figure; the binary centroid must be clearly worse
+/// on the same images (else the test could not tell a soft centroid from a hard one).
+#[test]
+fn centre_error_rgb_median_below_0_1_px() {
+    let (mut e, mut b) = accuracy_run(PixelFormat::Rgb8, 300, 11);
+    let (me, mb) = (median(&mut e), median(&mut b));
+    let p95 = e[e.len() * 95 / 100];
+    eprintln!("rgb: soft median {me:.4} px, p95 {p95:.4}; binary median {mb:.4} px");
+    assert!(me <= 0.1, "median {me}");
+    assert!(p95 <= 0.3, "p95 {p95}");
+    assert!(mb > 2.0 * me, "binary {mb} vs soft {me}");
+}
+
+#[test]
+fn centre_error_yuyv_median_below_0_1_px() {
+    let (mut e, _) = accuracy_run(PixelFormat::Yuyv, 300, 12);
+    let me = median(&mut e);
+    let p95 = e[e.len() * 95 / 100];
+    eprintln!("yuyv: soft median {me:.4} px, p95 {p95:.4}");
+    assert!(me <= 0.1, "median {me}");
+    assert!(p95 <= 0.3, "p95 {p95}");
+}
+
+/// Closer to the renderer: shaded (limb-darkened to 60 % at the rim) glowing spheres
+/// with a faint halo. The soft centroid's weights are capped at the plateau and the
+/// profile is radially symmetric, so the bound is the same 0.1 px.
+#[test]
+fn centre_error_on_shaded_glowing_spheres() {
+    for format in [PixelFormat::Rgb8, PixelFormat::Yuyv] {
+        let mut rng = Rng::new(31);
+        let (w, h) = (64usize, 64usize);
+        let class = class_for(BLUE, 2.0, 16.0);
+        let mut det =
+            MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32)
+                .unwrap();
+        let mut errs = Vec::new();
+        for _ in 0..150 {
+            let r = rng.range(2.5, 15.0);
+            let (cu, cv) = (rng.range(26.0, 38.0), rng.range(26.0, 38.0));
+            let mut c = Canvas::new(w, h, BG);
+            c.glowing_sphere(cu, cv, r, BLUE, 0.4);
+            let data = match format {
+                PixelFormat::Yuyv => c.to_yuyv(3.0, &mut rng),
+                _ => c.to_rgb8(3.0, &mut rng),
+            };
+            det.reset();
+            let d = det.process(&view(&data, w, h, format), 0).unwrap();
+            assert_eq!(d.blobs.len(), 1, "{format:?} r = {r}");
+            errs.push(err((cu, cv), d.blobs[0].center_px));
+        }
+        let me = median(&mut errs);
+        eprintln!("{format:?} shaded spheres: median {me:.4} px");
+        assert!(me <= 0.1, "{format:?} median {me}");
+    }
+}
+
+/// The same scene as RGB8 and as YUYV. The soft centroid reads only luma, which YUYV
+/// keeps at full resolution, so the two differ only by their independent noise and by
+/// the quantisation of Y (RGB: Y of rounded R, G, B; YUYV: rounded Y): per format
+/// ≲ 0.05 px typical (see the accuracy tests) → the difference ≲ √2·0.05 ≈ 0.07 px;
+/// bound 0.2 px on every marker (≈ 3σ of the difference).
+#[test]
+fn yuyv_and_rgb_give_the_same_centres() {
+    let mut rng = Rng::new(5);
+    let (w, h) = (160usize, 120usize);
+    let classes = classes4(2.0, 16.0);
+    let mut det_rgb =
+        MarkerDetector::new(DetectorConfig::default(), classes.clone(), 160, 120).unwrap();
+    let mut det_yuyv = MarkerDetector::new(DetectorConfig::default(), classes, 160, 120).unwrap();
+    for _ in 0..20 {
+        let mut c = Canvas::new(w, h, BG);
+        for (k, &col) in COLOURS.iter().enumerate() {
+            let cu = 40.0 + 80.0 * (k % 2) as f64 + rng.range(-8.0, 8.0);
+            let cv = 30.0 + 60.0 * (k / 2) as f64 + rng.range(-5.0, 5.0);
+            c.disc(cu, cv, rng.range(3.0, 12.0), col);
+        }
+        let a = det_rgb
+            .process(&view(&c.to_rgb8(3.0, &mut rng), w, h, PixelFormat::Rgb8), 1)
+            .unwrap();
+        let b = det_yuyv
+            .process(&view(&c.to_yuyv(3.0, &mut rng), w, h, PixelFormat::Yuyv), 1)
+            .unwrap();
+        assert_eq!(a.blobs.len(), 4);
+        assert_eq!(b.blobs.len(), 4);
+        for (x, y) in a.blobs.iter().zip(&b.blobs) {
+            assert_eq!(x.marker, y.marker);
+            let d = (x.center_px - y.center_px).norm();
+            assert!(
+                d <= 0.2,
+                "marker {}: rgb {:?} yuyv {:?}",
+                x.marker,
+                x.center_px,
+                y.center_px
+            );
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------
+// Occlusion recovery
+// ------------------------------------------------------------------------------------
+
+/// Issue 2 figure: 40 % of the marker hidden by a straight edge (random direction and
+/// position, r = 8–14 px, σ = 3 DN). The plain centroid moves by
+/// ≈ (area-weighted centroid of the hidden segment) ≈ 0.4·0.55r/0.6 > 2.9 px; the
+/// recovered centre must stay within 0.5 px (the issue's bound) and be flagged.
+#[test]
+fn forty_percent_occlusion_is_recovered_by_circle_fit() {
+    occlusion_run(PixelFormat::Rgb8, 21);
+}
+
+/// The same in YUYV (the mask comes from interpolated chroma, the edge points from luma).
+#[test]
+fn forty_percent_occlusion_is_recovered_in_yuyv() {
+    occlusion_run(PixelFormat::Yuyv, 22);
+}
+
+fn occlusion_run(format: PixelFormat, seed: u64) {
+    let mut rng = Rng::new(seed);
+    let (w, h) = (80usize, 80usize);
+    let class = class_for(GREEN, 4.0, 16.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), vec![class], 80, 80).unwrap();
+    let d = chord_for_fraction(0.4);
+    let mut worst = 0.0f64;
+    for trial in 0..40 {
+        let r = rng.range(8.0, 14.0);
+        let (cu, cv) = (rng.range(35.0, 45.0), rng.range(35.0, 45.0));
+        let a = rng.range(0.0, std::f64::consts::TAU);
+        let mut c = Canvas::new(w, h, BG);
+        c.disc(cu, cv, r, GREEN);
+        // A dark grey occluder (e.g. the frame of the quadcopter) with a straight edge.
+        c.half_plane(
+            cu,
+            cv,
+            (a.cos(), a.sin()),
+            d * r,
+            2.0 * r,
+            [35.0, 35.0, 38.0],
+        );
+        let data = c.to_rgb8(3.0, &mut rng);
+        let plain = binary_centroid(&data, w, &class);
+        let data = if format == PixelFormat::Yuyv {
+            c.to_yuyv(3.0, &mut rng)
+        } else {
+            data
+        };
+        let plain_err = (plain.0 - cu).hypot(plain.1 - cv);
+        assert!(
+            plain_err > 1.0,
+            "trial {trial}: plain centroid only {plain_err} px off"
+        );
+        det.reset();
+        let out = det.process(&view(&data, w, h, format), 0).unwrap();
+        assert_eq!(out.blobs.len(), 1, "trial {trial}");
+        let b = &out.blobs[0];
+        assert!(b.recovered, "trial {trial}: roundness {}", b.roundness);
+        let e = err((cu, cv), b.center_px);
+        worst = worst.max(e);
+        assert!(
+            e <= 0.5,
+            "trial {trial}: r {r:.1} angle {a:.2}: recovered error {e} px (plain {plain_err})"
+        );
+        // Radius of the fitted circle: the marker's, within the quantisation of the mask.
+        assert!(
+            (b.radius_px - r).abs() < 1.0,
+            "radius {} vs {r}",
+            b.radius_px
+        );
+    }
+    eprintln!("{format:?} 40 % occlusion: worst recovered error {worst:.3} px");
+}
+
+/// A marker cut by the image border is recovered too (border pixels are no edge).
+#[test]
+fn marker_cut_by_image_border_is_recovered() {
+    let mut rng = Rng::new(3);
+    let (w, h) = (64usize, 48usize);
+    let class = class_for(BLUE, 4.0, 16.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), vec![class], 64, 48).unwrap();
+    let (cu, cv) = (3.3, 24.6); // r = 10: 40 % of the disc lies left of u = −0.5
+    let mut c = Canvas::new(w, h, BG);
+    c.disc(cu, cv, 10.0, BLUE);
+    let data = c.to_rgb8(3.0, &mut rng);
+    let out = det
+        .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+        .unwrap();
+    assert_eq!(out.blobs.len(), 1);
+    assert!(out.blobs[0].recovered);
+    assert!(
+        err((cu, cv), out.blobs[0].center_px) <= 0.5,
+        "{:?}",
+        out.blobs[0]
+    );
+}
+
+// ------------------------------------------------------------------------------------
+// Distractors
+// ------------------------------------------------------------------------------------
+
+/// Paints distractors of the markers' colours, away from the band where the tests put
+/// markers (v 170–310): an exit sign (rectangle 2:1 to 4:1, any angle), a square
+/// sticker of 12–18 px (any angle), a poster strip, a lamp (disc 1.6–4× the
+/// largest marker radius), noise specks (≤ 3×3 px).
+fn paint_distractors(c: &mut Canvas, rng: &mut Rng, max_r: f64) {
+    let col = |rng: &mut Rng| COLOURS[(rng.uniform() * 4.0) as usize % 4];
+    let angle = |rng: &mut Rng| rng.range(0.0, std::f64::consts::PI);
+    let hw = rng.range(8.0, 16.0);
+    let (a, k) = (angle(rng), col(rng));
+    c.rect(560.0, 60.0, hw, hw / rng.range(2.0, 4.0), a, k); // exit sign
+    // 12–18 px squares. Smaller ones at an arbitrary angle differ from the disc of equal
+    // area by ≲ 1 px at the corners and can pass as a marker (a documented limit).
+    let s = rng.range(6.0, 9.0);
+    let (a, k) = (angle(rng), col(rng));
+    c.rect(80.0, 420.0, s, s, a, k); // square sticker
+    let (a, k) = (angle(rng), col(rng));
+    c.rect(400.0, 420.0, 14.0, 5.0, a, k); // poster strip
+    let k = col(rng);
+    c.rect(300.0, 60.0, 9.0, 9.0, std::f64::consts::FRAC_PI_4, k); // diamond
+    let k = col(rng);
+    c.disc(560.0, 400.0, rng.range(1.6, 4.0) * max_r, k); // lamp
+    for _ in 0..30 {
+        let (u, v) = (rng.range(10.0, 630.0), rng.range(10.0, 470.0));
+        if (160.0..320.0).contains(&v) {
+            continue;
+        }
+        let s = rng.range(0.5, 1.2);
+        let k = col(rng);
+        c.rect(u, v, s, s, 0.0, k);
+    }
+}
+
+/// A distractor never becomes a marker: with markers present each is found at its true
+/// centre; with only distractors nothing is reported.
+#[test]
+fn distractors_are_never_chosen() {
+    for format in [PixelFormat::Rgb8, PixelFormat::Yuyv] {
+        distractor_run(format);
+    }
+}
+
+fn distractor_run(format: PixelFormat) {
+    let mut rng = Rng::new(99);
+    let (w, h) = (640usize, 480usize);
+    let classes = classes4(3.0, 12.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), classes, 640, 480).unwrap();
+    for trial in 0..10 {
+        let mut c = Canvas::new(w, h, BG);
+        paint_distractors(&mut c, &mut rng, 12.0);
+        let data_empty = if format == PixelFormat::Yuyv {
+            c.to_yuyv(3.0, &mut rng)
+        } else {
+            c.to_rgb8(3.0, &mut rng)
+        };
+        det.reset();
+        let out = det.process(&view(&data_empty, w, h, format), 0).unwrap();
+        assert!(
+            out.blobs.is_empty(),
+            "{format:?} trial {trial}: distractor taken: {:?}",
+            out.blobs
+        );
+        let mut truth = Vec::new();
+        for (k, &col) in COLOURS.iter().enumerate() {
+            let cu = 150.0 + 110.0 * k as f64 + rng.range(-10.0, 10.0);
+            let cv = 240.0 + rng.range(-60.0, 60.0);
+            let r = rng.range(3.0, 12.0);
+            c.disc(cu, cv, r, col);
+            truth.push((cu, cv));
+        }
+        let data = c.to_rgb8(3.0, &mut rng);
+        det.reset();
+        let out = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        assert_eq!(out.blobs.len(), 4, "trial {trial}: {:?}", out.blobs);
+        for b in &out.blobs {
+            let e = err(truth[b.marker], b.center_px);
+            assert!(
+                e < 0.5,
+                "trial {trial}: marker {} at {:?}, truth {:?}",
+                b.marker,
+                b.center_px,
+                truth[b.marker]
+            );
+        }
+    }
+}
+
+/// Two plausible discs of one colour and no history: the rounder (unoccluded) one wins;
+/// with history the one nearest the previous position wins. Distinct blobs are never
+/// merged: the centre is one of the two, not between them.
+#[test]
+fn ambiguous_candidates_follow_documented_preference() {
+    let mut rng = Rng::new(4);
+    let (w, h) = (200usize, 100usize);
+    let class = class_for(RED, 3.0, 12.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), vec![class], 200, 100).unwrap();
+    let mut c = Canvas::new(w, h, BG);
+    c.disc(50.3, 50.2, 8.0, RED);
+    c.disc(150.6, 49.7, 8.0, RED);
+    c.half_plane(150.6, 49.7, (1.0, 0.0), 2.0, 20.0, BG); // cut 30 %: recovered at best
+    let data = c.to_rgb8(3.0, &mut rng);
+    let out = det
+        .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+        .unwrap();
+    assert_eq!(out.blobs.len(), 1);
+    assert!(
+        err((50.3, 50.2), out.blobs[0].center_px) < 0.3,
+        "{:?}",
+        out.blobs[0]
+    );
+    // History near the right one: a fresh frame with both round, the right one nearer.
+    let mut c = Canvas::new(w, h, BG);
+    c.disc(50.3, 50.2, 8.0, RED);
+    c.disc(150.6, 49.7, 8.0, RED);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), vec![class], 200, 100).unwrap();
+    let mut single = Canvas::new(w, h, BG);
+    single.disc(148.0, 50.0, 8.0, RED);
+    det.process(
+        &view(&single.to_rgb8(3.0, &mut rng), w, h, PixelFormat::Rgb8),
+        0,
+    )
+    .unwrap();
+    let out = det
+        .process(&view(&c.to_rgb8(3.0, &mut rng), w, h, PixelFormat::Rgb8), 1)
+        .unwrap();
+    assert_eq!(out.blobs.len(), 1);
+    assert!(
+        err((150.6, 49.7), out.blobs[0].center_px) < 0.3,
+        "{:?}",
+        out.blobs[0]
+    );
+}
+
+// ------------------------------------------------------------------------------------
+// ROI tracking
+// ------------------------------------------------------------------------------------
+
+fn four_markers(rng: &mut Rng, pos: &[(f64, f64)], r: f64, yuyv: bool) -> Vec<u8> {
+    let mut c = Canvas::new(640, 480, BG);
+    paint_distractors(&mut c, rng, 12.0);
+    for (k, &(u, v)) in pos.iter().enumerate() {
+        c.disc(u, v, r, COLOURS[k]);
+    }
+    if yuyv {
+        c.to_yuyv(3.0, rng)
+    } else {
+        c.to_rgb8(3.0, rng)
+    }
+}
+
+/// ROI search gives exactly the full-frame result on the same frame.
+#[test]
+fn roi_search_matches_full_frame() {
+    for yuyv in [false, true] {
+        let fmt = if yuyv {
+            PixelFormat::Yuyv
+        } else {
+            PixelFormat::Rgb8
+        };
+        let mut rng = Rng::new(8);
+        let classes = classes4(3.0, 12.0);
+        let mut tracked =
+            MarkerDetector::new(DetectorConfig::default(), classes.clone(), 640, 480).unwrap();
+        let mut fresh = MarkerDetector::new(DetectorConfig::default(), classes, 640, 480).unwrap();
+        let p0 = [
+            (150.2, 200.7),
+            (260.5, 300.1),
+            (380.9, 180.4),
+            (470.3, 260.6),
+        ];
+        let f0 = four_markers(&mut rng, &p0, 7.0, yuyv);
+        assert_eq!(
+            tracked
+                .process(&view(&f0, 640, 480, fmt), 0)
+                .unwrap()
+                .blobs
+                .len(),
+            4
+        );
+        assert!(tracked.tracking_all());
+        let p1: Vec<(f64, f64)> = p0.iter().map(|&(u, v)| (u + 6.3, v - 4.8)).collect();
+        let f1 = four_markers(&mut rng, &p1, 7.5, yuyv);
+        let a = tracked.process(&view(&f1, 640, 480, fmt), 1).unwrap();
+        let b = fresh.process(&view(&f1, 640, 480, fmt), 1).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a.blobs.len(), 4);
+        for bl in &a.blobs {
+            assert!(err(p1[bl.marker], bl.center_px) < 0.3);
+        }
+    }
+}
+
+/// A marker that jumps outside its ROI is lost for one frame, then found by the
+/// full-frame search of the next frame at its new place.
+#[test]
+fn lost_marker_is_found_by_next_full_frame_search() {
+    let mut rng = Rng::new(9);
+    let classes = classes4(3.0, 12.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), classes, 640, 480).unwrap();
+    let p0 = [
+        (150.2, 200.7),
+        (260.5, 300.1),
+        (380.9, 180.4),
+        (470.3, 260.6),
+    ];
+    let f0 = four_markers(&mut rng, &p0, 7.0, false);
+    assert_eq!(
+        det.process(&view(&f0, 640, 480, PixelFormat::Rgb8), 0)
+            .unwrap()
+            .blobs
+            .len(),
+        4
+    );
+    let mut p1 = p0;
+    p1[2] = (100.4, 100.6); // far outside marker 2's ROI
+    let f1 = four_markers(&mut rng, &p1, 7.0, false);
+    let a = det
+        .process(&view(&f1, 640, 480, PixelFormat::Rgb8), 1)
+        .unwrap();
+    assert_eq!(
+        a.blobs.iter().map(|b| b.marker).collect::<Vec<_>>(),
+        vec![0, 1, 3]
+    );
+    assert!(!det.tracking_all());
+    let b = det
+        .process(&view(&f1, 640, 480, PixelFormat::Rgb8), 2)
+        .unwrap();
+    assert_eq!(b.blobs.len(), 4);
+    assert!(err(p1[2], b.blobs[2].center_px) < 0.3);
+}
+
+// ------------------------------------------------------------------------------------
+// Robust COG
+// ------------------------------------------------------------------------------------
+
+/// The paper's filter: a disc of hits with a thin spur attached far out. The plain mean
+/// moves towards the spur; the median-window mean stays at the disc centre.
+#[test]
+fn robust_cog_ignores_hits_far_from_the_medians() {
+    use crate::cc::Run;
+    let (cx, cy, r) = (30i32, 30i32, 8i32);
+    let mut runs = Vec::new();
+    for y in cy - r..=cy + r {
+        let half = (((r * r - (y - cy) * (y - cy)) as f64).sqrt()).floor() as i32;
+        let mut x1 = cx + half;
+        if y == cy {
+            x1 = cx + 30; // spur: 22 px to the right of the disc on the centre row
+        }
+        runs.push(Run {
+            y: y as u32,
+            x0: (cx - half) as u32,
+            x1: x1 as u32,
+            class: 0,
+        });
+    }
+    let count: u32 = runs.iter().map(|r| r.len()).sum();
+    let (xmin, xmax) = (
+        runs.iter().map(|r| r.x0).min().unwrap(),
+        runs.iter().map(|r| r.x1).max().unwrap(),
+    );
+    let bbox = (xmin, xmax, (cy - r) as u32, (cy + r) as u32);
+    let plain: f64 = runs
+        .iter()
+        .map(|r| r.len() as f64 * (r.x0 + r.x1) as f64 * 0.5)
+        .sum::<f64>()
+        / count as f64;
+    let half_window = 1.5 * (count as f64 / std::f64::consts::PI).sqrt();
+    let mut hist = Vec::new();
+    let (gx, gy, n) =
+        crate::refine::robust_cog(runs.iter(), bbox, count, half_window, &mut hist).unwrap();
+    // Independent brute force: list every hit, sort for the medians, filter, average.
+    let hits: Vec<(f64, f64)> = runs
+        .iter()
+        .flat_map(|r| (r.x0..=r.x1).map(move |x| (x as f64, r.y as f64)))
+        .collect();
+    let med = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len().div_ceil(2) - 1]
+    };
+    let mx = med(hits.iter().map(|h| h.0).collect());
+    let my = med(hits.iter().map(|h| h.1).collect());
+    let kept: Vec<&(f64, f64)> = hits
+        .iter()
+        .filter(|h| (h.0 - mx).abs() <= half_window && (h.1 - my).abs() <= half_window)
+        .collect();
+    let bx = kept.iter().map(|h| h.0).sum::<f64>() / kept.len() as f64;
+    let by = kept.iter().map(|h| h.1).sum::<f64>() / kept.len() as f64;
+    assert_eq!(n as usize, kept.len());
+    assert!(
+        (gx - bx).abs() < 1e-12 && (gy - by).abs() < 1e-12,
+        "{gx} {gy} vs {bx} {by}"
+    );
+    // And the filter does its job: the spur pulls the plain mean by > 1 px, the robust
+    // one by less than half of that.
+    assert!(
+        plain - cx as f64 > 1.0,
+        "spur must pull the plain mean: {plain}"
+    );
+    assert!(
+        (gx - cx as f64).abs() < 0.5 * (plain - cx as f64),
+        "robust x {gx}, plain {plain}"
+    );
+    assert!((gy - cy as f64).abs() < 1e-9, "robust y {gy}");
+    assert!(n < count);
+}
+
+// ------------------------------------------------------------------------------------
+// Bad input and edge cases
+// ------------------------------------------------------------------------------------
+
+#[test]
+fn no_markers_gives_empty_detections() {
+    let mut rng = Rng::new(1);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 64, 48).unwrap();
+    let data = Canvas::new(64, 48, BG).to_rgb8(4.0, &mut rng);
+    let d = det
+        .process(&view(&data, 64, 48, PixelFormat::Rgb8), 42)
+        .unwrap();
+    assert!(d.blobs.is_empty());
+    assert_eq!(d.t_ns, 42);
+    let mut none = MarkerDetector::new(DetectorConfig::default(), vec![], 64, 48).unwrap();
+    assert!(
+        none.process(&view(&data, 64, 48, PixelFormat::Rgb8), 0)
+            .unwrap()
+            .blobs
+            .is_empty()
+    );
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 64, 48).unwrap();
+    let short = vec![0u8; 64 * 48 * 3 - 1];
+    assert!(matches!(
+        det.process(&view(&short, 64, 48, PixelFormat::Rgb8), 0),
+        Err(VisionError::BufferLength {
+            expected: 9216,
+            got: 9215,
+            ..
+        })
+    ));
+    let yuyv_as_rgb = vec![0u8; 64 * 48 * 2];
+    assert!(matches!(
+        det.process(&view(&yuyv_as_rgb, 64, 48, PixelFormat::Rgb8), 0),
+        Err(VisionError::BufferLength { .. })
+    ));
+    let big = vec![0u8; 65 * 48 * 3];
+    assert!(matches!(
+        det.process(&view(&big, 65, 48, PixelFormat::Rgb8), 0),
+        Err(VisionError::SizeMismatch { got_width: 65, .. })
+    ));
+    let gray = vec![0u8; 64 * 48];
+    assert_eq!(
+        det.process(&view(&gray, 64, 48, PixelFormat::Gray8), 0),
+        Err(VisionError::UnsupportedFormat(PixelFormat::Gray8))
+    );
+    let mut odd =
+        MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 63, 48).unwrap();
+    let d = vec![0u8; 63 * 48 * 2];
+    assert_eq!(
+        odd.process(&view(&d, 63, 48, PixelFormat::Yuyv), 0),
+        Err(VisionError::OddWidth(63))
+    );
+    // Invalid classes and configs.
+    let mut c = class_for(RED, 3.0, 12.0);
+    c.yuv.min[1] = 200;
+    c.yuv.max[1] = 100;
+    assert!(matches!(
+        MarkerDetector::new(DetectorConfig::default(), vec![c], 64, 48),
+        Err(VisionError::InvalidClass { index: 0, .. })
+    ));
+    let mut c = class_for(RED, 3.0, 12.0);
+    c.max_radius_px = f64::NAN;
+    assert!(MarkerDetector::new(DetectorConfig::default(), vec![c], 64, 48).is_err());
+    let cfg = DetectorConfig {
+        min_roundness: 1.5,
+        ..DetectorConfig::default()
+    };
+    assert!(matches!(
+        MarkerDetector::new(cfg, classes4(3.0, 12.0), 64, 48),
+        Err(VisionError::InvalidConfig {
+            field: "min_roundness",
+            ..
+        })
+    ));
+    assert!(MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 0, 48).is_err());
+    assert!(
+        MarkerDetector::new(
+            DetectorConfig::default(),
+            vec![class_for(RED, 3.0, 12.0); 17],
+            64,
+            48
+        )
+        .is_err()
+    );
+}
+
+/// `from_marker`: the image radius of a sphere, `fx·R/√(d² − R²)`, and its errors.
+#[test]
+fn marker_class_from_spec() {
+    let spec = kestrel_types::MarkerSpec {
+        name: "front".into(),
+        position_in_body_m: nalgebra::Vector3::new(0.2, 0.0, 0.0),
+        diameter_m: 0.04,
+        yuv: YuvBox {
+            min: [60, 60, 170],
+            max: [255, 140, 255],
+        },
+        rgb: [255, 40, 40],
+    };
+    let c = MarkerClass::from_marker(&spec, 554.0, 1.0, 5.0).unwrap();
+    // Independent: tan(asin(R/d)) · fx.
+    let expect = |d: f64| 554.0 * (0.02f64 / d).asin().tan();
+    assert!((c.max_radius_px - expect(1.0)).abs() < 1e-9);
+    assert!((c.min_radius_px - expect(5.0)).abs() < 1e-9);
+    assert_eq!(c.yuv, spec.yuv);
+    assert!(MarkerClass::from_marker(&spec, 0.0, 1.0, 5.0).is_err());
+    assert!(MarkerClass::from_marker(&spec, 554.0, 5.0, 1.0).is_err());
+    assert!(MarkerClass::from_marker(&spec, 554.0, 0.01, 5.0).is_err());
+    let mut bad = spec.clone();
+    bad.diameter_m = f64::NAN;
+    assert!(MarkerClass::from_marker(&bad, 554.0, 1.0, 5.0).is_err());
+}
+
+/// Random frames of random bytes (any size of buffer) never panic.
+#[test]
+fn random_garbage_never_panics() {
+    let mut rng = Rng::new(77);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), classes4(1.0, 40.0), 64, 48).unwrap();
+    for i in 0..50 {
+        let fmt = if i % 2 == 0 {
+            PixelFormat::Rgb8
+        } else {
+            PixelFormat::Yuyv
+        };
+        let n = fmt.row_bytes(64) * 48;
+        let data: Vec<u8> = (0..n).map(|_| (rng.next_u64() >> 56) as u8).collect();
+        let d = det.process(&view(&data, 64, 48, fmt), i).unwrap();
+        assert!(d.blobs.len() <= 4);
+        for b in &d.blobs {
+            assert!(b.center_px.x.is_finite() && b.center_px.y.is_finite());
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------
+// Circle fit
+// ------------------------------------------------------------------------------------
+
+/// Analytic: points on a 220° arc of a known circle with ±0.3 px uniform radial jitter
+/// (σ = 0.3/√3), plus a straight chord closing it (the occluder's cut). The fit must
+/// recover the circle to within 4σ of the geometric fit's own uncertainty on the arc
+/// points alone, σ²·(JᵀJ)⁻¹ with rows J = [cos a, sin a, 1].
+#[test]
+fn circle_fit_ignores_the_chord() {
+    use crate::circle::{FitParams, RecoveryScratch, fit_robust};
+    let mut rng = Rng::new(13);
+    let p = FitParams {
+        closing_radius: 1,
+        min_inlier_fraction: 0.5,
+        max_rms_px: 0.75,
+        min_arc_rad: 150f64.to_radians(),
+    };
+    for _ in 0..20 {
+        let (cu, cv, r) = (
+            rng.range(20.0, 40.0),
+            rng.range(20.0, 40.0),
+            rng.range(6.0, 15.0),
+        );
+        let start = rng.range(0.0, std::f64::consts::TAU);
+        let span = 220f64.to_radians();
+        let mut s = RecoveryScratch::default();
+        let n_arc = (span * r) as usize;
+        for i in 0..n_arc {
+            let a = start + span * i as f64 / n_arc as f64;
+            let rr = r + rng.range(-0.3, 0.3);
+            s.pts_mut().push((cu + rr * a.cos(), cv + rr * a.sin()));
+        }
+        let (a0, a1) = (start, start + span);
+        let (p0, p1) = (
+            (cu + r * a0.cos(), cv + r * a0.sin()),
+            (cu + r * a1.cos(), cv + r * a1.sin()),
+        );
+        let n_chord = ((p1.0 - p0.0).hypot(p1.1 - p0.1)) as usize;
+        for i in 1..n_chord {
+            let t = i as f64 / n_chord as f64;
+            s.pts_mut()
+                .push((p0.0 + t * (p1.0 - p0.0), p0.1 + t * (p1.1 - p0.1)));
+        }
+        let fit = fit_robust(&p, &mut s).unwrap();
+        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
+        for i in 0..n_arc {
+            let a = start + span * i as f64 / n_arc as f64;
+            let j = nalgebra::Vector3::new(a.cos(), a.sin(), 1.0);
+            jtj += j * j.transpose();
+        }
+        let cov = jtj.try_inverse().unwrap() * (0.3f64 * 0.3 / 3.0);
+        let sigma_c = (cov[(0, 0)] + cov[(1, 1)]).sqrt();
+        let sigma_r = cov[(2, 2)].sqrt();
+        let e = (fit.cu - cu).hypot(fit.cv - cv);
+        assert!(
+            e < 4.0 * sigma_c,
+            "{fit:?} vs ({cu}, {cv}, {r}): {e} > 4·{sigma_c}"
+        );
+        assert!((fit.r - r).abs() < 4.0 * sigma_r);
+    }
+}
+
+/// A straight line of edge points is no circle.
+#[test]
+fn circle_fit_rejects_a_rectangle_outline() {
+    use crate::circle::{FitParams, RecoveryScratch, fit_robust};
+    let p = FitParams {
+        closing_radius: 1,
+        min_inlier_fraction: 0.5,
+        max_rms_px: 0.75,
+        min_arc_rad: 150f64.to_radians(),
+    };
+    let mut s = RecoveryScratch::default();
+    for i in 0..30 {
+        for (x, y) in [(i as f64, 0.0), (i as f64, 14.0)] {
+            s.pts_mut().push((x, y));
+        }
+    }
+    for j in 1..14 {
+        for (x, y) in [(0.0, j as f64), (29.0, j as f64)] {
+            s.pts_mut().push((x, y));
+        }
+    }
+    assert!(fit_robust(&p, &mut s).is_none());
+}
+
+#[test]
+fn fast_ceil_floor_match_std() {
+    let mut rng = Rng::new(2);
+    for _ in 0..10_000 {
+        let x = rng.range(-1e6, 1e6);
+        assert_eq!(crate::refine::fceil(x), x.ceil());
+        assert_eq!(crate::refine::ffloor(x), x.floor());
+    }
+    for x in [-2.0, -1.5, -0.5, -0.0, 0.0, 0.5, 1.0, 3.0] {
+        assert_eq!(crate::refine::fceil(x), x.ceil());
+        assert_eq!(crate::refine::ffloor(x), x.floor());
+    }
+}
+
+/// A sequence: four markers moving 10 px a frame (less than the ROI margin) stay tracked
+/// in ROI mode every frame, at their true centres; `reset` forgets the ROIs.
+#[test]
+fn markers_moving_within_the_roi_stay_tracked() {
+    let mut rng = Rng::new(17);
+    let classes = classes4(3.0, 12.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), classes, 640, 480).unwrap();
+    let p0 = [
+        (150.2, 200.7),
+        (260.5, 300.1),
+        (380.9, 180.4),
+        (470.3, 260.6),
+    ];
+    for f in 0..8 {
+        let t = f as f64;
+        let p: Vec<(f64, f64)> = p0
+            .iter()
+            .map(|&(u, v)| (u + 8.0 * t, v + 6.0 * (0.7 * t).sin()))
+            .collect();
+        let frame = four_markers(&mut rng, &p, 6.0 + 0.3 * t, false);
+        let was_tracking = det.tracking_all();
+        assert_eq!(was_tracking, f > 0, "frame {f}");
+        let d = det
+            .process(&view(&frame, 640, 480, PixelFormat::Rgb8), f)
+            .unwrap();
+        assert_eq!(d.blobs.len(), 4, "frame {f}");
+        for b in &d.blobs {
+            assert!(err(p[b.marker], b.center_px) < 0.3, "frame {f}: {b:?}");
+        }
+    }
+    det.reset();
+    assert!(!det.tracking_all());
+}
+
+mod props {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use crate::classify::ColourLut;
+    use kestrel_types::YuvBox;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngSeed};
+
+    fn any_box() -> impl Strategy<Value = YuvBox> {
+        (any::<[u8; 3]>(), any::<[u8; 3]>()).prop_map(|(a, b)| YuvBox {
+            min: [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])],
+            max: [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])],
+        })
+    }
+
+    proptest! {
+        #![proptest_config(Config { cases: 512, rng_seed: RngSeed::Fixed(0x6b65), ..Config::default() })]
+        /// The per-channel lookup tables (the YUYV path) admit exactly what
+        /// `YuvBox::contains` admits, for every class bit at once.
+        #[test]
+        fn lut_equals_box_contains(boxes in proptest::collection::vec(any_box(), 1..16), y: u8, u: u8, v: u8) {
+            let lut = ColourLut::new(&boxes);
+            let m = lut.y[y as usize] & lut.u[u as usize] & lut.v[v as usize];
+            for (k, b) in boxes.iter().enumerate() {
+                prop_assert_eq!((m >> k) & 1 == 1, b.contains(y, u, v));
+            }
+        }
+    }
+}
