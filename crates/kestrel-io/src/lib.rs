@@ -88,3 +88,6 @@ pub fn write_atomic(path: &Path, text: &[u8]) -> Result<(), IoError> {
     std::fs::write(&tmp, text).map_err(fs_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(fs_err(path))
 }
+
+#[cfg(test)]
+mod tests;

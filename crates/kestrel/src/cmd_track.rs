@@ -20,7 +20,7 @@ pub struct Args {
     /// The body file (markers).
     #[arg(long)]
     pub body: PathBuf,
-    /// The frame folder: DIR/<camera>/<index:06>.png [+ timestamps.csv].
+    /// The frame folder: `DIR/<camera>/<index:06>.png` (+ optional `timestamps.csv`).
     #[arg(long)]
     pub frames: PathBuf,
     /// Where to write one JSON line per frame.

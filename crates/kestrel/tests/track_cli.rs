@@ -12,7 +12,10 @@ fn root() -> PathBuf {
 }
 
 fn kestrel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_kestrel")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -46,7 +49,11 @@ fn render(dir: &Path, n: usize) -> PathBuf {
         "--seed",
         "3",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     frames
 }
 
@@ -86,7 +93,12 @@ fn render_then_track_recovers_the_rendered_poses() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(summary["frames"], 12);
-    for key in ["valid_poses", "markers_found", "stage_ms", "invalid_reasons"] {
+    for key in [
+        "valid_poses",
+        "markers_found",
+        "stage_ms",
+        "invalid_reasons",
+    ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
     }
     let poses = lines(&out);
@@ -101,7 +113,11 @@ fn render_then_track_recovers_the_rendered_poses() {
                 let d = p["position_m"][k].as_f64().unwrap() - t["position_m"][k].as_f64().unwrap();
                 // Sub-millimetre tracking (issue 2); 5 mm leaves room for a marker
                 // half-hidden by a boom in an odd frame.
-                assert!(d.abs() < 5e-3, "frame {}: axis {k} off by {d} m", p["frame"]);
+                assert!(
+                    d.abs() < 5e-3,
+                    "frame {}: axis {k} off by {d} m",
+                    p["frame"]
+                );
             }
             assert!(p["yaw_pitch_roll_deg"].is_array());
             assert!(p["residual_m"].as_f64().unwrap() < 0.01);
@@ -139,11 +155,19 @@ fn corrupt_truncated_and_wrongly_sized_frames_are_invalid_with_a_reason() {
     assert_eq!(p.len(), 6, "every frame still has a line");
     let reason = |i: usize| p[i]["reason"].as_str().unwrap_or("").to_string();
     assert_eq!(p[1]["valid"], false);
-    assert!(reason(1).contains("left/000001.png") && reason(1).contains("not a readable PNG"), "{}", reason(1));
+    assert!(
+        reason(1).contains("left/000001.png") && reason(1).contains("not a readable PNG"),
+        "{}",
+        reason(1)
+    );
     assert_eq!(p[2]["valid"], false);
     assert!(reason(2).contains("right/000002.png"), "{}", reason(2));
     assert_eq!(p[3]["valid"], false);
-    assert!(reason(3).contains("320x240") && reason(3).contains("640x480"), "{}", reason(3));
+    assert!(
+        reason(3).contains("320x240") && reason(3).contains("640x480"),
+        "{}",
+        reason(3)
+    );
     // The frames around them are still tracked.
     assert_eq!(p[0]["valid"], true, "{}", reason(0));
     assert_eq!(p[4]["valid"], true, "{}", reason(4));
@@ -158,17 +182,27 @@ fn folder_problems_are_clear_errors() {
     let o = track(&frames, &dir.join("p.jsonl"), &[]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("unequal frame counts") && e.contains("left has 3") && e.contains("right has 2"), "{e}");
+    assert!(
+        e.contains("unequal frame counts") && e.contains("left has 3") && e.contains("right has 2"),
+        "{e}"
+    );
     // A missing camera folder.
     std::fs::remove_dir_all(frames.join("right")).unwrap();
     let o = track(&frames, &dir.join("p.jsonl"), &[]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("right") && e.contains("missing folder for camera"), "{e}");
+    assert!(
+        e.contains("right") && e.contains("missing folder for camera"),
+        "{e}"
+    );
     // A bad rig file names the file and the field.
     let rig = dir.join("rig.toml");
     let text = std::fs::read_to_string(root().join("configs/paper_rig.toml")).unwrap();
-    std::fs::write(&rig, text.replacen("fx = 554.2562584220408", "fx = -1.0", 1)).unwrap();
+    std::fs::write(
+        &rig,
+        text.replacen("fx = 554.2562584220408", "fx = -1.0", 1),
+    )
+    .unwrap();
     let o = kestrel(&[
         "track",
         "--rig",
@@ -182,7 +216,10 @@ fn folder_problems_are_clear_errors() {
     ]);
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("rig.toml") && e.contains("fx") && e.contains("positive focal length"), "{e}");
+    assert!(
+        e.contains("rig.toml") && e.contains("fx") && e.contains("positive focal length"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -214,6 +251,9 @@ fn too_few_markers_is_invalid_with_the_reason() {
     assert!(o.status.success());
     for p in lines(&out) {
         assert_eq!(p["valid"], false);
-        assert!(p["reason"].as_str().unwrap().contains("a pose needs 3"), "{p}");
+        assert!(
+            p["reason"].as_str().unwrap().contains("a pose needs 3"),
+            "{p}"
+        );
     }
 }
