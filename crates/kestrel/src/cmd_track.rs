@@ -33,6 +33,10 @@ pub struct Args {
     /// the rig's stored origin, else the first valid pose).
     #[arg(long, value_enum, default_value_t = Reference::Camera)]
     pub frame_of_reference: Reference,
+    /// Largest reprojection residual a correct marker correspondence may have, pixels
+    /// (raise it for a rig whose calibration is rough).
+    #[arg(long, default_value_t = kestrel_geometry::TriangulationConfig::default().max_residual_px)]
+    pub max_residual_px: f64,
     /// Print the summary as one JSON document on stdout.
     #[arg(long)]
     pub json: bool,
@@ -52,7 +56,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rig = kestrel_io::read_rig(&args.rig)?;
     let body = kestrel_io::read_body(&args.body)?;
     let folder = FrameFolder::open(&args.frames, &rig, args.fps)?;
-    let mut tracker = Tracker::new(&rig, &body, TrackerConfig::default())
+    anyhow::ensure!(
+        args.max_residual_px.is_finite() && args.max_residual_px > 0.0,
+        "--max-residual-px {}: expected a positive number of pixels",
+        args.max_residual_px
+    );
+    let mut config = TrackerConfig::default();
+    config.triangulation.max_residual_px = args.max_residual_px;
+    let mut tracker = Tracker::new(&rig, &body, config)
         .with_context(|| format!("{}: cannot track with this rig", args.rig.display()))?;
     let mode = match args.frame_of_reference {
         Reference::Camera => FrameOfReference::Camera,
