@@ -17,8 +17,16 @@
 //!    diamond or rotated square), or when it is neither round nor recoverable as an
 //!    occluded circle.
 //! 4. **Centre** — round blobs: the paper's robust centre of gravity (hits near the
-//!    medians of x and y), refined to sub-pixel by a luma-weighted soft centroid
-//!    seeded by it (weights ∝ coverage, so the anti-aliased rim counts by its share).
+//!    medians of x and y), refined to sub-pixel by a coverage-weighted soft centroid
+//!    seeded by it: each pixel's colour is projected onto the line from the local
+//!    background (ring median) to the marker's plateau (core median), which gives its
+//!    coverage, so the anti-aliased rim counts by its share; pixels far off that line (a
+//!    neighbouring marker of another colour, a vehicle part) weigh nothing. RGB uses all
+//!    three channels (a blue marker is ≈ 15 DN above grey in luma but ≈ 200 DN in blue);
+//!    YUYV uses luma (its chroma is shared by pixel pairs). Then the **limb check**: a
+//!    circle fitted to the coverage-½ outline along rays from the soft centre; when
+//!    rays end inside it (a boom or motor hides a slice of the limb, too little to make
+//!    the blob non-round) the fitted centre is used and the blob flagged `recovered`.
 //!    Non-round blobs: occlusion recovery — 3×3 closing of the blob's mask, edge pixels
 //!    moved to the sub-pixel luma crossing, deterministic RANSAC + Kåsa + Gauss–Newton
 //!    circle fit that drops edge points inside the circle and on the occluder's straight
@@ -31,8 +39,9 @@
 //!    is lost, the next frame is a full-frame search.
 //!
 //! [`Blob2::roundness`] is `n / (4π λ₁)` (λ₁ the larger second moment of the hits, +1/12)
-//! for COG blobs and the visible fraction `n / (π r²)` of the fitted circle for
-//! recovered ones; both are 1 for a whole disc.
+//! for COG blobs, the visible fraction `n / (π r²)` of the fitted circle for
+//! recovered ones and, for blobs the limb check flagged, at most the share of limb rays
+//! that reach the circle; all are 1 for a whole disc.
 //!
 //! Limits: a same-coloured disc of plausible size is indistinguishable from the marker
 //! in one image (with history the nearer one wins); a square sticker under ≈ 12 px at an
@@ -152,8 +161,8 @@ pub struct DetectorConfig {
     pub roundness_slack_px: f64,
     /// Largest fill ratio `count / (w·h)` of the bounding box. Default 0.95: a disc fills
     /// π/4 ≈ 0.785, a disc cut by a straight edge at most ≈ 0.85, a digitised disc with
-    /// a ≥ 5 px box at most 0.92 (a 7×7 box less its four corners); an axis-aligned
-    /// rectangle (exit sign, poster, square sticker) fills 1.
+    /// a ≥ 8 px box (see [`DetectorConfig::fill_check_min_px`]) at most ≈ 0.92; an
+    /// axis-aligned rectangle (exit sign, poster, square sticker) fills 1.
     pub max_fill: f64,
     /// Allowance of the disc fill test, px: a blob goes the COG path only if its fill
     /// ratio is at most `π/4 + 0.02 + disc_fill_slack_px / r`; fuller blobs (a rounded
@@ -166,7 +175,15 @@ pub struct DetectorConfig {
     /// box fill ≥ 0.6; a square rotated 45° fills 0.5 and must pass the circle fit.
     pub min_fill: f64,
     /// The fill tests apply only when both bounding-box sides have at least this many
-    /// pixels. Default 5: smaller digitised discs are nearly square.
+    /// pixels. Default 8: a hit is any pixel whose colour the box admits, which for the
+    /// usual wide boxes means coverage ≳ 10–35 %, not ½. The corner pixels of a 5×5 or
+    /// 6×6 box lie only ≈ 2.8–3.2 px from the centre of a disc that spans it
+    /// (r ≈ 2.5–3.2), so they are covered by up to ≈ ½ and are hits: a small disc fills
+    /// its box like a square (a 5×5 box of 24 or 25 hits, fill 0.96–1). At 7×7 the
+    /// corner pixels' nearest points are 3.5 px from the centre of a disc of r ≤ 4, still
+    /// a few % covered, enough for a loose box. From 8×8 on (corner at ≥ 4.2 px, r ≤ 4.5)
+    /// they stay out. Below 8 px an axis-aligned square sticker is therefore not told
+    /// from a disc (a documented limit, like small squares at any angle).
     pub fill_check_min_px: u32,
     /// Half-window of the robust COG around the medians, as a multiple of the blob's
     /// area radius `√(n/π)`. Default 1.5: every hit of a full or partly occluded disc
@@ -210,6 +227,20 @@ pub struct DetectorConfig {
     /// area hidden by a straight edge, ≈ 64 % of the outline is still arc; a 50 % cut
     /// leaves π/(π+2) = 61 %. A rectangle's corners give far less.
     pub min_inlier_fraction: f64,
+    /// Run the limb check (see [`DetectorConfig::min_occluder_edge_pts`]) on blobs that
+    /// take the soft-centroid path. Default true. Off, a thin slice of the limb hidden by
+    /// a boom or a motor moves the centre by up to ≈ ½ px (the vehicle test's partly
+    /// hidden markers: median 0.15 px instead of 0.08 px) and costs ≈ ⅓ less time per
+    /// tracked marker.
+    pub limb_check: bool,
+    /// Limb rays ending inside the limb check's fitted circle (by more than
+    /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
+    /// ray ends beyond the cut with probability ≈ 0.13 % (3σ, one-sided), so among ≤ 32
+    /// rays P(≥ 2) ≈ C(32, 2)·0.0013² < 0.1 % (measured: none of 601 whole markers in
+    /// the accuracy tests, 1 with a threshold of 1); a boom ½ r wide covers ≥ 2 rays at
+    /// the ray spacing 2π r / 32 ≈ 0.2 r (r ≥ 3.8 px), 1–2 of the 16 rays of smaller
+    /// blobs.
+    pub min_occluder_edge_pts: u32,
     /// Smallest arc the fitted edge pixels must span, degrees. Default 150: a 40 % cut
     /// leaves ≈ 200°.
     pub min_arc_deg: f64,
@@ -228,7 +259,7 @@ impl Default for DetectorConfig {
             max_fill: 0.95,
             min_fill: 0.55,
             disc_fill_slack_px: 0.6,
-            fill_check_min_px: 5,
+            fill_check_min_px: 8,
             robust_cog_factor: 1.5,
             soft_pad_px: 2.5,
             outside_margin_px: 0.5,
@@ -241,6 +272,8 @@ impl Default for DetectorConfig {
             max_fit_rms_px: 0.75,
             min_inlier_fraction: 0.5,
             min_arc_deg: 150.0,
+            min_occluder_edge_pts: 2,
+            limb_check: true,
         }
     }
 }
@@ -510,9 +543,8 @@ impl MarkerDetector {
             .map(|c| c.max_radius_px * (1.0 + config.radius_tolerance) + config.radius_slack_px)
             .fold(0.0, f64::max);
         let win = (2.0 * (max_r + config.soft_pad_px + 4.0)).ceil() as usize;
-        let mut soft = SoftScratch::default();
-        soft.ring.reserve(8 * win);
-        soft.core.reserve(win * win);
+        let mut soft = SoftScratch::new();
+        soft.reserve(win);
         Ok(MarkerDetector {
             config,
             classes,
@@ -710,6 +742,48 @@ impl MarkerDetector {
         }
     }
 
+    /// Round blobs can still miss a slice of their limb (a motor above the ball, a boom
+    /// in front of it): few pixels, so the moments stay round, but the centroid moves by
+    /// ≈ the hidden area × its lever. The limb fit (`refine::limb_fit`) finds the
+    /// missing arc from edge points: an occluder only removes coverage, so at least
+    /// [`DetectorConfig::min_occluder_edge_pts`] limb rays ending inside the fitted
+    /// circle mean part of the limb is hidden; the fitted centre is then used and the
+    /// blob flagged `recovered` with roundness the visible share of the circle. `None`:
+    /// keep the whole-disc centre.
+    fn limb_check(
+        &mut self,
+        src: &Src<'_>,
+        soft: &refine::Soft,
+        whole: &Blob2,
+        (r_lo, r_hi): (f64, f64),
+    ) -> Option<Blob2> {
+        let cfg = self.config;
+        let fit = refine::limb_fit(src, soft, &mut self.soft)?;
+        if (fit.inside as u32) < cfg.min_occluder_edge_pts {
+            return None;
+        }
+        if fit.r < r_lo || fit.r > r_hi {
+            return None;
+        }
+        // The fit may move the centre by at most the hidden part's lever (half the
+        // radius); farther means the rays caught something else.
+        let shift = (fit.cu - whole.center_px.x).hypot(fit.cv - whole.center_px.y);
+        if shift > 0.5 * fit.r {
+            return None;
+        }
+        let visible = 1.0 - fit.inside as f64 / fit.rays as f64;
+        if visible < cfg.min_visible_fraction {
+            return None;
+        }
+        Some(Blob2 {
+            center_px: Point2::new(fit.cu, fit.cv),
+            radius_px: fit.r,
+            roundness: visible.min(whole.roundness),
+            recovered: true,
+            ..whole.clone()
+        })
+    }
+
     /// Evaluates one component and keeps it if it beats the class's best candidate.
     fn consider(&mut self, src: &Src<'_>, ci: usize, comp: &Component) {
         let k = comp.class as usize;
@@ -819,30 +893,42 @@ impl MarkerDetector {
                 };
                 let soft =
                     refine::soft_centroid(src, (gu, gv), r_bb, cfg.soft_pad_px, &mut self.soft);
-                let (u, v, radius) = match soft {
+                let (u, v, radius, soft) = match soft {
                     Some(s) if (s.u - gu).abs() <= 1.0 && (s.v - gv).abs() <= 1.0 => {
-                        (s.u, s.v, s.radius)
+                        (s.u, s.v, s.radius, Some(s))
                     }
                     // The soft centroid strayed (a bright neighbour in the window): keep
                     // the robust COG.
-                    _ => (gu, gv, area_r),
+                    _ => (gu, gv, area_r, None),
                 };
-                // The same shape check as for recovered circles, against the disc of the
-                // blob's own area: a diamond or an octagonal sticker is round by moments
-                // but sticks out of that disc at its corners.
-                let outside =
-                    hits_outside(&self.labeller, ci32, u, v, area_r + cfg.outside_margin_px);
-                if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
-                    return;
-                }
-                Blob2 {
+                let whole = Blob2 {
                     marker: k,
                     center_px: Point2::new(u, v),
                     radius_px: radius,
                     pixel_count: comp.count,
                     roundness,
                     recovered: false,
+                };
+                let limb = match soft {
+                    Some(soft) if cfg.occlusion_recovery && r_bb >= cfg.min_recovery_radius_px => {
+                        self.limb_check(src, &soft, &whole, (r_lo, r_hi))
+                    }
+                    _ => None,
+                };
+                // The same shape check as for recovered circles: against the fitted
+                // circle when part of the limb is hidden, else against the disc of the
+                // blob's own area (a diamond or an octagonal sticker is round by moments
+                // but sticks out of that disc at its corners).
+                let (ou, ov, or) = match &limb {
+                    Some(b) => (b.center_px.x, b.center_px.y, b.radius_px),
+                    None => (u, v, area_r),
+                };
+                let outside =
+                    hits_outside(&self.labeller, ci32, ou, ov, or + cfg.outside_margin_px);
+                if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+                    return;
                 }
+                limb.unwrap_or(whole)
             }
         };
         let score = match self.tracks[k] {

@@ -184,11 +184,12 @@ fn centre_error_on_shaded_glowing_spheres() {
     }
 }
 
-/// The same scene as RGB8 and as YUYV. The soft centroid reads only luma, which YUYV
-/// keeps at full resolution, so the two differ only by their independent noise and by
-/// the quantisation of Y (RGB: Y of rounded R, G, B; YUYV: rounded Y): per format
-/// ≲ 0.05 px typical (see the accuracy tests) → the difference ≲ √2·0.05 ≈ 0.07 px;
-/// bound 0.2 px on every marker (≈ 3σ of the difference).
+/// The same scene as RGB8 and as YUYV. The soft centroid weighs RGB pixels by their
+/// colour coverage and YUYV pixels by luma (kept at full resolution); both are unbiased
+/// estimates of the disc's centre, so the two differ only by their independent noise
+/// and quantisation: per format ≲ 0.05 px typical (see the accuracy tests) → the
+/// difference ≲ √2·0.05 ≈ 0.07 px; bound 0.2 px on every marker (≈ 3σ of the
+/// difference).
 #[test]
 fn yuyv_and_rgb_give_the_same_centres() {
     let mut rng = Rng::new(5);
@@ -938,4 +939,189 @@ mod props {
             }
         }
     }
+}
+
+// ------------------------------------------------------------------------------------
+// Small markers next to markers of other colours
+// ------------------------------------------------------------------------------------
+
+/// The simulator's default body (`kestrel_sim::default_body`): rendered colours and the
+/// deliberately loose YUV boxes (they admit pixels from ≈ 10–35 % coverage on a grey
+/// background), copied here so this crate stays independent of the simulator.
+const SIM_GREY: [f64; 3] = [50.0, 50.0, 50.0];
+const SIM_MARKERS: [([f64; 3], [u8; 3], [u8; 3]); 4] = [
+    ([255.0, 40.0, 40.0], [30, 40, 175], [255, 125, 255]), // front, red
+    ([40.0, 255.0, 40.0], [30, 0, 0], [255, 110, 100]),    // right, green
+    ([40.0, 40.0, 255.0], [20, 165, 60], [255, 255, 160]), // back, blue
+    ([255.0, 220.0, 40.0], [60, 0, 135], [255, 100, 170]), // left, yellow
+];
+
+fn sim_classes() -> Vec<MarkerClass> {
+    SIM_MARKERS
+        .iter()
+        .map(|&(_, min, max)| MarkerClass {
+            yuv: YuvBox { min, max },
+            min_radius_px: 2.3,
+            max_radius_px: 30.0,
+        })
+        .collect()
+}
+
+/// Regression (track_accuracy frame 22): a vehicle 4 m away, nearly edge-on, shows
+/// discs of r ≈ 2.7–2.9 px, 6–7 px from discs of other colours. With a loose colour box
+/// the corner pixels of a small disc's 5×5 bounding box are hits, so the blob filled its
+/// box (24/25) and the rectangle test threw the marker away; the luma-weighted soft
+/// centroid was pulled by the brighter neighbour inside its window (the red disc's
+/// centre came back as the integer robust COG). Every disc must be found, the centres
+/// as precise as for isolated discs: noise σ = 2 DN over a ≈ 6 px window of
+/// ≈ 200 DN plateau gives ≈ 0.02 px per disc, the pixel-centre coverage approximation
+/// a few 0.01 px → median ≤ 0.1 px (the figure) and every disc ≤ 0.3 px
+/// (a neighbour's rim pixels below the foreign-colour cut, ≤ 25 % covered, move a
+/// centre by ≲ 0.1 px; 3× margin).
+#[test]
+fn small_discs_next_to_other_colours_are_found() {
+    let (w, h) = (96usize, 64usize);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), sim_classes(), 96, 64).unwrap();
+    let mut rng = Rng::new(22);
+    let mut errs = Vec::new();
+    for trial in 0..60 {
+        // Trial 0: the geometry of frame 22, camera 0, shifted into the canvas.
+        let discs: Vec<(usize, f64, f64, f64)> = if trial == 0 {
+            vec![
+                (0, 237.079 - 200.0, 264.045 - 230.0, 2.734),
+                (1, 269.265 - 200.0, 260.267 - 230.0, 2.685),
+                (2, 274.004 - 200.0, 254.959 - 230.0, 2.841),
+                (3, 239.972 - 200.0, 258.880 - 230.0, 2.895),
+            ]
+        } else {
+            // Two pairs of different colours, 5.8–7 px apart in a random direction.
+            let mut v = Vec::new();
+            let perm = [[0, 3, 1, 2], [2, 1, 3, 0], [1, 0, 2, 3], [3, 2, 0, 1]][trial % 4];
+            for (pair, cx) in [(0usize, 28.0), (1, 68.0)] {
+                let (ka, kb) = (perm[2 * pair], perm[2 * pair + 1]);
+                let (ra, rb) = (rng.range(2.6, 3.0), rng.range(2.6, 3.0));
+                let (cu, cv) = (cx + rng.range(-1.0, 1.0), 32.0 + rng.range(-1.0, 1.0));
+                let ang = rng.range(0.0, std::f64::consts::TAU);
+                let d = rng.range(5.8, 7.0);
+                v.push((ka, cu, cv, ra));
+                v.push((kb, cu + d * ang.cos(), cv + d * ang.sin(), rb));
+            }
+            v
+        };
+        let mut c = Canvas::new(w, h, SIM_GREY);
+        for &(k, cu, cv, r) in &discs {
+            c.disc(cu, cv, r, SIM_MARKERS[k].0);
+        }
+        let data = c.to_rgb8(2.0, &mut rng);
+        det.reset();
+        let out = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        for &(k, cu, cv, r) in &discs {
+            let b = out.blobs.iter().find(|b| b.marker == k).unwrap_or_else(|| {
+                panic!(
+                    "trial {trial}: marker {k} (r {r:.2}) at ({cu:.2}, {cv:.2}) missed; found {:?}",
+                    out.blobs
+                )
+            });
+            let e = err((cu, cv), b.center_px);
+            assert!(e <= 0.3, "trial {trial}: marker {k} off by {e} px: {b:?}");
+            errs.push(e);
+        }
+    }
+    let me = median(&mut errs);
+    eprintln!(
+        "small discs next to other colours: median {me:.4} px over {}",
+        errs.len()
+    );
+    assert!(me <= 0.1, "median {me}");
+}
+
+/// Limb check: a slice of the limb hidden by a dark vehicle part — the top cut off by a
+/// motor (a chord hiding 4–10 % of the disc) or a boom running from the centre out over
+/// the rim (a strip ½ r wide) — leaves the blob round by moments, so it takes the COG
+/// path, but its coverage centroid moves by the hidden area × its lever. The limb rays
+/// end inside the circle there, so the blob must be flagged `recovered` and centred by
+/// the circle fit: 32 (r ≥ 4) or 16 edge points of σ ≈ 0.1 px give the centre to
+/// ≈ 0.1·√(2/24) ≈ 0.03 px → median ≤ 0.1 px (the figure), every case
+/// ≤ 0.35 px, and better than the visible pixels' own coverage centroid wherever that
+/// is off by > 0.2 px (checked per case, so the test can tell the two apart). Whole
+/// discs never take this path (`accuracy_run` asserts `!recovered` over 300 discs).
+#[test]
+fn thin_occluder_on_the_limb_is_recovered() {
+    let (w, h) = (64usize, 64usize);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), sim_classes(), 64, 64).unwrap();
+    let mut rng = Rng::new(41);
+    let dark = [45.0, 45.0, 48.0];
+    let (mut errs, mut shifts) = (Vec::new(), Vec::new());
+    let mut flagged = 0;
+    for trial in 0..80 {
+        let k = trial % 4;
+        let r = rng.range(3.5, 8.0);
+        let (cu, cv) = (rng.range(30.0, 34.0), rng.range(30.0, 34.0));
+        let ang = rng.range(0.0, std::f64::consts::TAU);
+        let mut c = Canvas::new(w, h, SIM_GREY);
+        c.disc(cu, cv, r, SIM_MARKERS[k].0);
+        let (ca, sa) = (ang.cos(), ang.sin());
+        if trial % 2 == 0 {
+            // Motor: everything beyond a chord at depth 0.8–0.9 r.
+            let d = rng.range(0.8, 0.9) * r;
+            let (mu, mv) = (cu + (d + r) * ca, cv + (d + r) * sa);
+            c.rect(mu, mv, r, 2.0 * r, ang, dark);
+        } else {
+            // Boom: a strip ½ r wide from the centre out past the rim.
+            let (bu, bv) = (cu + r * ca, cv + r * sa);
+            c.rect(bu, bv, r, 0.25 * r, ang, dark);
+        }
+        // Coverage centroid of what is left of the marker (independent of the detector).
+        let mk = SIM_MARKERS[k].0;
+        let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+        for (i, p) in c.px.iter().enumerate() {
+            let num: f64 = (0..3)
+                .map(|j| (p[j] - SIM_GREY[j]) * (mk[j] - SIM_GREY[j]))
+                .sum();
+            let den: f64 = (0..3).map(|j| (mk[j] - SIM_GREY[j]).powi(2)).sum();
+            let cov = (num / den).clamp(0.0, 1.0);
+            sw += cov;
+            su += cov * (i % w) as f64;
+            sv += cov * (i / w) as f64;
+        }
+        let shift = err((cu, cv), Point2::new(su / sw, sv / sw));
+        let data = c.to_rgb8(2.0, &mut rng);
+        det.reset();
+        let out = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        let b = out
+            .blobs
+            .iter()
+            .find(|b| b.marker == k)
+            .unwrap_or_else(|| panic!("trial {trial}: marker {k} r {r:.2} missed"));
+        let e = err((cu, cv), b.center_px);
+        assert!(
+            e <= 0.35,
+            "trial {trial}: r {r:.2}: off by {e:.3} px (visible centroid {shift:.3})"
+        );
+        // A slice that moves the centroid by > 0.2 px has a sagitta of ≳ 0.6 px on ≥ 3
+        // rays, well beyond the 0.3-px cut: it must be seen. Shallower ones may pass as
+        // whole (their centroid is then within 0.2 px anyway).
+        if shift > 0.2 {
+            assert!(
+                b.recovered,
+                "trial {trial}: r {r:.2} shift {shift:.3}: not flagged: {b:?}"
+            );
+            assert!(
+                e < shift,
+                "trial {trial}: fit {e:.3} px no better than the centroid {shift:.3}"
+            );
+        }
+        flagged += usize::from(b.recovered);
+        errs.push(e);
+        shifts.push(shift);
+    }
+    let (me, ms) = (median(&mut errs), median(&mut shifts));
+    eprintln!(
+        "thin occluders: median {me:.4} px, visible centroid median {ms:.4} px, {flagged} of 80 flagged"
+    );
+    assert!(me <= 0.1, "median {me}");
 }
