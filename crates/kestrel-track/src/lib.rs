@@ -137,12 +137,61 @@ pub struct TrackOutput {
     pub t_ns: TimeNs,
     /// Per camera: the detections, or why the camera's image could not be used.
     pub detections: Vec<Result<Detections, String>>,
-    /// Triangulated markers.
+    /// Triangulated markers (those the pose used, when there is a pose).
     pub markers: Vec<Marker3>,
-    /// Markers seen in some camera but not triangulated.
+    /// Per entry of `markers`: the `(camera, blob)` pairs it was triangulated from.
+    pub used_blobs: Vec<Vec<(usize, Blob2)>>,
+    /// Markers seen in some camera but not triangulated or not used, and why.
     pub rejected: Vec<MarkerRejection>,
     /// The pose in the reference frame (camera 0), or why there is none.
     pub pose: Result<BodyPose, InvalidPose>,
+}
+
+/// Most alternate 3-D hypotheses kept per marker.
+pub const MAX_HYPOTHESES: usize = 4;
+
+/// What stage 2 produced for one rig frame.
+#[derive(Debug, Clone, Default)]
+pub struct Triangulation {
+    /// One triangulated point per marker found.
+    pub markers: Vec<Marker3>,
+    /// Per entry of `markers`: the `(camera, blob)` pairs it came from.
+    pub blobs: Vec<Vec<(usize, Blob2)>>,
+    /// Other consistent hypotheses (from runner-up blobs), with their blobs.
+    pub alternates: Vec<(Marker3, Vec<(usize, Blob2)>)>,
+    /// Markers seen but not triangulated or not used, and why.
+    pub rejected: Vec<MarkerRejection>,
+    /// Markers whose blobs proved inconsistent (their ROIs are dropped).
+    pub inconsistent: Vec<usize>,
+}
+
+impl Triangulation {
+    /// The pixels each camera contributed to the triangulated `marker`, if it was.
+    pub fn pixels(&self, marker: usize) -> Option<&[(usize, Blob2)]> {
+        self.markers
+            .iter()
+            .position(|m| m.marker == marker)
+            .map(|k| self.blobs[k].as_slice())
+    }
+}
+
+/// One consistent triangulation of a marker from particular blobs.
+struct Hypothesis {
+    marker: Marker3,
+    blobs: Vec<(usize, Blob2)>,
+}
+
+impl Hypothesis {
+    /// Names of the cameras whose blob differs from the chosen one.
+    fn cameras_differing_from(&self, primary: &[(usize, Blob2)], names: &[String]) -> String {
+        let v: Vec<&str> = self
+            .blobs
+            .iter()
+            .filter(|(cam, b)| !primary.iter().any(|(c, p)| c == cam && p == b))
+            .map(|(cam, _)| names[*cam].as_str())
+            .collect();
+        v.join(", ")
+    }
 }
 
 /// The whole-rig tracker. Build once with [`Tracker::new`], then call
@@ -263,79 +312,188 @@ impl Tracker {
 
     /// Stage 2: triangulates each marker seen by ≥ 2 cameras (correspondence by marker
     /// colour, checked by the reprojection residual).
-    pub fn triangulate(
-        &self,
-        detections: &[Result<Detections, String>],
-    ) -> (Vec<Marker3>, Vec<MarkerRejection>) {
-        let mut markers = Vec::new();
-        let mut rejected = Vec::new();
+    ///
+    /// Each camera's chosen blob comes first; when those views disagree, the detectors'
+    /// runner-up candidates from the last [`Tracker::detect`] call (same-colour
+    /// lookalikes) are tried, and the most-viewed, lowest-residual consistent combination
+    /// wins. Other consistent combinations are kept as alternates for the pose stage,
+    /// which can tell a lookalike on the epipolar line by the body's geometry.
+    pub fn triangulate(&self, detections: &[Result<Detections, String>]) -> Triangulation {
+        let mut tri = Triangulation::default();
+        let exhaustive = TriangulationConfig {
+            drop_inconsistent: false,
+            ..self.config.triangulation
+        };
         for marker in 0..self.body_points.len() {
-            let mut views = Vec::new();
-            let mut view_cams = Vec::new();
-            for (cam, d) in detections.iter().enumerate() {
-                if let Ok(d) = d
-                    && let Some(b) = blob_of(d, marker)
-                {
-                    views.push(View {
-                        camera: &self.cameras[cam],
-                        pixel: b.center_px,
-                    });
-                    view_cams.push(cam);
-                }
+            // Candidates per camera: the chosen blob first, then the runners-up.
+            let cands: Vec<Vec<Blob2>> = detections
+                .iter()
+                .enumerate()
+                .map(|(cam, d)| match d {
+                    Ok(d) => blob_of(d, marker)
+                        .into_iter()
+                        .chain(
+                            self.detectors[cam]
+                                .alternates()
+                                .iter()
+                                .filter(|b| b.marker == marker),
+                        )
+                        .cloned()
+                        .collect(),
+                    Err(_) => Vec::new(),
+                })
+                .collect();
+            let primary: Vec<(usize, Blob2)> = cands
+                .iter()
+                .enumerate()
+                .filter_map(|(cam, c)| c.first().map(|b| (cam, b.clone())))
+                .collect();
+            let has_alternates = cands.iter().any(|c| c.len() > 1);
+            if primary.is_empty() && !has_alternates {
+                continue;
             }
-            match views.len() {
-                0 => continue,
-                1 => {
-                    rejected.push(MarkerRejection {
-                        marker,
-                        reason: format!(
-                            "seen only by camera {:?}",
-                            self.camera_names[view_cams[0]]
-                        ),
-                    });
-                    continue;
-                }
-                _ => {}
-            }
-            match kestrel_geometry::triangulate(&views, &self.config.triangulation) {
-                Ok(t) => {
-                    for (v, why) in &t.dropped {
-                        rejected.push(MarkerRejection {
-                            marker,
-                            reason: format!(
-                                "camera {:?} dropped: {why}",
-                                self.camera_names[view_cams[*v]]
-                            ),
-                        });
-                    }
-                    markers.push(Marker3 {
-                        marker,
-                        point_in_ref_m: t.point_in_ref,
-                        residual_px: t.rms_px,
-                        cameras: t.views_used.iter().map(|&v| view_cams[v]).collect(),
-                    });
-                }
-                Err(e) => rejected.push(MarkerRejection {
+            let mut chosen: Option<Hypothesis> = None;
+            if primary.len() == 1 && !has_alternates {
+                tri.rejected.push(MarkerRejection {
                     marker,
-                    reason: e.to_string(),
-                }),
+                    reason: format!("seen only by camera {:?}", self.camera_names[primary[0].0]),
+                });
+                continue;
+            }
+            if primary.len() >= 2 {
+                match self.hypothesis(marker, &primary, &self.config.triangulation) {
+                    Ok((h, dropped)) => {
+                        for (cam, why) in dropped {
+                            tri.rejected.push(MarkerRejection {
+                                marker,
+                                reason: format!(
+                                    "camera {:?} dropped: {why}",
+                                    self.camera_names[cam]
+                                ),
+                            });
+                        }
+                        chosen = Some(h);
+                    }
+                    Err(e) => tri.rejected.push(MarkerRejection {
+                        marker,
+                        reason: e.to_string(),
+                    }),
+                }
+            }
+            // Every consistent combination that uses a runner-up somewhere.
+            let mut others: Vec<Hypothesis> = Vec::new();
+            if has_alternates {
+                let mut pick = vec![0usize; cands.len()];
+                'combos: loop {
+                    let views: Vec<(usize, Blob2)> = pick
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(cam, &i)| cands[cam].get(i).map(|b| (cam, b.clone())))
+                        .collect();
+                    let uses_alternate =
+                        pick.iter().zip(&cands).any(|(&i, c)| i >= 1 && i < c.len());
+                    if views.len() >= 2
+                        && uses_alternate
+                        && let Ok((h, _)) = self.hypothesis(marker, &views, &exhaustive)
+                    {
+                        others.push(h);
+                    }
+                    // Next combination: each camera picks one candidate or none.
+                    for (cam, i) in pick.iter_mut().enumerate() {
+                        *i += 1;
+                        if *i <= cands[cam].len() {
+                            continue 'combos;
+                        }
+                        *i = 0;
+                    }
+                    break;
+                }
+                others.sort_by(|a, b| {
+                    b.blobs
+                        .len()
+                        .cmp(&a.blobs.len())
+                        .then(a.marker.residual_px.total_cmp(&b.marker.residual_px))
+                });
+                others.truncate(MAX_HYPOTHESES);
+            }
+            if chosen.is_none() && !others.is_empty() {
+                let h = others.remove(0);
+                tri.rejected.push(MarkerRejection {
+                    marker,
+                    reason: format!(
+                        "used a runner-up blob in camera(s) {} instead",
+                        h.cameras_differing_from(&primary, &self.camera_names)
+                    ),
+                });
+                chosen = Some(h);
+            }
+            if chosen.is_none() {
+                tri.inconsistent.push(marker);
+            }
+            if let Some(h) = chosen {
+                tri.markers.push(h.marker);
+                tri.blobs.push(h.blobs);
+            }
+            for h in others {
+                tri.alternates.push((h.marker, h.blobs));
             }
         }
-        (markers, rejected)
+        tri
+    }
+
+    fn hypothesis(
+        &self,
+        marker: usize,
+        views: &[(usize, Blob2)],
+        config: &TriangulationConfig,
+    ) -> Result<(Hypothesis, Vec<(usize, kestrel_geometry::DropReason)>), GeometryError> {
+        let v: Vec<View<'_>> = views
+            .iter()
+            .map(|(cam, b)| View {
+                camera: &self.cameras[*cam],
+                pixel: b.center_px,
+            })
+            .collect();
+        let t = kestrel_geometry::triangulate(&v, config)?;
+        let dropped = t
+            .dropped
+            .iter()
+            .map(|(i, why)| (views[*i].0, why.clone()))
+            .collect();
+        Ok((
+            Hypothesis {
+                marker: Marker3 {
+                    marker,
+                    point_in_ref_m: t.point_in_ref,
+                    residual_px: t.rms_px,
+                    cameras: t.views_used.iter().map(|&i| views[i].0).collect(),
+                },
+                blobs: t.views_used.iter().map(|&i| views[i].clone()).collect(),
+            },
+            dropped,
+        ))
     }
 
     /// Stage 3: the body pose from the triangulated markers (Umeyama + helper point).
-    /// When the fit is bad and a marker can be spared, the marker whose removal fits best
-    /// is dropped (reported in `rejected`).
+    /// When the fit is bad, the single change that fits best — leaving out one marker
+    /// (when a marker can be spared) or replacing it by one of its alternates — is made
+    /// and reported in `tri.rejected`; `tri.markers` is updated to what the pose used.
+    /// The detectors then track the blobs that were used and search afresh for markers
+    /// whose blobs proved inconsistent.
     pub fn solve_pose(
-        &self,
+        &mut self,
         t_ns: TimeNs,
-        markers: &[Marker3],
-        rejected: &mut Vec<MarkerRejection>,
+        tri: &mut Triangulation,
     ) -> Result<BodyPose, InvalidPose> {
+        let result = self.fit_body(t_ns, tri);
+        self.update_tracks(tri);
+        result
+    }
+
+    fn fit_body(&self, t_ns: TimeNs, tri: &mut Triangulation) -> Result<BodyPose, InvalidPose> {
         let n = self.body_points.len();
         let mut measured: Vec<Option<Point3<f64>>> = vec![None; n];
-        for m in markers {
+        for m in &tri.markers {
             if m.marker < n {
                 measured[m.marker] = Some(m.point_in_ref_m);
             }
@@ -355,34 +513,67 @@ impl Tracker {
         };
         let mut best = fit(&measured)?;
         let limit = self.config.max_fit_residual_m;
-        if best.residual_m > limit && found.len() > 3 {
-            // Try leaving each marker out; keep the best fit.
-            let mut candidate: Option<(usize, kestrel_geometry::PoseFit)> = None;
-            for drop in 0..n {
-                if measured[drop].is_none() {
+        if best.residual_m > limit {
+            // Candidate changes: (marker, Some(alternate index) | None = leave it out).
+            let mut candidate: Option<(usize, Option<usize>, kestrel_geometry::PoseFit)> = None;
+            for m in 0..n {
+                if measured[m].is_none() {
                     continue;
                 }
-                let mut m2 = measured.clone();
-                m2[drop] = None;
-                if let Ok(f) = fit(&m2)
-                    && candidate
-                        .as_ref()
-                        .is_none_or(|(_, c)| f.residual_m < c.residual_m)
+                let mut options: Vec<(Option<usize>, Point3<f64>)> = tri
+                    .alternates
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, (a, _))| a.marker == m)
+                    .map(|(i, (a, _))| (Some(i), a.point_in_ref_m))
+                    .collect();
+                let spare = found.len() > 3;
+                for (alt, point) in options
+                    .drain(..)
+                    .map(|(a, p)| (a, Some(p)))
+                    .chain(spare.then_some((None, None)))
                 {
-                    candidate = Some((drop, f));
+                    let mut m2 = measured.clone();
+                    m2[m] = point;
+                    if let Ok(f) = fit(&m2)
+                        && candidate
+                            .as_ref()
+                            .is_none_or(|(_, _, c)| f.residual_m < c.residual_m)
+                    {
+                        candidate = Some((m, alt, f));
+                    }
                 }
             }
-            if let Some((drop, f)) = candidate
+            if let Some((m, alt, f)) = candidate
                 && f.residual_m <= limit
             {
-                rejected.push(MarkerRejection {
-                    marker: drop,
+                let k = tri.markers.iter().position(|x| x.marker == m);
+                let why = match alt {
+                    None => "does not fit the body",
+                    Some(_) => "does not fit the body; a runner-up blob does",
+                };
+                tri.rejected.push(MarkerRejection {
+                    marker: m,
                     reason: format!(
-                        "does not fit the body (RMS {:.1} mm with it, {:.1} mm without)",
+                        "{why} (RMS {:.1} mm before, {:.1} mm after)",
                         best.residual_m * 1e3,
                         f.residual_m * 1e3
                     ),
                 });
+                if let Some(k) = k {
+                    match alt {
+                        Some(i) => {
+                            let (a, blobs) = tri.alternates[i].clone();
+                            tri.markers[k] = a;
+                            tri.blobs[k] = blobs;
+                        }
+                        None => {
+                            tri.markers.remove(k);
+                            tri.blobs.remove(k);
+                            tri.inconsistent.push(m);
+                        }
+                    }
+                }
                 best = f;
             }
         }
@@ -400,6 +591,23 @@ impl Tracker {
         })
     }
 
+    /// Points every detector's ROI at the blobs the tracker used, and makes it search
+    /// afresh for markers whose blobs were inconsistent.
+    fn update_tracks(&mut self, tri: &Triangulation) {
+        for blobs in &tri.blobs {
+            for (cam, b) in blobs {
+                if let Some(d) = self.detectors.get_mut(*cam) {
+                    d.adopt(b);
+                }
+            }
+        }
+        for &m in &tri.inconsistent {
+            for d in &mut self.detectors {
+                d.forget(m);
+            }
+        }
+    }
+
     /// All three stages for one rig frame.
     pub fn process(
         &mut self,
@@ -407,13 +615,14 @@ impl Tracker {
         images: &[Option<ImageView<'_>>],
     ) -> Result<TrackOutput, TrackError> {
         let detections = self.detect(t_ns, images)?;
-        let (markers, mut rejected) = self.triangulate(&detections);
-        let pose = self.solve_pose(t_ns, &markers, &mut rejected);
+        let mut tri = self.triangulate(&detections);
+        let pose = self.solve_pose(t_ns, &mut tri);
         Ok(TrackOutput {
             t_ns,
             detections,
-            markers,
-            rejected,
+            markers: tri.markers,
+            used_blobs: tri.blobs,
+            rejected: tri.rejected,
             pose,
         })
     }

@@ -117,12 +117,12 @@ fn tracker() -> Tracker {
 #[test]
 fn exact_detections_give_the_exact_pose() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
-    let t = tracker();
+    let mut t = tracker();
     let dets = exact_detections(&rig, &body, &pose);
-    let (markers, mut rejected) = t.triangulate(&dets);
-    assert_eq!(markers.len(), 4);
-    assert!(rejected.is_empty(), "{rejected:?}");
-    let got = t.solve_pose(7, &markers, &mut rejected).unwrap();
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 4);
+    assert!(tri.rejected.is_empty(), "{:?}", tri.rejected);
+    let got = t.solve_pose(7, &mut tri).unwrap();
     let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
     // Exact projections: only floating-point error remains (≈1e-12 m at 3 m).
     assert!(dt < 1e-9 && dr < 1e-9, "dt {dt} dr {dr}");
@@ -135,18 +135,22 @@ fn a_swapped_marker_is_dropped_with_its_reason() {
     // Given camera 1 reporting the "front" blob at the "back" marker's pixel (a wrong
     // correspondence), when tracking, then "front" is rejected and the pose comes from 3.
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
-    let t = tracker();
+    let mut t = tracker();
     let mut dets = exact_detections(&rig, &body, &pose);
     let back_px = dets[1].as_ref().unwrap().blobs[2].center_px;
     dets[1].as_mut().unwrap().blobs[0].center_px = back_px;
-    let out_markers = t.triangulate(&dets);
-    let (markers, mut rejected) = out_markers;
+    let mut tri = t.triangulate(&dets);
     assert!(
-        markers.iter().all(|m| m.marker != 0),
+        tri.markers.iter().all(|m| m.marker != 0),
         "front must not be triangulated"
     );
-    assert!(rejected.iter().any(|r| r.marker == 0), "{rejected:?}");
-    let got = t.solve_pose(0, &markers, &mut rejected).unwrap();
+    assert!(
+        tri.rejected.iter().any(|r| r.marker == 0),
+        "{:?}",
+        tri.rejected
+    );
+    assert_eq!(tri.inconsistent, vec![0]);
+    let got = t.solve_pose(0, &mut tri).unwrap();
     let (dt, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
     assert!(dt < 1e-9);
     assert_eq!(got.markers_used, vec![1, 2, 3]);
@@ -155,13 +159,13 @@ fn a_swapped_marker_is_dropped_with_its_reason() {
 #[test]
 fn two_markers_are_not_a_pose() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
-    let t = tracker();
+    let mut t = tracker();
     let mut dets = exact_detections(&rig, &body, &pose);
     for d in dets.iter_mut() {
         d.as_mut().unwrap().blobs.retain(|b| b.marker < 2);
     }
-    let (markers, mut rejected) = t.triangulate(&dets);
-    let e = t.solve_pose(0, &markers, &mut rejected).unwrap_err();
+    let mut tri = t.triangulate(&dets);
+    let e = t.solve_pose(0, &mut tri).unwrap_err();
     assert_eq!(
         e.to_string(),
         "only 2 marker(s) triangulated (front, right); a pose needs 3"
@@ -175,10 +179,14 @@ fn a_marker_seen_by_one_camera_is_reported() {
     let mut dets = exact_detections(&rig, &body, &pose);
     dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
     dets[0] = Err("no image".into());
-    let (markers, rejected) = t.triangulate(&dets);
-    assert!(markers.is_empty());
-    assert_eq!(rejected.len(), 3);
-    assert!(rejected[0].reason.contains("seen only by camera \"right\""));
+    let tri = t.triangulate(&dets);
+    assert!(tri.markers.is_empty());
+    assert_eq!(tri.rejected.len(), 3);
+    assert!(
+        tri.rejected[0]
+            .reason
+            .contains("seen only by camera \"right\"")
+    );
 }
 
 #[test]
@@ -186,16 +194,21 @@ fn a_marker_off_the_body_geometry_is_dropped() {
     // Given a 3-D marker displaced by 5 cm (a reflection mistaken for it), the fit
     // residual with it is ≈ 2 cm, above the 15 mm limit; without it, exact.
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
-    let t = tracker();
+    let mut t = tracker();
     let dets = exact_detections(&rig, &body, &pose);
-    let (mut markers, mut rejected) = t.triangulate(&dets);
-    markers[2].point_in_ref_m.x += 0.05;
-    let got = t.solve_pose(0, &markers, &mut rejected).unwrap();
+    let mut tri = t.triangulate(&dets);
+    tri.markers[2].point_in_ref_m.x += 0.05;
+    let got = t.solve_pose(0, &mut tri).unwrap();
     assert_eq!(got.markers_used, vec![0, 1, 3]);
     assert!(
-        rejected
+        tri.rejected
             .iter()
             .any(|r| r.marker == 2 && r.reason.contains("does not fit"))
+    );
+    assert_eq!(
+        tri.markers.len(),
+        3,
+        "the dropped marker is no longer reported as used"
     );
 }
 

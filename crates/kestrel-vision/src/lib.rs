@@ -484,6 +484,9 @@ struct Candidate {
     score: f64,
 }
 
+/// Most runner-up candidates kept per marker (see [`MarkerDetector::alternates`]).
+pub const MAX_ALTERNATES: usize = 3;
+
 /// Per-camera marker detector with ROI tracking state (see the crate docs).
 #[derive(Debug)]
 pub struct MarkerDetector {
@@ -498,6 +501,8 @@ pub struct MarkerDetector {
     tracks: Vec<Option<Track>>,
     rois: Vec<Option<Rect>>,
     best: Vec<Option<Candidate>>,
+    alt_scratch: Vec<Candidate>,
+    alternates: Vec<Blob2>,
     rects: Vec<Rect>,
     hist: Vec<i64>,
     soft: SoftScratch,
@@ -557,6 +562,8 @@ impl MarkerDetector {
             tracks: vec![None; n],
             rois: vec![None; n],
             best: vec![None; n],
+            alt_scratch: Vec::with_capacity(4 * n),
+            alternates: Vec::with_capacity(MAX_ALTERNATES * n),
             rects: Vec::with_capacity(n + 1),
             hist: Vec::with_capacity(3 * win),
             soft,
@@ -638,6 +645,7 @@ impl MarkerDetector {
         };
         self.plan_regions(yuyv);
         self.best.iter_mut().for_each(|b| *b = None);
+        self.alt_scratch.clear();
         for ri in 0..self.rects.len() {
             let rect = self.rects[ri];
             self.scan_region(&src, rect, row_bytes);
@@ -662,7 +670,56 @@ impl MarkerDetector {
                 out.blobs.push(c.blob);
             }
         }
+        // Runner-up candidates, best first per marker, at most MAX_ALTERNATES each.
+        self.alt_scratch.sort_by(|a, b| {
+            a.blob
+                .marker
+                .cmp(&b.blob.marker)
+                .then(a.score.total_cmp(&b.score))
+        });
+        self.alternates.clear();
+        let mut last = (usize::MAX, 0usize);
+        for c in &self.alt_scratch {
+            let n = if c.blob.marker == last.0 {
+                last.1 + 1
+            } else {
+                1
+            };
+            last = (c.blob.marker, n);
+            if n <= MAX_ALTERNATES {
+                self.alternates.push(c.blob.clone());
+            }
+        }
         Ok(out)
+    }
+
+    /// The plausible candidates of the last [`MarkerDetector::process`] call that lost to
+    /// the chosen blob of their marker (a same-colour lookalike, or the real marker when a
+    /// lookalike won), best first per marker, at most [`MAX_ALTERNATES`] per marker. A
+    /// single image cannot tell a same-size, same-colour lookalike from the marker; the
+    /// tracker decides between them with the other cameras and the body's geometry.
+    pub fn alternates(&self) -> &[Blob2] {
+        &self.alternates
+    }
+
+    /// Makes `blob` the marker's tracked image (its ROI for the next frame), e.g. when
+    /// the tracker chose an alternate over the detector's pick.
+    pub fn adopt(&mut self, blob: &Blob2) {
+        if let Some(t) = self.tracks.get_mut(blob.marker) {
+            *t = Some(Track {
+                u: blob.center_px.x,
+                v: blob.center_px.y,
+                r: blob.radius_px,
+            });
+        }
+    }
+
+    /// Forgets the tracked image of `marker` (the tracker found it inconsistent): the
+    /// next frame searches for it in the whole image.
+    pub fn forget(&mut self, marker: usize) {
+        if let Some(t) = self.tracks.get_mut(marker) {
+            *t = None;
+        }
     }
 
     /// Fills `self.rects` (disjoint regions to scan) and `self.rois` (per-class ROI).
@@ -943,8 +1000,13 @@ impl MarkerDetector {
             Some(c) => score < c.score,
             None => true,
         };
+        let cand = Candidate { blob, score };
         if better {
-            self.best[k] = Some(Candidate { blob, score });
+            if let Some(old) = self.best[k].replace(cand) {
+                self.alt_scratch.push(old);
+            }
+        } else {
+            self.alt_scratch.push(cand);
         }
     }
 }

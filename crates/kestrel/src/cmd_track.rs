@@ -106,10 +106,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let detections = tracker.detect(t_ns, &views)?;
         timer.add("detect", t1.elapsed());
         let t2 = Instant::now();
-        let (markers3, mut rejected) = tracker.triangulate(&detections);
+        let mut tri = tracker.triangulate(&detections);
         timer.add("triangulate", t2.elapsed());
         let t3 = Instant::now();
-        let pose = tracker.solve_pose(t_ns, &markers3, &mut rejected);
+        let pose = tracker.solve_pose(t_ns, &mut tri);
         timer.add("pose", t3.elapsed());
 
         // Per-marker report.
@@ -129,16 +129,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         for (k, name) in marker_names.iter().enumerate() {
+            // Pixels: those the marker was triangulated from, else what each camera chose.
             let mut pixels = BTreeMap::new();
-            for (cam, d) in detections.iter().enumerate() {
-                if let Ok(d) = d
-                    && let Some(b) = blob_of(d, k)
-                {
-                    pixels.insert(cam_names[cam].clone(), [b.center_px.x, b.center_px.y]);
+            match tri.pixels(k) {
+                Some(used) => {
+                    for (cam, b) in used {
+                        pixels.insert(cam_names[*cam].clone(), [b.center_px.x, b.center_px.y]);
+                    }
+                }
+                None => {
+                    for (cam, d) in detections.iter().enumerate() {
+                        if let Ok(d) = d
+                            && let Some(b) = blob_of(d, k)
+                        {
+                            pixels.insert(cam_names[cam].clone(), [b.center_px.x, b.center_px.y]);
+                        }
+                    }
                 }
             }
-            let m3 = markers3.iter().find(|m| m.marker == k);
-            let why: Vec<&str> = rejected
+            let m3 = tri.markers.iter().find(|m| m.marker == k);
+            let why: Vec<&str> = tri
+                .rejected
                 .iter()
                 .filter(|r| r.marker == k)
                 .map(|r| r.reason.as_str())
@@ -196,7 +207,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         // Marker positions in the same frame of reference as the pose.
-        for m in &markers3 {
+        for m in &tri.markers {
             if let Some(ml) = line.markers.get_mut(&marker_names[m.marker]) {
                 let p = world.convert_point(&m.point_in_ref_m);
                 ml.position_m = Some([p.x, p.y, p.z]);
