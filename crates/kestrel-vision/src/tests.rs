@@ -1125,3 +1125,50 @@ fn thin_occluder_on_the_limb_is_recovered() {
     );
     assert!(me <= 0.1, "median {me}");
 }
+
+// ------------------------------------------------------------------------------------
+// Runner-up candidates (for the tracker's lookalike resolution)
+// ------------------------------------------------------------------------------------
+
+/// Given two identical same-colour discs, when detecting, then one is chosen and the
+/// other is kept as the runner-up; `adopt` makes the ROI follow the runner-up, and
+/// `forget` sends the next frame back to a full-frame search.
+#[test]
+fn lookalikes_are_kept_as_alternates_and_the_roi_follows_adopt() {
+    let (w, h) = (320usize, 240usize);
+    let class = class_for(RED, 3.0, 12.0);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32).unwrap();
+    let mut c = Canvas::new(w, h, BG);
+    c.glowing_sphere(80.3, 100.6, 6.0, RED, 0.15);
+    c.glowing_sphere(230.7, 150.2, 6.0, RED, 0.15);
+    let mut rng = Rng::new(11);
+    let img = c.to_rgb8(2.0, &mut rng);
+    let d = det
+        .process(&view(&img, w, h, PixelFormat::Rgb8), 0)
+        .unwrap();
+    assert_eq!(d.blobs.len(), 1);
+    assert_eq!(det.alternates().len(), 1);
+    let (chosen, other) = (d.blobs[0].clone(), det.alternates()[0].clone());
+    assert!((chosen.center_px - other.center_px).norm() > 100.0);
+    // Tracking the runner-up: the next frame's pick is the disc nearest to it.
+    det.adopt(&other);
+    let d2 = det
+        .process(&view(&img, w, h, PixelFormat::Rgb8), 1)
+        .unwrap();
+    assert_eq!(d2.blobs.len(), 1);
+    assert!(
+        (d2.blobs[0].center_px - other.center_px).norm() < 0.5,
+        "{:?}",
+        d2.blobs
+    );
+    // Forgetting: a full-frame search finds both again.
+    det.forget(0);
+    assert!(!det.tracking_all());
+    let _ = det
+        .process(&view(&img, w, h, PixelFormat::Rgb8), 2)
+        .unwrap();
+    assert_eq!(det.alternates().len(), 1);
+    // Out-of-range markers are ignored, never a panic.
+    det.forget(7);
+}
