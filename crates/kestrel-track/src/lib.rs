@@ -520,19 +520,14 @@ impl Tracker {
                 if measured[m].is_none() {
                     continue;
                 }
-                let mut options: Vec<(Option<usize>, Point3<f64>)> = tri
+                let alternates = tri
                     .alternates
                     .iter()
                     .enumerate()
                     .filter(|(_, (a, _))| a.marker == m)
-                    .map(|(i, (a, _))| (Some(i), a.point_in_ref_m))
-                    .collect();
-                let spare = found.len() > 3;
-                for (alt, point) in options
-                    .drain(..)
-                    .map(|(a, p)| (a, Some(p)))
-                    .chain(spare.then_some((None, None)))
-                {
+                    .map(|(i, (a, _))| (Some(i), Some(a.point_in_ref_m)));
+                let leave_out = (found.len() > 3).then_some((None, None));
+                for (alt, point) in alternates.chain(leave_out) {
                     let mut m2 = measured.clone();
                     m2[m] = point;
                     if let Ok(f) = fit(&m2)

@@ -3,44 +3,23 @@
 //! crate's integration tests, where the renderer is available).
 
 use super::*;
-use kestrel_types::{CameraSpec, Intrinsics, MarkerSpec, YuvBox};
+use kestrel_types::{CameraSpec, MarkerSpec, YuvBox};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
 /// The paper's rig: VGA, 60° HFOV, 1.4 m baseline, each camera turned 15° inwards.
 fn paper_rig() -> Rig {
-    let f = 320.0 / (30f64.to_radians()).tan();
-    let k = Intrinsics {
-        width: 640,
-        height: 480,
-        fx: f,
-        fy: f,
-        cx: 319.5,
-        cy: 239.5,
-        distortion: [0.0; 5],
-    };
-    // Rig frame: x right, y down, z forward; camera i at x = ±0.7 m turned towards the
-    // middle by 15° about y.
-    let cam_from_rig = |x: f64, yaw_deg: f64| {
-        let rig_from_cam = Isometry3::from_parts(
-            Translation3::new(x, 0.0, 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), yaw_deg.to_radians()),
-        );
-        rig_from_cam.inverse()
-    };
-    let c0 = cam_from_rig(-0.7, 15.0);
-    let c1 = cam_from_rig(0.7, -15.0);
-    let ref_from_rig = c0;
-    let spec = |name: &str, cam_from_ref| CameraSpec {
-        name: name.into(),
-        intrinsics: k,
-        cam_from_ref,
-        device: None,
-    };
+    let cams = kestrel_geometry::rigs::paper_stereo_rig();
     Rig {
-        cameras: vec![
-            spec("left", Isometry3::identity()),
-            spec("right", c1 * ref_from_rig.inverse()),
-        ],
+        cameras: ["left", "right"]
+            .iter()
+            .zip(&cams)
+            .map(|(name, c)| CameraSpec {
+                name: name.to_string(),
+                intrinsics: c.intrinsics,
+                cam_from_ref: c.cam_from_ref,
+                device: None,
+            })
+            .collect(),
         ref_from_world: None,
     }
 }

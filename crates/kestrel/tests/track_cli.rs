@@ -33,8 +33,13 @@ fn s(p: &Path) -> &str {
 fn render(dir: &Path, n: usize) -> PathBuf {
     let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
     let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    render_poses(dir, &serde_json::to_string(&list[..n]).unwrap())
+}
+
+/// Renders a pose list (JSON text) into `dir/frames` with `kestrel render`.
+fn render_poses(dir: &Path, poses_json: &str) -> PathBuf {
     let poses = dir.join("poses.json");
-    std::fs::write(&poses, serde_json::to_string(&list[..n]).unwrap()).unwrap();
+    std::fs::write(&poses, poses_json).unwrap();
     let frames = dir.join("frames");
     let out = kestrel(&[
         "render",
@@ -226,26 +231,11 @@ fn folder_problems_are_clear_errors() {
 fn too_few_markers_is_invalid_with_the_reason() {
     let dir = tmp("few");
     // Poses far outside both cameras' view: no marker visible at all.
-    let poses = dir.join("poses.json");
-    std::fs::write(
-        &poses,
+    let frames = render_poses(
+        &dir,
         r#"[{"position_m": [0.0, 0.0, -3.0], "rotation": [[1,0,0],[0,1,0],[0,0,1]]},
             {"position_m": [30.0, 0.0, 3.0], "rotation": [[1,0,0],[0,1,0],[0,0,1]]}]"#,
-    )
-    .unwrap();
-    let frames = dir.join("frames");
-    let o = kestrel(&[
-        "render",
-        "--rig",
-        s(&root().join("configs/paper_rig.toml")),
-        "--body",
-        s(&root().join("configs/quad.toml")),
-        "--poses",
-        s(&poses),
-        "--out",
-        s(&frames),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    );
     let out = dir.join("p.jsonl");
     let o = track(&frames, &out, &[]);
     assert!(o.status.success());
