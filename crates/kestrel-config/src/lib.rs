@@ -98,6 +98,8 @@ struct RawMarker {
     diameter: f64,
     yuv_min: [u8; 3],
     yuv_max: [u8; 3],
+    grow_min: Option<[u8; 3]>,
+    grow_max: Option<[u8; 3]>,
     rgb: Option<[u8; 3]>,
 }
 
@@ -301,6 +303,36 @@ pub fn parse_body(text: &str, file: &str) -> Result<Body, ConfigError> {
             min: m.yuv_min,
             max: m.yuv_max,
         };
+        let grow_yuv = match (m.grow_min, m.grow_max) {
+            (None, None) => None,
+            (Some(min), Some(max)) => {
+                let grow = YuvBox { min, max };
+                if !grow.contains_box(&yuv) {
+                    return Err(invalid(
+                        file,
+                        format!("{} / grow_max", at("grow_min")),
+                        "a grow box containing the seed box yuv_min..yuv_max",
+                        format_args!(
+                            "grow {:?}..{:?} around seed {:?}..{:?}",
+                            min, max, yuv.min, yuv.max
+                        ),
+                    ));
+                }
+                Some(grow)
+            }
+            (Some(_), None) | (None, Some(_)) => {
+                return Err(invalid(
+                    file,
+                    at(if m.grow_min.is_some() {
+                        "grow_max"
+                    } else {
+                        "grow_min"
+                    }),
+                    "grow_min and grow_max together, or neither",
+                    "only one of them",
+                ));
+            }
+        };
         let rgb = m.rgb.unwrap_or_else(|| {
             let mid = |k: usize| ((m.yuv_min[k] as u16 + m.yuv_max[k] as u16) / 2) as u8;
             rgb_from_yuv(mid(0), mid(1), mid(2))
@@ -310,6 +342,7 @@ pub fn parse_body(text: &str, file: &str) -> Result<Body, ConfigError> {
             position_in_body_m: position,
             diameter_m: m.diameter,
             yuv,
+            grow_yuv,
             rgb,
         });
     }
@@ -410,6 +443,9 @@ pub fn body_to_toml(body: &Body) -> String {
         let _ = writeln!(s, "position = {}", fmt_vec(m.position_in_body_m.as_slice()));
         let _ = writeln!(s, "diameter = {}", fmt_f(m.diameter_m));
         let _ = writeln!(s, "yuv_min = {:?}\nyuv_max = {:?}", m.yuv.min, m.yuv.max);
+        if let Some(g) = &m.grow_yuv {
+            let _ = writeln!(s, "grow_min = {:?}\ngrow_max = {:?}", g.min, g.max);
+        }
         let _ = writeln!(s, "rgb = {:?}", m.rgb);
     }
     s

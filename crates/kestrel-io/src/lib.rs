@@ -6,11 +6,13 @@
 //! frame only, so callers can mark the frame invalid and go on.
 
 pub mod frames;
+pub mod image_file;
 pub mod jsonl;
 
 use std::path::{Path, PathBuf};
 
 pub use frames::{FrameFolder, load_png, write_png};
+pub use image_file::{MAX_IMAGE_PIXELS, load_image, write_png_atomic};
 pub use jsonl::{
     MarkerLine, PoseLine, PoseListEntry, TruthLine, TruthMarker, isometry_from_rows, read_jsonl,
     read_pose_list, rows, to_line,

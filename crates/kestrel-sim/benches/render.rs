@@ -7,7 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kestrel_sim::render::{MarkerRenderer, RenderConfig, VehicleModel};
+use kestrel_sim::render::{JpegCodec, MarkerRenderer, RenderConfig, VehicleModel, WebcamModel};
 use kestrel_sim::{default_body, paper_ref_from_world, paper_rig};
 use kestrel_types::rng::Rng;
 use kestrel_types::{PixelFormat, rotation_from_yaw_pitch_roll};
@@ -75,6 +75,17 @@ fn bench(c: &mut Criterion) {
                 ..RenderConfig::default()
             },
         ),
+        ("webcam_preset", RenderConfig::webcam()),
+        (
+            "webcam_every_block_every_frame",
+            RenderConfig {
+                webcam: Some(WebcamModel {
+                    background_bank: 0,
+                    ..WebcamModel::webcam()
+                }),
+                ..RenderConfig::webcam()
+            },
+        ),
     ];
     let p = pose();
     for (name, cfg) in cases {
@@ -92,6 +103,21 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // The MJPEG stage alone over a whole VGA frame (4:2:0, DCT, quantisation, IDCT,
+    // up-sampling, colour conversion), on a noisy grey image.
+    let mut jpeg = JpegCodec::new(640, 480, 80).unwrap();
+    let mut rng = Rng::new(3);
+    let src: Vec<u8> = (0..640 * 480 * 3)
+        .map(|_| (60.0 + 2.0 * rng.normal()).round() as u8)
+        .collect();
+    let mut img = src.clone();
+    g.bench_function("jpeg_stage_q80_full_frame", |b| {
+        b.iter(|| {
+            img.copy_from_slice(&src);
+            jpeg.roundtrip_rgb8(&mut img).unwrap();
+            black_box(&img);
+        })
+    });
     g.finish();
 
     let mut g = c.benchmark_group("render_setup");

@@ -213,6 +213,7 @@ pub fn default_body() -> Body {
         position_in_body_m: Vector3::new(p[0], p[1], p[2]),
         diameter_m: DEFAULT_MARKER_DIAMETER_M,
         yuv: YuvBox { min, max },
+        grow_yuv: None,
         rgb,
     };
     Body {

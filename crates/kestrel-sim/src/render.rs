@@ -41,18 +41,27 @@
 //! 65 536 standard normals indexed by a cheap generator seeded from the caller's `Rng`.
 //! Same seed → bit-identical frames.
 
+mod jpeg;
+mod pipeline;
 mod raster;
 mod shapes;
+mod webcam;
 
 use kestrel_geometry::Camera;
 use kestrel_types::rng::Rng;
 use kestrel_types::{Body, CameraSpec, Frame, PixelFormat, TimeNs, yuv_from_rgb};
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Vector3};
+use pipeline::WebcamState;
 use raster::{
     FastRng, NOISE_TABLE_LEN, PxRect, Shape2, blur_rect, clip_continuous_rect, gaussian_kernel,
     merge_rects,
 };
 use shapes::{Cone, Cover, Cylinder, Ellipsoid, Footprint, Sphere, sphere_normalized_bbox};
+
+pub use jpeg::{
+    JpegCodec, STD_CHROMA_QUANT, STD_LUMA_QUANT, fast_fdct, reference_fdct, scaled_quant_table,
+};
+pub use webcam::{Bloom, CameraPreset, Gamma, Glow, Vignetting, WebcamModel};
 
 /// Everything that can go wrong when building or running a [`MarkerRenderer`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -468,6 +477,10 @@ pub struct RenderConfig {
     pub format: PixelFormat,
     /// Camera index written into each [`Frame`].
     pub camera_index: usize,
+    /// The webcam between the scene and the frame (`None`: the ideal sensor above, colours
+    /// mixed in 8-bit output space). With a model, `noise` applies to the linear raw
+    /// values and every colour is linear light (see [`WebcamModel`]).
+    pub webcam: Option<WebcamModel>,
 }
 
 impl Default for RenderConfig {
@@ -484,6 +497,7 @@ impl Default for RenderConfig {
             vehicle: VehicleModel::Hummingbird,
             format: PixelFormat::Rgb8,
             camera_index: 0,
+            webcam: None,
         }
     }
 }
@@ -494,6 +508,36 @@ impl RenderConfig {
         RenderConfig {
             noise: SensorNoise::none(),
             vehicle: VehicleModel::None,
+            ..RenderConfig::default()
+        }
+    }
+
+    /// The same as [`RenderConfig::default`]: the ideal camera ([`CameraPreset::Ideal`]).
+    pub fn ideal_camera() -> RenderConfig {
+        RenderConfig::default()
+    }
+
+    /// A typical 640 × 480 USB webcam in MJPEG mode at 30 FPS ([`CameraPreset::Webcam`]):
+    /// [`WebcamModel::webcam`] plus
+    /// - exposure 10 ms (1/100 s: within the 1/60–1/100 s an auto-exposure picks indoors,
+    ///   and flicker-free under 50 Hz mains lighting), motion blur from 3 sub-exposures;
+    /// - defocus σ 0.5 px: a fixed-focus plastic lens spreads a point over ≈ 1–1.5 px at
+    ///   VGA;
+    /// - noise on the linear raw scale (full well = 255 DN): a small-pixel CMOS sensor
+    ///   with a full well of ≈ 6000 e⁻ has 0.0425 DN/e⁻, so shot noise adds
+    ///   0.04 DN² per DN; read noise ≈ 8 e⁻ = 0.35 DN. After the sRGB curve (slope ≈ 2.6
+    ///   at a dim room's level) and demosaicing, that is ≈ 2 DN in the 8-bit output, the
+    ///   noise webcams show in the dark parts of a lit room.
+    pub fn webcam() -> RenderConfig {
+        RenderConfig {
+            exposure_s: 0.01,
+            motion_blur_samples: 3,
+            blur_sigma_px: 0.5,
+            noise: SensorNoise {
+                read_noise_dn: 0.35,
+                shot_dn2_per_dn: 0.04,
+            },
+            webcam: Some(WebcamModel::webcam()),
             ..RenderConfig::default()
         }
     }
@@ -552,6 +596,9 @@ impl RenderConfig {
         }
         if !matches!(self.format, PixelFormat::Rgb8 | PixelFormat::Yuyv) {
             return bad("format", "Rgb8 or Yuyv");
+        }
+        if let Some(m) = &self.webcam {
+            m.validate()?;
         }
         for (i, d) in self.distractors.iter().enumerate() {
             let nums = d.numbers();
@@ -759,6 +806,8 @@ pub struct MarkerRenderer {
     unoccluded_px: Vec<f64>,
     /// Per marker: whether its image box reaches the image border this frame.
     at_border: Vec<bool>,
+    /// The webcam pipeline's state (`None`: the ideal sensor).
+    webcam: Option<Box<WebcamState>>,
 }
 
 impl MarkerRenderer {
@@ -770,6 +819,15 @@ impl MarkerRenderer {
         config: RenderConfig,
     ) -> Result<MarkerRenderer, RenderError> {
         config.validate()?;
+        // With a webcam model the scene is linear light: 8-bit sRGB colours decoded.
+        let linear = config.webcam.is_some();
+        let lin = |c: f64| -> f64 {
+            if linear {
+                255.0 * Gamma::Srgb.decode(c / 255.0)
+            } else {
+                c
+            }
+        };
         let cam_err = |what: String| RenderError::InvalidCamera {
             camera: camera.name.clone(),
             what,
@@ -815,7 +873,7 @@ impl MarkerRenderer {
             if !m.position_in_body_m.iter().all(|x| x.is_finite()) {
                 return Err(merr("position must be finite"));
             }
-            let rgb = m.rgb.map(|c| c as f64 * config.led.gain);
+            let rgb = m.rgb.map(|c| lin(c as f64) * config.led.gain);
             markers.push((0.5 * m.diameter_m, m.position_in_body_m, rgb));
         }
         let vehicle = match &config.vehicle {
@@ -825,7 +883,7 @@ impl MarkerRenderer {
         };
         let vehicle_rgb = vehicle
             .as_ref()
-            .map(|g| g.rgb.map(|c| c as f64))
+            .map(|g| g.rgb.map(|c| lin(c as f64)))
             .unwrap_or([0.0; 3]);
 
         // Per-pixel rays.
@@ -922,7 +980,7 @@ impl MarkerRenderer {
         let bg = config.background_rgb;
         let mut static_layer = Vec::with_capacity(w * h * 3);
         for _ in 0..w * h {
-            static_layer.extend(bg.iter().map(|&c| c as f32));
+            static_layer.extend(bg.iter().map(|&c| lin(c) as f32));
         }
         let even = config.format == PixelFormat::Yuyv;
         let kernel = gaussian_kernel(config.blur_sigma_px);
@@ -943,7 +1001,7 @@ impl MarkerRenderer {
             let Some(rect) = shape.pixel_rect(w, h) else {
                 continue;
             };
-            let rgb = d.rgb().map(|c| c as f32);
+            let rgb = d.rgb().map(|c| lin(c as f64) as f32);
             for v in rect.v0..rect.v1 {
                 for u in rect.u0..rect.u1 {
                     let cov = match shape.classify(u as f64, v as f64) {
@@ -1013,7 +1071,29 @@ impl MarkerRenderer {
             Vec::new()
         };
         let n_markers = markers.len();
+        let webcam = match &config.webcam {
+            None => None,
+            Some(model) => {
+                let i = &camera.intrinsics;
+                let static_src = if rad > 0 {
+                    &static_blurred
+                } else {
+                    &static_layer
+                };
+                Some(Box::new(WebcamState::new(
+                    model,
+                    &config.noise,
+                    w,
+                    h,
+                    (i.cx, i.cy),
+                    &center_xy,
+                    static_src,
+                    &normal_table,
+                )?))
+            }
+        };
         Ok(MarkerRenderer {
+            webcam,
             camera: cam,
             camera_name: camera.name.clone(),
             width: w,
@@ -1231,6 +1311,14 @@ impl MarkerRenderer {
             }
         }
         let mut fast = FastRng::new(rng.next_u64());
+        if let Some(mut wc) = self.webcam.take() {
+            let truth = self.truth(poses, t_ns, seq);
+            wc.render(self, &truth, frame, &mut fast);
+            self.webcam = Some(wc);
+            self.prev_rects.clear();
+            self.prev_rects.extend_from_slice(&self.rects);
+            return Ok(truth);
+        }
         self.fill_background(frame, &mut fast);
         let static_src: &[f32] = if rad > 0 {
             &self.static_blurred
@@ -1761,3 +1849,6 @@ fn write_exact(
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod webcam_tests;

@@ -211,7 +211,7 @@ impl RenderTrackVision {
             } else {
                 PixelFormat::Rgb8
             },
-            ..RenderConfig::default()
+            ..c.model.config()
         };
         if !c.noise {
             cfg.noise = crate::render::SensorNoise::none();

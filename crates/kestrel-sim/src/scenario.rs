@@ -22,6 +22,7 @@
 //! calib_translation_std_mm = 0.0
 //!
 //! [camera]                         # capture and rendering
+//! model = "webcam"                 # or "ideal": crate::render::CameraPreset
 //! exposure_ms = 8.0
 //! exposure_samples = 3             # poses sampled over the exposure (motion blur)
 //! noise = true                     # sensor read + shot noise
@@ -171,15 +172,26 @@ impl Default for RigSection {
     }
 }
 
+/// The simulator's camera model when a scenario names none: the one place to switch it.
+///
+/// `Ideal` for now: with `Webcam` the tracker misses more than 5 % of the positioning
+/// table's frames (partly hidden markers with glow and JPEG are rejected or biased), so
+/// the table and flight figures would measure the detector's gap, not the system.
+/// Scenarios choose `[camera] model = "webcam"` explicitly until the detector holds.
+pub const SIM_CAMERA_MODEL: crate::render::CameraPreset = crate::render::CameraPreset::Ideal;
+
 /// Capture and rendering options (see `crate::render` for the camera model).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSection {
+    /// The camera model the other keys adjust: `"webcam"` (glow, saturation, Bayer,
+    /// vignetting, MJPEG; [`crate::render::RenderConfig::webcam`]) or `"ideal"`.
+    pub model: crate::render::CameraPreset,
     /// Exposure time, ms (the pose is sampled over it for motion blur).
     pub exposure_ms: f64,
     /// Number of poses sampled over the exposure (≥ 1; 1 = no motion blur).
     pub exposure_samples: usize,
-    /// Sensor noise on (read noise 1.5 DN + shot noise) or off.
+    /// Sensor noise on (the camera model's read + shot noise) or off.
     pub noise: bool,
     /// The vehicle's own booms, motors and hub occlude the markers.
     pub occlusion: bool,
@@ -201,6 +213,7 @@ pub struct CameraSection {
 impl Default for CameraSection {
     fn default() -> Self {
         CameraSection {
+            model: SIM_CAMERA_MODEL,
             exposure_ms: 8.0,
             exposure_samples: 3,
             noise: true,

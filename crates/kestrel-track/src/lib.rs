@@ -8,7 +8,7 @@
 
 use kestrel_geometry::{Camera, GeometryError, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};
-use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, VisionError};
+use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search, VisionError};
 use nalgebra::{Isometry3, Point3};
 
 /// Everything that can stop the tracker from being built or a camera from being read.
@@ -201,8 +201,13 @@ pub struct Tracker {
     camera_names: Vec<String>,
     detectors: Vec<MarkerDetector>,
     body_points: Vec<Point3<f64>>,
+    marker_radii_m: Vec<f64>,
     marker_names: Vec<String>,
     config: TrackerConfig,
+    /// The last two valid poses `(t_ns, ref_from_body)`, newest last: the prediction.
+    history: Vec<(TimeNs, Isometry3<f64>)>,
+    predicted: bool,
+    plan: Vec<Search>,
 }
 
 impl Tracker {
@@ -251,8 +256,12 @@ impl Tracker {
                 .iter()
                 .map(|m| Point3::from(m.position_in_body_m))
                 .collect(),
+            marker_radii_m: body.markers.iter().map(|m| 0.5 * m.diameter_m).collect(),
             marker_names: body.markers.iter().map(|m| m.name.clone()).collect(),
             config,
+            history: Vec::with_capacity(2),
+            predicted: false,
+            plan: vec![Search::Full; body.markers.len()],
         })
     }
 
@@ -266,20 +275,98 @@ impl Tracker {
         &self.marker_names
     }
 
-    /// Forgets every detector's region of interest (e.g. after a gap in the frames).
+    /// Forgets every detector's region of interest and the pose history (e.g. after a
+    /// gap in the frames): the next frame is searched in full.
     pub fn reset(&mut self) {
         for d in &mut self.detectors {
             d.reset();
         }
+        self.history.clear();
     }
 
-    /// Stage 1: detects the markers in each camera's image. `None` means the camera has
-    /// no usable image this frame (a corrupt file, a dropped frame); its detector's ROI
-    /// is reset so the next image is searched in full.
+    /// Whether the last [`Tracker::detect`] searched only where the pose predicted the
+    /// markers. When such a frame gives no pose, [`Tracker::detect_full`] searches it
+    /// again in full ([`Tracker::process`] does so itself).
+    pub fn used_prediction(&self) -> bool {
+        self.predicted
+    }
+
+    /// The pose predicted for `t_ns` from the last two valid poses (constant velocity of
+    /// the translation, the last rotation), if there is a recent one.
+    pub fn predict(&self, t_ns: TimeNs) -> Option<Isometry3<f64>> {
+        let &(t1, p1) = self.history.last()?;
+        let mut pose = p1;
+        if let [(t0, p0), _] = self.history[..] {
+            let dt01 = t1.saturating_sub(t0) as f64;
+            let dt12 = t_ns.saturating_sub(t1) as f64;
+            if dt01 > 0.0 && dt12 <= 4.0 * dt01 {
+                let v = (p1.translation.vector - p0.translation.vector) / dt01;
+                pose.translation.vector += v * dt12;
+            }
+        }
+        Some(pose)
+    }
+
+    /// The search plan for camera `cam` from a predicted pose: each marker's projected
+    /// centre and radius, or [`Search::Skip`] when it projects outside the image (by
+    /// more than its radius) or behind the camera.
+    fn plan_for(&mut self, cam: usize, ref_from_body: &Isometry3<f64>) {
+        let camera = &self.cameras[cam];
+        let k = camera.intrinsics;
+        let f = k.fx.max(k.fy);
+        for (m, p) in self.plan.iter_mut().enumerate() {
+            let centre = ref_from_body * self.body_points[m];
+            let depth = camera.depth_of(&centre);
+            *p = match camera.project(&centre) {
+                Some(px) if depth > self.marker_radii_m[m] => {
+                    let r = f * self.marker_radii_m[m] / depth;
+                    let inside = px.x >= -r
+                        && px.y >= -r
+                        && px.x <= k.width as f64 - 1.0 + r
+                        && px.y <= k.height as f64 - 1.0 + r;
+                    if inside {
+                        Search::Near {
+                            center_px: px,
+                            radius_px: r,
+                        }
+                    } else {
+                        Search::Skip
+                    }
+                }
+                _ => Search::Skip,
+            };
+        }
+    }
+
+    /// Stage 1: detects the markers in each camera's image. With a recent pose, each
+    /// camera searches only where the predicted pose puts each marker (and skips markers
+    /// it cannot see); otherwise every image is searched in full. `None` means the camera
+    /// has no usable image this frame (a corrupt file, a dropped frame).
     pub fn detect(
         &mut self,
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
+    ) -> Result<Vec<Result<Detections, String>>, TrackError> {
+        let prediction = self.predict(t_ns);
+        self.run_detectors(t_ns, images, prediction)
+    }
+
+    /// Stage 1 with no prediction and no history: every image searched in full, as a
+    /// fresh tracker would. Used when a predicted search gave no pose (the vehicle
+    /// jumped, frames were lost, it came back into view).
+    pub fn detect_full(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+    ) -> Result<Vec<Result<Detections, String>>, TrackError> {
+        self.run_detectors(t_ns, images, None)
+    }
+
+    fn run_detectors(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+        prediction: Option<Isometry3<f64>>,
     ) -> Result<Vec<Result<Detections, String>>, TrackError> {
         if images.len() != self.detectors.len() {
             return Err(TrackError::ImageCount {
@@ -287,17 +374,21 @@ impl Tracker {
                 found: images.len(),
             });
         }
-        Ok(images
-            .iter()
-            .zip(self.detectors.iter_mut())
-            .enumerate()
-            .map(|(i, (img, det))| match img {
+        self.predicted = prediction.is_some();
+        let mut out = Vec::with_capacity(images.len());
+        for (i, img) in images.iter().enumerate() {
+            match &prediction {
+                Some(p) => self.plan_for(i, p),
+                None => self.plan.iter_mut().for_each(|s| *s = Search::Full),
+            }
+            let det = &mut self.detectors[i];
+            out.push(match img {
                 None => {
                     det.reset();
                     Err("no image".to_string())
                 }
                 Some(img) => det
-                    .process(img, t_ns)
+                    .process_with(img, t_ns, &self.plan, false)
                     .map(|mut d| {
                         d.camera = i;
                         d
@@ -306,8 +397,9 @@ impl Tracker {
                         det.reset();
                         e.to_string()
                     }),
-            })
-            .collect())
+            });
+        }
+        Ok(out)
     }
 
     /// Stage 2: triangulates each marker seen by ≥ 2 cameras (correspondence by marker
@@ -487,6 +579,15 @@ impl Tracker {
     ) -> Result<BodyPose, InvalidPose> {
         let result = self.fit_body(t_ns, tri);
         self.update_tracks(tri);
+        match &result {
+            Ok(p) => {
+                if self.history.len() == 2 {
+                    self.history.remove(0);
+                }
+                self.history.push((t_ns, p.ref_from_body));
+            }
+            Err(_) => self.history.clear(),
+        }
         result
     }
 
@@ -609,9 +710,14 @@ impl Tracker {
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
     ) -> Result<TrackOutput, TrackError> {
-        let detections = self.detect(t_ns, images)?;
+        let mut detections = self.detect(t_ns, images)?;
         let mut tri = self.triangulate(&detections);
-        let pose = self.solve_pose(t_ns, &mut tri);
+        let mut pose = self.solve_pose(t_ns, &mut tri);
+        if pose.is_err() && self.predicted {
+            detections = self.detect_full(t_ns, images)?;
+            tri = self.triangulate(&detections);
+            pose = self.solve_pose(t_ns, &mut tri);
+        }
         Ok(TrackOutput {
             t_ns,
             detections,

@@ -33,6 +33,7 @@ fn quad() -> Body {
             min: [0, 0, 0],
             max: [255, 255, 255],
         },
+        grow_yuv: None,
         rgb: [255, 255, 255],
     };
     Body {

@@ -95,6 +95,11 @@ impl YuvBox {
             && v >= self.min[2]
             && v <= self.max[2]
     }
+
+    /// Whether `other` lies inside this box.
+    pub fn contains_box(&self, other: &YuvBox) -> bool {
+        (0..3).all(|k| self.min[k] <= other.min[k] && other.max[k] <= self.max[k])
+    }
 }
 
 /// One active marker (an LED sphere) on a rigid body.
@@ -106,10 +111,25 @@ pub struct MarkerSpec {
     pub position_in_body_m: Vector3<f64>,
     /// Sphere diameter, metres.
     pub diameter_m: f64,
-    /// Colour box that classifies a pixel as a *hit* of this marker.
+    /// Seed box: a pixel inside it is a *hit* of this marker (tight, so few things in a
+    /// room other than the LED reach it).
     pub yuv: YuvBox,
+    /// Grow box: pixels inside it that touch a seed hit belong to the same blob (the
+    /// LED's halo and anti-aliased rim). `None`: see [`MarkerSpec::grow_box`].
+    pub grow_yuv: Option<YuvBox>,
     /// The LED as the camera sees it, 8-bit RGB (used for rendering).
     pub rgb: [u8; 3],
+}
+
+impl MarkerSpec {
+    /// The grow box in force: the body's, or else the seed box itself (growth then adds
+    /// only saturated pixels and enclosed holes; see `kestrel-vision`). A wider default
+    /// derived from the seed box alone (e.g. half its chroma offset from neutral) grows
+    /// into the LED's glow and the background's colour cast and was measured to hurt;
+    /// `kestrel colours` learns a grow box from an image instead.
+    pub fn grow_box(&self) -> YuvBox {
+        self.grow_yuv.unwrap_or(self.yuv)
+    }
 }
 
 /// A rigid body with markers listed in cyclic order front, right, back, left.

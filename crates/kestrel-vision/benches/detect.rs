@@ -93,11 +93,13 @@ fn classes() -> Vec<MarkerClass> {
         .iter()
         .map(|&c| {
             let [y, u, v] = yuv_f(c);
+            let b = YuvBox {
+                min: [q(0.55 * y), q(u - 30.0), q(v - 30.0)],
+                max: [255, q(u + 30.0), q(v + 30.0)],
+            };
             MarkerClass {
-                yuv: YuvBox {
-                    min: [q(0.55 * y), q(u - 30.0), q(v - 30.0)],
-                    max: [255, q(u + 30.0), q(v + 30.0)],
-                },
+                yuv: b,
+                grow: b,
                 min_radius_px: 3.0,
                 max_radius_px: 15.0,
             }

@@ -62,8 +62,8 @@ impl Component {
     }
 }
 
-/// Reusable labelling state.
-#[derive(Debug)]
+/// Reusable labelling state (`Default`: empty, for swapping out of a struct only).
+#[derive(Debug, Default)]
 pub(crate) struct Labeller {
     pub runs: Vec<Run>,
     parent: Vec<u32>,

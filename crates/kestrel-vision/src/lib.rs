@@ -9,7 +9,13 @@
 //!    are converted one at a time with exact integer BT.601 ([`yuv_from_rgb_fixed`]),
 //!    after an early reject of dark pixels (`max(R, G, B) < min Y of all boxes`) that
 //!    skips whole 16-pixel chunks of background.
-//! 2. **Group** — run-length connected components (8-connected) per class.
+//! 2. **Group** — run-length connected components (8-connected) per class of the *seed*
+//!    hits, then **grow** each seed component (hysteresis, the `grow` module): within a
+//!    window around it, the 8-connected pixels in the class's grow box or saturated
+//!    (`Y ≥` [`DetectorConfig::saturated_y`]: an over-exposed white core belongs to the
+//!    coloured halo around it) join it, and enclosed holes are filled (a core just below
+//!    saturation, JPEG block artefacts, noise dips). A growth that leaves its window (a
+//!    bright wall, a window) falls back to the seed component.
 //! 3. **Evaluate** — pixel count, bounding box, second moments. A blob is rejected when
 //!    its size cannot be the marker at any plausible distance ([`MarkerClass`] radius
 //!    range: specks, lamps, posters), when it fills its bounding box like a rectangle
@@ -35,8 +41,13 @@
 //!    position (which must lie inside its ROI), or with no history the most marker-like
 //!    (unrecovered before recovered, then roundest, then fill nearest π/4). Distinct
 //!    blobs are never merged.
-//! 6. **Track** — the next frame searches only ROIs around found markers; if any marker
-//!    is lost, the next frame is a full-frame search.
+//! 6. **Track** — the next frame searches only ROIs around found markers (or where the
+//!    caller predicts them, [`MarkerDetector::process_with`] with a [`Search`] plan, e.g.
+//!    the 3-D pose projected into this camera; [`Search::Skip`] for markers this camera
+//!    cannot see). A marker missing from its ROI is searched in the whole frame *in the
+//!    same frame* (with [`MarkerDetector::process`]; `kestrel-track` instead retries the
+//!    whole rig in full only when the predicted search gives no pose). Every rejected
+//!    candidate is kept with its reason ([`MarkerDetector::rejected`]).
 //!
 //! [`Blob2::roundness`] is `n / (4π λ₁)` (λ₁ the larger second moment of the hits, +1/12)
 //! for COG blobs, the visible fraction `n / (π r²)` of the fitted circle for
@@ -51,6 +62,8 @@
 mod cc;
 mod circle;
 mod classify;
+mod grow;
+pub mod learn;
 mod refine;
 
 #[cfg(test)]
@@ -63,6 +76,7 @@ pub use classify::{MAX_CLASSES, yuv_from_rgb_fixed};
 use cc::{Component, Labeller};
 use circle::{FitParams, RecoveryScratch};
 use classify::ColourLut;
+use grow::{GrowScratch, Grown};
 use kestrel_types::{Blob2, Detections, ImageView, MarkerSpec, PixelFormat, TimeNs, YuvBox};
 use nalgebra::Point2;
 use refine::{SoftScratch, Src, fceil, ffloor};
@@ -196,13 +210,21 @@ pub struct DetectorConfig {
     pub soft_pad_px: f64,
     /// An accepted blob must have no more than `max(2, max_outside_fraction · n)` hits
     /// farther than `r + outside_margin_px` from its centre (r: the fitted radius of a
-    /// recovered circle, the area radius √(n/π) otherwise). Defaults 1 px and 0.02:
+    /// recovered circle, the area radius √(n/π) otherwise). Defaults ½ px and 0.02:
     /// hits are pixels of coverage ≳ ½, whose centres lie within r + ½ px of a true circle
     /// (+ noise); the corners of a diamond, an octagon or a rectangle stick out by more
     /// (a diamond: ≈ 6 % of its pixels beyond its area radius + 1 px).
     pub outside_margin_px: f64,
     /// See [`DetectorConfig::outside_margin_px`].
     pub max_outside_fraction: f64,
+    /// The margin of the same test against a *fitted* circle (occlusion recovery, limb
+    /// check), px. Default 1: the fit places the circle on the ½-coverage outline from
+    /// edge points, while hits end where the colour box stops admitting the blend of LED
+    /// and background. With glow or lens blur spreading an edge over b ≈ 2 px (10–90 %),
+    /// a box that admits anything from ≈ 25 % to 75 % coverage puts the hits' outline up
+    /// to ≈ ¼ b = ½ px beyond the ½ level, and that varies around the ball with the
+    /// background behind it (a dark boom, a grey wall); plus the ½ px of a pixel centre.
+    pub fit_outside_margin_px: f64,
     /// Smallest visible fraction `n / (π r²)` of a recovered circle. Default 0.3: with
     /// more than 70 % hidden the arc left is too short for a trustworthy centre.
     pub min_visible_fraction: f64,
@@ -244,6 +266,22 @@ pub struct DetectorConfig {
     /// Smallest arc the fitted edge pixels must span, degrees. Default 150: a 40 % cut
     /// leaves ≈ 200°.
     pub min_arc_deg: f64,
+    /// Grow each seed blob through the class's grow box and saturated pixels (see the
+    /// `grow` module docs). Default true.
+    pub grow: bool,
+    /// Luma at or above which a pixel is *saturated* and joins any blob it touches,
+    /// whatever its hue. Default 235: an LED clipped in all three channels reads
+    /// Y = 255; clipped in two (R and G of a yellow-white core, B at ≥ 170), Y ≥ 0.886 ·
+    /// 255 + 0.114 · 170 ≈ 245; a core clipped in its dominant channel with the others at
+    /// ≥ 90 % of full scale, Y ≥ 0.9 · 255 ≈ 230. 235 sits between the last two; a grey
+    /// wall lit for a short LED exposure stays far below, and a blob grown into a large
+    /// bright area is abandoned for its seed (see `grow`). 255 turns it off.
+    pub saturated_y: u8,
+    /// Margin of the growth window around the seed blob's bounding box, as a multiple
+    /// of its bounding-box radius, plus 2 px. Default 1: the seed admits at least the
+    /// ball's core (for a white core, the ring around it), so the ball lies within its
+    /// bounding box grown by its own radius; growth that reaches farther is no ball.
+    pub grow_margin_factor: f64,
 }
 
 impl Default for DetectorConfig {
@@ -263,6 +301,7 @@ impl Default for DetectorConfig {
             robust_cog_factor: 1.5,
             soft_pad_px: 2.5,
             outside_margin_px: 0.5,
+            fit_outside_margin_px: 1.0,
             max_outside_fraction: 0.02,
             min_visible_fraction: 0.3,
             full_visible_fraction: 0.9,
@@ -274,6 +313,9 @@ impl Default for DetectorConfig {
             min_arc_deg: 150.0,
             min_occluder_edge_pts: 2,
             limb_check: true,
+            grow: true,
+            saturated_y: 235,
+            grow_margin_factor: 1.0,
         }
     }
 }
@@ -315,10 +357,12 @@ impl DetectorConfig {
         pos("min_recovery_radius_px", self.min_recovery_radius_px, true)?;
         pos("max_fit_rms_px", self.max_fit_rms_px, false)?;
         pos("min_arc_deg", self.min_arc_deg, true)?;
+        pos("grow_margin_factor", self.grow_margin_factor, true)?;
         unit("min_roundness", self.min_roundness)?;
         pos("roundness_slack_px", self.roundness_slack_px, true)?;
         pos("disc_fill_slack_px", self.disc_fill_slack_px, true)?;
         pos("outside_margin_px", self.outside_margin_px, true)?;
+        pos("fit_outside_margin_px", self.fit_outside_margin_px, true)?;
         unit("max_outside_fraction", self.max_outside_fraction)?;
         unit("min_visible_fraction", self.min_visible_fraction)?;
         unit("full_visible_fraction", self.full_visible_fraction)?;
@@ -339,8 +383,12 @@ impl DetectorConfig {
 /// What the detector looks for: one marker's colour box and plausible image radius.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarkerClass {
-    /// Colour box; pixels inside it are this marker's *hits*.
+    /// Seed colour box; pixels inside it are this marker's *hits* and can start a blob.
     pub yuv: YuvBox,
+    /// Grow colour box (contains `yuv`): pixels inside it, connected to a seed hit, join
+    /// the blob (halo, anti-aliased rim). Pixels with `Y ≥`
+    /// [`DetectorConfig::saturated_y`] join any blob they touch (over-exposed cores).
+    pub grow: YuvBox,
     /// Smallest plausible image radius, px (marker at the largest distance).
     pub min_radius_px: f64,
     /// Largest plausible image radius, px (marker at the smallest distance).
@@ -386,6 +434,7 @@ impl MarkerClass {
         let image_radius = |d: f64| fx * radius_m / (d * d - radius_m * radius_m).sqrt();
         let class = MarkerClass {
             yuv: spec.yuv,
+            grow: spec.grow_box(),
             min_radius_px: image_radius(max_distance_m),
             max_radius_px: image_radius(min_distance_m),
         };
@@ -478,6 +527,138 @@ impl Rect {
     }
 }
 
+/// Why a candidate blob of a marker's colour was not taken as the marker.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RejectReason {
+    /// Too few pixels.
+    TooSmall {
+        /// Pixels in the blob.
+        pixels: u32,
+        /// Fewest accepted.
+        min: u32,
+    },
+    /// Its radius is outside the class's plausible range.
+    RadiusOutOfRange {
+        /// The blob's radius, px.
+        radius_px: f64,
+        /// Smallest plausible radius, px.
+        min_px: f64,
+        /// Largest plausible radius, px.
+        max_px: f64,
+    },
+    /// It fills its bounding box like a rectangle.
+    TooFull {
+        /// Fill ratio of the bounding box.
+        fill: f64,
+        /// Largest accepted.
+        max: f64,
+    },
+    /// Not round, and no circle could be fitted to its outline.
+    NotRound {
+        /// Roundness `n / (4π λ₁)`.
+        roundness: f64,
+    },
+    /// Hits stick out of the fitted circle (a diamond, a polygon, a rectangle).
+    NotCircular {
+        /// Hits outside the circle.
+        outside: u32,
+    },
+    /// Too little of the circle is visible for an unbiased centre.
+    TooHidden {
+        /// Visible fraction of the fitted circle.
+        visible: f64,
+        /// Smallest accepted.
+        min: f64,
+    },
+    /// Touches the border of its search region (cut: searched again in full).
+    CutByRegion,
+    /// A plausible marker, but another candidate of the same colour was preferred.
+    RunnerUp,
+}
+
+impl std::fmt::Display for RejectReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RejectReason::TooSmall { pixels, min } => {
+                write!(f, "too small: {pixels} px < {min} px")
+            }
+            RejectReason::RadiusOutOfRange {
+                radius_px,
+                min_px,
+                max_px,
+            } => write!(
+                f,
+                "radius {radius_px:.1} px outside the plausible {min_px:.1}..{max_px:.1} px"
+            ),
+            RejectReason::TooFull { fill, max } => write!(
+                f,
+                "fills {:.0} % of its bounding box (> {:.0} %): a rectangle, not a ball",
+                fill * 100.0,
+                max * 100.0
+            ),
+            RejectReason::NotRound { roundness } => write!(
+                f,
+                "not round (roundness {roundness:.2}) and no circle fits its outline"
+            ),
+            RejectReason::NotCircular { outside } => {
+                write!(f, "{outside} px stick out of the fitted circle: not a ball")
+            }
+            RejectReason::TooHidden { visible, min } => write!(
+                f,
+                "only {:.0} % of the circle visible (< {:.0} %): centre would be biased",
+                visible * 100.0,
+                min * 100.0
+            ),
+            RejectReason::CutByRegion => write!(f, "cut by the border of its search region"),
+            RejectReason::RunnerUp => {
+                write!(f, "a plausible ball, but another of this colour was chosen")
+            }
+        }
+    }
+}
+
+/// A candidate blob of a marker's colour that was not taken (see
+/// [`MarkerDetector::rejected`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rejected {
+    /// Marker index (the class whose colour it has).
+    pub marker: usize,
+    /// Centre of the blob (its bounding-box centre when no better centre was computed), px.
+    pub center_px: Point2<f64>,
+    /// Rough radius, px.
+    pub radius_px: f64,
+    /// Why it was not taken.
+    pub reason: RejectReason,
+}
+
+/// Where to look for one marker in the next frame (see [`MarkerDetector::process_with`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Search {
+    /// The detector's own memory: the ROI around the marker's last image, or the whole
+    /// frame when it has none.
+    Auto,
+    /// Around a predicted image (e.g. the 3-D pose projected into this camera).
+    Near {
+        /// Predicted centre, px.
+        center_px: Point2<f64>,
+        /// Predicted radius, px.
+        radius_px: f64,
+    },
+    /// The whole frame, with no history.
+    Full,
+    /// Not at all (the marker cannot be in this image).
+    Skip,
+}
+
+/// Class masks of one pixel: bit `k` set when marker class `k`'s box admits it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PixelClasses {
+    /// Seed boxes (a hit that can start a blob).
+    pub seed: u16,
+    /// Grow boxes (may join a blob that a seed started).
+    pub grow: u16,
+}
+
 #[derive(Debug, Clone)]
 struct Candidate {
     blob: Blob2,
@@ -496,7 +677,15 @@ pub struct MarkerDetector {
     height: u32,
     camera: usize,
     lut: ColourLut,
+    grow_lut: ColourLut,
+    sat_bit: Option<u32>,
     labeller: Labeller,
+    grown: Labeller,
+    grow_scratch: GrowScratch,
+    claimed: Vec<cc::Run>,
+    rejected: Vec<Rejected>,
+    plan: Vec<Search>,
+    full_pass: bool,
     row_mask: Vec<u16>,
     tracks: Vec<Option<Track>>,
     rois: Vec<Option<Rect>>,
@@ -543,6 +732,16 @@ impl MarkerDetector {
         }
         let boxes: Vec<YuvBox> = classes.iter().map(|c| c.yuv).collect();
         let n = classes.len();
+        let mut grow_boxes: Vec<YuvBox> = classes.iter().map(|c| c.grow).collect();
+        // The saturated box takes the first free class bit (none free with 16 classes:
+        // saturated pixels then join no blob).
+        let sat_bit = (n < MAX_CLASSES && config.saturated_y < 255).then(|| {
+            grow_boxes.push(YuvBox {
+                min: [config.saturated_y, 0, 0],
+                max: [255, 255, 255],
+            });
+            n as u32
+        });
         let max_r = classes
             .iter()
             .map(|c| c.max_radius_px * (1.0 + config.radius_tolerance) + config.radius_slack_px)
@@ -557,7 +756,15 @@ impl MarkerDetector {
             height,
             camera: 0,
             lut: ColourLut::new(&boxes),
+            grow_lut: ColourLut::new(&grow_boxes),
+            sat_bit,
             labeller: Labeller::new(width as usize, n, 8 * height as usize + 1024),
+            grown: Labeller::new(width as usize, n, 4 * win + 64),
+            grow_scratch: GrowScratch::default(),
+            claimed: Vec::with_capacity(256),
+            rejected: Vec::with_capacity(64),
+            plan: vec![Search::Auto; n],
+            full_pass: false,
             row_mask: vec![0; width as usize],
             tracks: vec![None; n],
             rois: vec![None; n],
@@ -609,6 +816,62 @@ impl MarkerDetector {
         image: &ImageView<'_>,
         t_ns: TimeNs,
     ) -> Result<Detections, VisionError> {
+        self.plan.iter_mut().for_each(|p| *p = Search::Auto);
+        self.run(image, t_ns, true)
+    }
+
+    /// Like [`MarkerDetector::process`], but with a search plan per marker (body order;
+    /// missing entries are [`Search::Auto`]) — e.g. each marker's image predicted from
+    /// the 3-D pose, or [`Search::Skip`] where it cannot be seen. With `fallback`, a
+    /// marker not found where it was looked for is searched in the whole frame in the
+    /// same frame; without it, the caller decides (see `kestrel-track`).
+    ///
+    /// # Errors
+    /// As [`MarkerDetector::process`].
+    pub fn process_with(
+        &mut self,
+        image: &ImageView<'_>,
+        t_ns: TimeNs,
+        plan: &[Search],
+        fallback: bool,
+    ) -> Result<Detections, VisionError> {
+        for (k, p) in self.plan.iter_mut().enumerate() {
+            *p = plan.get(k).copied().unwrap_or(Search::Auto);
+        }
+        self.run(image, t_ns, fallback)
+    }
+
+    /// The candidates of the last frame that were not taken, and why (runner-ups
+    /// included). For diagnosis (`kestrel detect`); costs nothing extra.
+    pub fn rejected(&self) -> &[Rejected] {
+        &self.rejected
+    }
+
+    /// Whether the last frame searched the whole image for some marker.
+    pub fn searched_full_frame(&self) -> bool {
+        self.full_pass
+    }
+
+    /// The classes whose seed and grow boxes admit one `[Y, U, V]` pixel.
+    pub fn pixel_classes(&self, yuv: [u8; 3]) -> PixelClasses {
+        let [y, u, v] = [yuv[0] as usize, yuv[1] as usize, yuv[2] as usize];
+        let n_mask = if self.classes.len() >= 16 {
+            u16::MAX
+        } else {
+            (1u16 << self.classes.len()) - 1
+        };
+        PixelClasses {
+            seed: self.lut.y[y] & self.lut.u[u] & self.lut.v[v],
+            grow: self.grow_lut.y[y] & self.grow_lut.u[u] & self.grow_lut.v[v] & n_mask,
+        }
+    }
+
+    fn run(
+        &mut self,
+        image: &ImageView<'_>,
+        t_ns: TimeNs,
+        fallback: bool,
+    ) -> Result<Detections, VisionError> {
         let yuyv = match image.format {
             PixelFormat::Rgb8 => false,
             PixelFormat::Yuyv => true,
@@ -643,16 +906,48 @@ impl MarkerDetector {
             height: h,
             yuyv,
         };
-        self.plan_regions(yuyv);
         self.best.iter_mut().for_each(|b| *b = None);
         self.alt_scratch.clear();
-        for ri in 0..self.rects.len() {
-            let rect = self.rects[ri];
-            self.scan_region(&src, rect, row_bytes);
-            self.labeller.finish();
-            for ci in 0..self.labeller.comps.len() {
-                let comp = self.labeller.comps[ci];
-                self.consider(&src, ci, &comp);
+        self.rejected.clear();
+        self.claimed.clear();
+        let wanted = self.plan_regions(yuyv);
+        self.scan_rects(&src, row_bytes, wanted);
+        // A marker missing from its ROI is searched in the whole frame in this frame
+        // (the vehicle jumped, a frame was lost, the prediction was wrong).
+        if fallback {
+            let missing: u16 = (0..self.classes.len())
+                .filter(|&k| self.rois[k].is_some() && self.best[k].is_none())
+                .fold(0, |m, k| m | (1 << k));
+            if missing != 0 {
+                for k in 0..self.classes.len() {
+                    if missing & (1 << k) != 0 {
+                        self.rois[k] = None;
+                        self.tracks[k] = None;
+                    }
+                }
+                self.claimed.clear();
+                if self.full_pass {
+                    // The whole frame is labelled already: look at the missing classes'
+                    // blobs again, now without their ROIs.
+                    let seeds = std::mem::take(&mut self.labeller);
+                    for ci in 0..seeds.comps.len() {
+                        let comp = seeds.comps[ci];
+                        if missing & (1 << comp.class) != 0 {
+                            self.seed(&src, &seeds, ci, &comp);
+                        }
+                    }
+                    self.labeller = seeds;
+                } else {
+                    self.rects.clear();
+                    self.rects.push(Rect {
+                        x0: 0,
+                        y0: 0,
+                        x1: w,
+                        y1: h,
+                    });
+                    self.full_pass = true;
+                    self.scan_rects(&src, row_bytes, missing);
+                }
             }
         }
         let mut out = Detections {
@@ -689,6 +984,12 @@ impl MarkerDetector {
             if n <= MAX_ALTERNATES {
                 self.alternates.push(c.blob.clone());
             }
+            self.rejected.push(Rejected {
+                marker: c.blob.marker,
+                center_px: c.blob.center_px,
+                radius_px: c.blob.radius_px,
+                reason: RejectReason::RunnerUp,
+            });
         }
         Ok(out)
     }
@@ -722,19 +1023,45 @@ impl MarkerDetector {
         }
     }
 
-    /// Fills `self.rects` (disjoint regions to scan) and `self.rois` (per-class ROI).
-    fn plan_regions(&mut self, yuyv: bool) {
+    /// Fills `self.rects` (disjoint regions to scan) and `self.rois` (per-class ROI) from
+    /// `self.plan` and the tracks; returns the mask of classes to look for.
+    fn plan_regions(&mut self, yuyv: bool) -> u16 {
         let (w, h) = (self.width as usize, self.height as usize);
         self.rects.clear();
+        self.full_pass = false;
         let full = Rect {
             x0: 0,
             y0: 0,
             x1: w,
             y1: h,
         };
-        for (roi, track) in self.rois.iter_mut().zip(&self.tracks) {
-            *roi = track.map(|t| {
+        let mut wanted = 0u16;
+        let mut need_full = false;
+        for k in 0..self.classes.len() {
+            let track = match self.plan[k] {
+                Search::Auto => self.tracks[k],
+                Search::Near {
+                    center_px,
+                    radius_px,
+                } => Some(Track {
+                    u: center_px.x,
+                    v: center_px.y,
+                    r: radius_px.max(0.0),
+                }),
+                Search::Full => None,
+                Search::Skip => {
+                    self.rois[k] = None;
+                    self.tracks[k] = None;
+                    continue;
+                }
+            };
+            wanted |= 1 << k;
+            self.tracks[k] = track;
+            self.rois[k] = track.and_then(|t| {
                 let half = self.config.roi_radius_factor * t.r + self.config.roi_margin_px;
+                if !(t.u.is_finite() && t.v.is_finite() && half.is_finite()) {
+                    return None;
+                }
                 let clampi = |x: f64, hi: usize| x.clamp(0.0, hi as f64) as usize;
                 let mut r = Rect {
                     x0: clampi((t.u - half).floor(), w),
@@ -746,20 +1073,23 @@ impl MarkerDetector {
                     r.x0 &= !1;
                     r.x1 = (r.x1 + 1).min(w) & !1;
                 }
-                r
+                (r.x1 > r.x0 && r.y1 > r.y0).then_some(r)
             });
+            if self.rois[k].is_none() {
+                self.tracks[k] = None;
+                need_full = true;
+            }
         }
-        if self.classes.is_empty() {
-            return;
+        if wanted == 0 {
+            return 0;
         }
-        if self.rois.iter().any(Option::is_none) {
+        if need_full {
             self.rects.push(full);
-            return;
+            self.full_pass = true;
+            return wanted;
         }
         for r in self.rois.iter().flatten() {
-            if r.x1 > r.x0 && r.y1 > r.y0 {
-                self.rects.push(*r);
-            }
+            self.rects.push(*r);
         }
         // Merge overlapping rectangles until disjoint, so no pixel is classified twice.
         let mut merged = true;
@@ -777,6 +1107,105 @@ impl MarkerDetector {
                 }
             }
         }
+        wanted
+    }
+
+    /// Scans every rectangle of `self.rects` and considers the blobs of the `wanted`
+    /// classes.
+    fn scan_rects(&mut self, src: &Src<'_>, row_bytes: usize, wanted: u16) {
+        for ri in 0..self.rects.len() {
+            let rect = self.rects[ri];
+            self.scan_region(src, rect, row_bytes);
+            self.labeller.finish();
+            let seeds = std::mem::take(&mut self.labeller);
+            for ci in 0..seeds.comps.len() {
+                let comp = seeds.comps[ci];
+                if wanted & (1 << comp.class) == 0 {
+                    continue;
+                }
+                self.seed(src, &seeds, ci, &comp);
+            }
+            self.labeller = seeds;
+        }
+    }
+
+    /// Grows one seed component (unless already part of a grown blob) and considers the
+    /// result.
+    fn seed(&mut self, src: &Src<'_>, seeds: &Labeller, ci: usize, comp: &Component) {
+        let k = comp.class;
+        let cfg = self.config;
+        let Some(class) = self.classes.get(k as usize).copied() else {
+            return;
+        };
+        // Specks: too few seed hits to be a ball (see `DetectorConfig::min_pixels`).
+        if comp.count < cfg.min_pixels {
+            return;
+        }
+        if self.claimed.iter().any(|r| r.class == k) {
+            let first = comp_runs(seeds, ci as u32).next().copied();
+            if let Some(f) = first
+                && self
+                    .claimed
+                    .iter()
+                    .any(|r| r.class == k && r.y == f.y && r.x0 <= f.x1 && f.x0 <= r.x1)
+            {
+                return;
+            }
+        }
+        let r_hi = class.max_radius_px * (1.0 + cfg.radius_tolerance) + cfg.radius_slack_px;
+        let r_bb = 0.5 * comp.width().max(comp.height()) as f64;
+        if !cfg.grow || r_bb > r_hi {
+            self.consider(src, seeds, ci, comp);
+            return;
+        }
+        let m = (cfg.grow_margin_factor * r_bb + 2.0).ceil() as usize;
+        let mut win = Rect {
+            x0: (comp.x_min as usize).saturating_sub(m),
+            y0: (comp.y_min as usize).saturating_sub(m),
+            x1: (comp.x_max as usize + 1 + m).min(src.width),
+            y1: (comp.y_max as usize + 1 + m).min(src.height),
+        };
+        if src.yuyv {
+            // YUYV is classified in whole pixel pairs (the width is even).
+            win.x0 &= !1;
+            win.x1 = (win.x1 + 1).min(src.width) & !1;
+        }
+        let mut grown = std::mem::take(&mut self.grown);
+        let outcome = grow::grow(
+            src,
+            &self.grow_lut,
+            self.sat_bit,
+            k,
+            comp_runs(seeds, ci as u32),
+            win,
+            &mut self.grow_scratch,
+            &mut grown,
+        );
+        match outcome {
+            Grown::Blob if grown.comps.len() == 1 => {
+                self.claimed.extend(grown.runs.iter().copied());
+                let gc = grown.comps[0];
+                if std::env::var_os("KDBG").is_some() {
+                    eprintln!(
+                        "seed n={} bbox {}..{} x {}..{} -> grown n={} bbox {}..{} x {}..{} win {:?}",
+                        comp.count,
+                        comp.x_min,
+                        comp.x_max,
+                        comp.y_min,
+                        comp.y_max,
+                        gc.count,
+                        gc.x_min,
+                        gc.x_max,
+                        gc.y_min,
+                        gc.y_max,
+                        win
+                    );
+                }
+                self.consider(src, &grown, 0, &gc);
+            }
+            _ => self.consider(src, seeds, ci, comp),
+        }
+        self.grown = grown;
     }
 
     /// Classifies and labels one rectangle.
@@ -842,13 +1271,26 @@ impl MarkerDetector {
     }
 
     /// Evaluates one component and keeps it if it beats the class's best candidate.
-    fn consider(&mut self, src: &Src<'_>, ci: usize, comp: &Component) {
+    fn consider(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
         let k = comp.class as usize;
         let Some(class) = self.classes.get(k).copied() else {
             return;
         };
         let cfg = self.config;
+        let (mu, mv) = comp.mean();
+        let r_rough = 0.5 * comp.width().max(comp.height()) as f64;
+        let reject = |me: &mut Self, center: (f64, f64), radius_px: f64, reason: RejectReason| {
+            if me.rejected.len() < 256 {
+                me.rejected.push(Rejected {
+                    marker: k,
+                    center_px: Point2::new(center.0, center.1),
+                    radius_px,
+                    reason,
+                });
+            }
+        };
         if comp.count < cfg.min_pixels {
+            // Specks are too many to list.
             return;
         }
         // A tracked marker accepts only blobs strictly inside its ROI (touching the ROI
@@ -860,6 +1302,7 @@ impl MarkerDetector {
                 && ((comp.x_max as usize) + 1 < roi.x1 || roi.x1 == w)
                 && ((comp.y_max as usize) + 1 < roi.y1 || roi.y1 == h);
             if !inside {
+                reject(self, (mu, mv), r_rough, RejectReason::CutByRegion);
                 return;
             }
         }
@@ -868,11 +1311,32 @@ impl MarkerDetector {
         let r_lo = class.min_radius_px * (1.0 - cfg.radius_tolerance) - cfg.radius_slack_px;
         let r_hi = class.max_radius_px * (1.0 + cfg.radius_tolerance) + cfg.radius_slack_px;
         if r_bb < r_lo || r_bb > r_hi {
+            if r_bb > r_lo {
+                reject(
+                    self,
+                    (mu, mv),
+                    r_bb,
+                    RejectReason::RadiusOutOfRange {
+                        radius_px: r_bb,
+                        min_px: r_lo,
+                        max_px: r_hi,
+                    },
+                );
+            }
             return;
         }
         let fill = comp.count as f64 / (bw as f64 * bh as f64);
         let fill_checked = bw.min(bh) >= cfg.fill_check_min_px;
         if fill_checked && fill > cfg.max_fill {
+            reject(
+                self,
+                (mu, mv),
+                r_bb,
+                RejectReason::TooFull {
+                    fill,
+                    max: cfg.max_fill,
+                },
+            );
             return;
         }
         let (cxx, cyy, cxy) = comp.central_moments();
@@ -889,6 +1353,7 @@ impl MarkerDetector {
         let mut recovered = None;
         if !round {
             if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
+                reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
                 return;
             }
             let params = FitParams {
@@ -897,29 +1362,50 @@ impl MarkerDetector {
                 max_rms_px: cfg.max_fit_rms_px,
                 min_arc_rad: cfg.min_arc_deg.to_radians(),
             };
-            let runs = comp_runs(&self.labeller, ci32);
+            let runs = comp_runs(lab, ci32);
             let Some(fit) = circle::recover(runs, bbox, src, &params, &mut self.rec) else {
+                reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
                 return;
             };
             // Edge points sit at the coverage-½ outline: the fitted radius is the disc's.
             if fit.r < r_lo || fit.r > r_hi {
+                reject(
+                    self,
+                    (fit.cu, fit.cv),
+                    fit.r,
+                    RejectReason::RadiusOutOfRange {
+                        radius_px: fit.r,
+                        min_px: r_lo,
+                        max_px: r_hi,
+                    },
+                );
                 return;
             }
             // An occluder only removes pixels: hits well outside the circle mean the blob
             // is no circle at all (a diamond, a rectangle whose sides were fitted).
-            let outside = hits_outside(
-                &self.labeller,
-                ci32,
-                fit.cu,
-                fit.cv,
-                fit.r + cfg.outside_margin_px,
-            );
+            let outside =
+                hits_outside(lab, ci32, fit.cu, fit.cv, fit.r + cfg.fit_outside_margin_px);
             if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+                reject(
+                    self,
+                    (fit.cu, fit.cv),
+                    fit.r,
+                    RejectReason::NotCircular { outside },
+                );
                 return;
             }
             let visible = count / (std::f64::consts::PI * fit.r * fit.r);
 
             if visible < cfg.min_visible_fraction {
+                reject(
+                    self,
+                    (fit.cu, fit.cv),
+                    fit.r,
+                    RejectReason::TooHidden {
+                        visible,
+                        min: cfg.min_visible_fraction,
+                    },
+                );
                 return;
             }
             if visible < cfg.full_visible_fraction {
@@ -940,7 +1426,7 @@ impl MarkerDetector {
             None => {
                 let area_r = (count / std::f64::consts::PI).sqrt();
                 let Some((gu, gv, _)) = refine::robust_cog(
-                    comp_runs(&self.labeller, ci32),
+                    comp_runs(lab, ci32),
                     bbox,
                     comp.count,
                     cfg.robust_cog_factor * area_r,
@@ -976,13 +1462,18 @@ impl MarkerDetector {
                 // circle when part of the limb is hidden, else against the disc of the
                 // blob's own area (a diamond or an octagonal sticker is round by moments
                 // but sticks out of that disc at its corners).
-                let (ou, ov, or) = match &limb {
-                    Some(b) => (b.center_px.x, b.center_px.y, b.radius_px),
-                    None => (u, v, area_r),
+                let (ou, ov, or, margin) = match &limb {
+                    Some(b) => (
+                        b.center_px.x,
+                        b.center_px.y,
+                        b.radius_px,
+                        cfg.fit_outside_margin_px,
+                    ),
+                    None => (u, v, area_r, cfg.outside_margin_px),
                 };
-                let outside =
-                    hits_outside(&self.labeller, ci32, ou, ov, or + cfg.outside_margin_px);
+                let outside = hits_outside(lab, ci32, ou, ov, or + margin);
                 if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+                    reject(self, (ou, ov), or, RejectReason::NotCircular { outside });
                     return;
                 }
                 limb.unwrap_or(whole)

@@ -521,10 +521,10 @@ fn roi_search_matches_full_frame() {
     }
 }
 
-/// A marker that jumps outside its ROI is lost for one frame, then found by the
-/// full-frame search of the next frame at its new place.
+/// A marker that jumps outside its ROI is found by a full-frame search in the same
+/// frame, at its new place (regression: it used to be lost for one frame).
 #[test]
-fn lost_marker_is_found_by_next_full_frame_search() {
+fn lost_marker_is_found_in_the_same_frame() {
     let mut rng = Rng::new(9);
     let classes = classes4(3.0, 12.0);
     let mut det = MarkerDetector::new(DetectorConfig::default(), classes, 640, 480).unwrap();
@@ -542,6 +542,7 @@ fn lost_marker_is_found_by_next_full_frame_search() {
             .len(),
         4
     );
+    assert!(det.tracking_all());
     let mut p1 = p0;
     p1[2] = (100.4, 100.6); // far outside marker 2's ROI
     let f1 = four_markers(&mut rng, &p1, 7.0, false);
@@ -550,14 +551,61 @@ fn lost_marker_is_found_by_next_full_frame_search() {
         .unwrap();
     assert_eq!(
         a.blobs.iter().map(|b| b.marker).collect::<Vec<_>>(),
+        vec![0, 1, 2, 3]
+    );
+    assert!(det.searched_full_frame());
+    assert!(err(p1[2], a.blobs[2].center_px) < 0.3);
+    // Without the fallback (the tracker decides), the marker is simply not found.
+    let mut det2 =
+        MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 640, 480).unwrap();
+    det2.process(&view(&f0, 640, 480, PixelFormat::Rgb8), 0)
+        .unwrap();
+    let b = det2
+        .process_with(&view(&f1, 640, 480, PixelFormat::Rgb8), 1, &[], false)
+        .unwrap();
+    assert_eq!(
+        b.blobs.iter().map(|b| b.marker).collect::<Vec<_>>(),
         vec![0, 1, 3]
     );
-    assert!(!det.tracking_all());
-    let b = det
-        .process(&view(&f1, 640, 480, PixelFormat::Rgb8), 2)
+    assert!(!det2.searched_full_frame());
+}
+
+/// A search plan: a skipped marker is never reported, a predicted one is found where
+/// predicted, a full search ignores history.
+#[test]
+fn search_plan_skips_predicts_and_searches_in_full() {
+    let mut rng = Rng::new(10);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), classes4(3.0, 12.0), 640, 480).unwrap();
+    let p = [
+        (150.2, 200.7),
+        (260.5, 300.1),
+        (380.9, 180.4),
+        (470.3, 260.6),
+    ];
+    let f = four_markers(&mut rng, &p, 7.0, false);
+    let plan = [
+        Search::Skip,
+        Search::Near {
+            center_px: Point2::new(262.0, 298.0),
+            radius_px: 7.0,
+        },
+        Search::Full,
+        Search::Near {
+            center_px: Point2::new(100.0, 100.0),
+            radius_px: 7.0,
+        },
+    ];
+    let d = det
+        .process_with(&view(&f, 640, 480, PixelFormat::Rgb8), 0, &plan, false)
         .unwrap();
-    assert_eq!(b.blobs.len(), 4);
-    assert!(err(p1[2], b.blobs[2].center_px) < 0.3);
+    assert_eq!(
+        d.blobs.iter().map(|b| b.marker).collect::<Vec<_>>(),
+        vec![1, 2]
+    );
+    for b in &d.blobs {
+        assert!(err(p[b.marker], b.center_px) < 0.3);
+    }
 }
 
 // ------------------------------------------------------------------------------------
@@ -739,6 +787,7 @@ fn marker_class_from_spec() {
             min: [60, 60, 170],
             max: [255, 140, 255],
         },
+        grow_yuv: None,
         rgb: [255, 40, 40],
     };
     let c = MarkerClass::from_marker(&spec, 554.0, 1.0, 5.0).unwrap();
@@ -961,6 +1010,7 @@ fn sim_classes() -> Vec<MarkerClass> {
         .iter()
         .map(|&(_, min, max)| MarkerClass {
             yuv: YuvBox { min, max },
+            grow: YuvBox { min, max },
             min_radius_px: 2.3,
             max_radius_px: 30.0,
         })

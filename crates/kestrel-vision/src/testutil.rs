@@ -185,11 +185,13 @@ pub fn yuv_f(c: [f64; 3]) -> [f64; 3] {
 pub fn class_for(col: [f64; 3], min_r: f64, max_r: f64) -> MarkerClass {
     let [y, u, v] = yuv_f(col);
     let c = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+    let b = YuvBox {
+        min: [c(0.55 * y), c(u - 30.0), c(v - 30.0)],
+        max: [255, c(u + 30.0), c(v + 30.0)],
+    };
     MarkerClass {
-        yuv: YuvBox {
-            min: [c(0.55 * y), c(u - 30.0), c(v - 30.0)],
-            max: [255, c(u + 30.0), c(v + 30.0)],
-        },
+        yuv: b,
+        grow: b,
         min_radius_px: min_r,
         max_radius_px: max_r,
     }

@@ -5,7 +5,9 @@
 use crate::report::progress;
 use anyhow::Context;
 use kestrel_io::{TruthLine, TruthMarker, read_pose_list, rows, to_line, write_png};
-use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, SensorNoise, VehicleModel};
+use kestrel_sim::render::{
+    CameraPreset, Distractor, Glow, MarkerRenderer, SensorNoise, VehicleModel,
+};
 use kestrel_types::{ns_from_s, rng::Rng, s_from_ns};
 use nalgebra::Isometry3;
 use serde_json::json;
@@ -36,15 +38,33 @@ pub struct Args {
     /// Seed for noise and clutter (same seed → identical frames).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Gaussian read noise, DN (shot noise is added on top unless --no-noise).
-    #[arg(long, default_value_t = 1.5)]
-    pub noise_dn: f64,
+    /// Camera model: `webcam` (glow, saturation, Bayer, vignetting, MJPEG) or `ideal`
+    /// (exact anti-aliased spheres with Gaussian noise); the flags below adjust it.
+    #[arg(long, default_value = "webcam")]
+    pub camera_model: CameraPreset,
+    /// Gaussian read noise, DN (default: the model's; the webcam's is on the linear raw
+    /// scale); shot noise is added on top unless --no-noise.
+    #[arg(long)]
+    pub noise_dn: Option<f64>,
+    /// Webcam: MJPEG quality 1..=100, 0 = uncompressed (default: the model's, 80).
+    #[arg(long)]
+    pub jpeg_quality: Option<u8>,
+    /// Webcam: LED halo flux as a fraction of the disc's (default: the model's, 0.25).
+    #[arg(long)]
+    pub glow: Option<f64>,
+    /// Webcam: exposure × analogue gain relative to the body's colours (default 1.5;
+    /// 3 gives white LED cores).
+    #[arg(long)]
+    pub exposure_gain: Option<f64>,
+    /// Webcam: no Bayer mosaic / demosaicing.
+    #[arg(long)]
+    pub no_bayer: bool,
     /// No sensor noise at all.
     #[arg(long)]
     pub no_noise: bool,
-    /// Gaussian lens blur σ, pixels.
-    #[arg(long, default_value_t = 0.0)]
-    pub blur_px: f64,
+    /// Gaussian lens blur σ, pixels (default: the model's: ideal 0, webcam 0.5).
+    #[arg(long)]
+    pub blur_px: Option<f64>,
     /// Number of similar-coloured distractors (posters, lamps, specks) in the background.
     #[arg(long, default_value_t = 0)]
     pub clutter: usize,
@@ -52,12 +72,12 @@ pub struct Args {
     #[arg(long)]
     pub no_vehicle: bool,
     /// Motion blur: sub-exposure samples, poses interpolated towards the neighbouring
-    /// frames (1 = none).
-    #[arg(long, default_value_t = 1)]
-    pub motion_blur_samples: u32,
-    /// Exposure time, seconds (only matters with motion blur).
-    #[arg(long, default_value_t = 0.01)]
-    pub exposure_s: f64,
+    /// frames (1 = none; default: the model's: ideal 1, webcam 3).
+    #[arg(long)]
+    pub motion_blur_samples: Option<u32>,
+    /// Exposure time, seconds (only matters with motion blur; default 0.01).
+    #[arg(long)]
+    pub exposure_s: Option<f64>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -96,18 +116,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut renderers = Vec::new();
     for (i, cam) in rig.cameras.iter().enumerate() {
         let mut clutter_rng = Rng::derive(args.seed, 1000 + i as u64);
-        let config = RenderConfig {
-            exposure_s: args.exposure_s,
-            motion_blur_samples: args.motion_blur_samples.max(1),
+        let base = args.camera_model.config();
+        let mut webcam = base.webcam.clone();
+        if let Some(m) = &mut webcam {
+            if let Some(q) = args.jpeg_quality {
+                m.jpeg_quality = (q > 0).then_some(q);
+            }
+            if let Some(f) = args.glow {
+                m.glow = Glow {
+                    fraction: f,
+                    ..m.glow
+                };
+            }
+            if let Some(g) = args.exposure_gain {
+                m.exposure_gain = g;
+            }
+            if args.no_bayer {
+                m.bayer = false;
+            }
+        } else if args.jpeg_quality.is_some()
+            || args.glow.is_some()
+            || args.exposure_gain.is_some()
+            || args.no_bayer
+        {
+            anyhow::bail!(
+                "--jpeg-quality, --glow, --exposure-gain and --no-bayer need --camera-model webcam"
+            );
+        }
+        let config = kestrel_sim::render::RenderConfig {
+            exposure_s: args.exposure_s.unwrap_or(base.exposure_s),
+            motion_blur_samples: args
+                .motion_blur_samples
+                .unwrap_or(base.motion_blur_samples)
+                .max(1),
             noise: if args.no_noise {
                 SensorNoise::none()
             } else {
                 SensorNoise {
-                    read_noise_dn: args.noise_dn,
-                    ..SensorNoise::default()
+                    read_noise_dn: args.noise_dn.unwrap_or(base.noise.read_noise_dn),
+                    ..base.noise
                 }
             },
-            blur_sigma_px: args.blur_px,
+            blur_sigma_px: args.blur_px.unwrap_or(base.blur_sigma_px),
+            webcam,
             distractors: Distractor::random_clutter(
                 &mut clutter_rng,
                 cam.intrinsics.width,
@@ -121,7 +172,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 VehicleModel::Hummingbird
             },
             camera_index: i,
-            ..RenderConfig::default()
+            ..base
         };
         let offsets = config.sub_exposure_offsets_s();
         let r = MarkerRenderer::new(cam, &body, config)

@@ -78,6 +78,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot create", args.out.display()))?,
     );
     let mut timer = StageTimer::new(&["load", "detect", "triangulate", "pose"]);
+    // Frames whose predicted search gave no pose and were searched again in full.
+    let mut full_searches = 0usize;
     let mut valid = 0usize;
     let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
     let mut found = vec![vec![0usize; marker_names.len()]; cam_names.len()];
@@ -103,14 +105,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             frames.iter().map(|f| f.as_ref().map(Frame::view)).collect();
 
         let t1 = Instant::now();
-        let detections = tracker.detect(t_ns, &views)?;
-        timer.add("detect", t1.elapsed());
+        let mut detections = tracker.detect(t_ns, &views)?;
+        let mut d_detect = t1.elapsed();
         let t2 = Instant::now();
         let mut tri = tracker.triangulate(&detections);
-        timer.add("triangulate", t2.elapsed());
+        let mut d_tri = t2.elapsed();
         let t3 = Instant::now();
-        let pose = tracker.solve_pose(t_ns, &mut tri);
-        timer.add("pose", t3.elapsed());
+        let mut pose = tracker.solve_pose(t_ns, &mut tri);
+        let mut d_pose = t3.elapsed();
+        if pose.is_err() && tracker.used_prediction() {
+            // The prediction found no pose: search this frame again in full.
+            let t1 = Instant::now();
+            detections = tracker.detect_full(t_ns, &views)?;
+            d_detect += t1.elapsed();
+            let t2 = Instant::now();
+            tri = tracker.triangulate(&detections);
+            d_tri += t2.elapsed();
+            let t3 = Instant::now();
+            pose = tracker.solve_pose(t_ns, &mut tri);
+            d_pose += t3.elapsed();
+            full_searches += 1;
+        }
+        timer.add("detect", d_detect);
+        timer.add("triangulate", d_tri);
+        timer.add("pose", d_pose);
 
         // Per-marker report.
         let mut markers: BTreeMap<String, MarkerLine> = BTreeMap::new();
@@ -244,6 +262,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "markers_found": markers_found,
         "recovered_blobs": cam_names.iter().zip(&recovered).map(|(n, r)| (n.clone(), *r)).collect::<BTreeMap<_, _>>(),
         "stage_ms": timer.summary_json(),
+        "full_frame_retries": full_searches,
         "wall_s": wall_s,
         "out": args.out.display().to_string(),
     });

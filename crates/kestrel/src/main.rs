@@ -3,7 +3,9 @@
 //! library crates.
 
 mod cmd_calibrate;
+mod cmd_colours;
 mod cmd_demo;
+mod cmd_detect;
 mod cmd_render;
 mod cmd_sim;
 mod cmd_track;
@@ -31,6 +33,12 @@ enum Command {
     Demo(cmd_demo::Args),
     /// Calibrate a rig from chessboard images, or store the world origin.
     Calibrate(cmd_calibrate::Args),
+    /// Run the marker detector on one image (no rig): found markers, rejected candidates
+    /// and why, and an optional overlay image.
+    Detect(cmd_detect::Args),
+    /// Learn markers' colour boxes from one image by pointing at each LED once, and write
+    /// them into a body file.
+    Colours(cmd_colours::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -41,6 +49,8 @@ fn main() -> std::process::ExitCode {
         Command::Sim(a) => cmd_sim::run(a),
         Command::Demo(a) => cmd_demo::run(a),
         Command::Calibrate(a) => cmd_calibrate::run(a),
+        Command::Detect(a) => cmd_detect::run(a),
+        Command::Colours(a) => cmd_colours::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

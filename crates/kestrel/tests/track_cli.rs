@@ -53,6 +53,10 @@ fn render_poses(dir: &Path, poses_json: &str) -> PathBuf {
         s(&frames),
         "--seed",
         "3",
+        // The CLI contract on clean images (the bounds below are issue 2's sub-mm
+        // tracking); the webcam preset's accuracy is measured by track_accuracy.
+        "--camera-model",
+        "ideal",
     ]);
     assert!(
         out.status.success(),

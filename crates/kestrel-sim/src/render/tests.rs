@@ -32,6 +32,7 @@ fn marker(name: &str, p: [f64; 3], diameter_m: f64, rgb: [u8; 3]) -> MarkerSpec 
             min: [0, 0, 0],
             max: [255, 255, 255],
         },
+        grow_yuv: None,
         rgb,
     }
 }

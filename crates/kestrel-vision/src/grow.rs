@@ -1,0 +1,200 @@
+//! Hysteresis growth of a seed blob (a tight colour box) into the whole marker image.
+//!
+//! A webcam does not image an LED ball as a disc of one colour: the anti-aliased rim and
+//! the glow around it are the LED's colour blended with the background, and an
+//! over-exposed LED has a white core (every channel clipped) inside a coloured halo. A
+//! colour box tight enough to reject the room (the *seed* box) admits only part of that
+//! image — a ring when the core is white, a disc smaller than the ball when the rim is
+//! soft — so the centroid of its hits is biased and the ring fails every shape test.
+//!
+//! Growth starts from the seed component's pixels and adds every 8-connected pixel in a
+//! window around it that is in the class's *grow* box or *saturated* (`Y` at or above
+//! the detector's saturation level: a clipped core belongs to the coloured blob it lies
+//! in, whatever its hue). Holes (pixels of the window enclosed by the grown mask and not
+//! connected to the window's border through non-mask pixels: a core just below the
+//! saturation level, a JPEG block artefact, a noise dip) are filled: an LED ball has no
+//! hole. The result replaces the seed component for shape tests and centring.
+//!
+//! When the grown region reaches the border of its window (it is no compact blob: the
+//! seed touches a large region of grow-box or saturated pixels, a bright window or a
+//! white wall), growth is abandoned and the seed component is used as it is.
+
+use crate::Rect;
+use crate::cc::{Labeller, Run};
+use crate::classify::{self, ColourLut};
+use crate::refine::Src;
+
+/// Reusable buffers for [`grow`].
+#[derive(Debug, Default)]
+pub(crate) struct GrowScratch {
+    /// Per window pixel: 0 = outside, 1 = candidate (grow or saturated), 2 = grown,
+    /// 3 = background reached from the border.
+    cells: Vec<u8>,
+    stack: Vec<u32>,
+    row_mask: Vec<u16>,
+}
+
+const OUT: u8 = 0;
+const CAND: u8 = 1;
+const GROWN: u8 = 2;
+const BORDER: u8 = 3;
+
+/// Outcome of one growth.
+pub(crate) enum Grown {
+    /// The grown blob is in `out` as its only component.
+    Blob,
+    /// Growth reached the window border: use the seed component.
+    Unbounded,
+}
+
+/// Grows the seed runs of class `class` inside `win` (clipped to the image) and labels
+/// the grown mask into `out` (one component, class `class`). `grow_lut` holds the grow
+/// boxes (bit `k` for class `k`) and, at bit `sat_bit` when present, the saturated box.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn grow<'r>(
+    src: &Src<'_>,
+    grow_lut: &ColourLut,
+    sat_bit: Option<u32>,
+    class: u8,
+    seed: impl Iterator<Item = &'r Run>,
+    win: Rect,
+    scratch: &mut GrowScratch,
+    out: &mut Labeller,
+) -> Grown {
+    let (w, h) = (win.x1 - win.x0, win.y1 - win.y0);
+    let accept = (1u16 << class) | sat_bit.map_or(0, |b| 1u16 << b);
+    scratch.cells.clear();
+    scratch.cells.resize(w * h, OUT);
+    scratch.row_mask.resize(w.max(scratch.row_mask.len()), 0);
+    let row_bytes = if src.yuyv {
+        2 * src.width
+    } else {
+        3 * src.width
+    };
+    for y in win.y0..win.y1 {
+        let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
+        let mask = &mut scratch.row_mask[..w];
+        if src.yuyv {
+            classify::classify_row_yuyv(grow_lut, row, win.x0, win.x1, mask);
+        } else {
+            classify::classify_row_rgb(grow_lut, row, win.x0, win.x1, mask);
+        }
+        let cells = &mut scratch.cells[(y - win.y0) * w..(y - win.y0 + 1) * w];
+        for (c, &m) in cells.iter_mut().zip(mask.iter()) {
+            if m & accept != 0 {
+                *c = CAND;
+            }
+        }
+    }
+    // Seeds: every seed pixel is grown (the seed box lies inside the grow box).
+    scratch.stack.clear();
+    for r in seed {
+        let (y, x0, x1) = (r.y as usize, r.x0 as usize, r.x1 as usize);
+        if y < win.y0 || y >= win.y1 {
+            continue;
+        }
+        for x in x0.max(win.x0)..=x1.min(win.x1 - 1) {
+            let i = (y - win.y0) * w + (x - win.x0);
+            if scratch.cells[i] != GROWN {
+                scratch.cells[i] = GROWN;
+                scratch.stack.push(i as u32);
+            }
+        }
+    }
+    // Image borders do not count as window borders (a blob may be cut by the image).
+    let open_left = win.x0 > 0;
+    let open_top = win.y0 > 0;
+    let open_right = win.x1 < src.width;
+    let open_bottom = win.y1 < src.height;
+    let mut unbounded = false;
+    while let Some(i) = scratch.stack.pop() {
+        let (x, y) = ((i as usize) % w, (i as usize) / w);
+        if (open_left && x == 0)
+            || (open_right && x + 1 == w)
+            || (open_top && y == 0)
+            || (open_bottom && y + 1 == h)
+        {
+            unbounded = true;
+            break;
+        }
+        for (dx, dy) in NEIGHBOURS {
+            let (nx, ny) = (x as isize + dx, y as isize + dy);
+            if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                continue;
+            }
+            let j = ny as usize * w + nx as usize;
+            if scratch.cells[j] == CAND {
+                scratch.cells[j] = GROWN;
+                scratch.stack.push(j as u32);
+            }
+        }
+    }
+    if unbounded {
+        return Grown::Unbounded;
+    }
+    // Holes: flood the non-grown cells from the window border (4-connected, the dual of
+    // the blob's 8-connectivity); whatever is not reached is enclosed by the blob.
+    scratch.stack.clear();
+    for x in 0..w {
+        for y in [0, h - 1] {
+            let i = y * w + x;
+            if scratch.cells[i] != GROWN && scratch.cells[i] != BORDER {
+                scratch.cells[i] = BORDER;
+                scratch.stack.push(i as u32);
+            }
+        }
+    }
+    for y in 0..h {
+        for x in [0, w - 1] {
+            let i = y * w + x;
+            if scratch.cells[i] != GROWN && scratch.cells[i] != BORDER {
+                scratch.cells[i] = BORDER;
+                scratch.stack.push(i as u32);
+            }
+        }
+    }
+    while let Some(i) = scratch.stack.pop() {
+        let (x, y) = ((i as usize) % w, (i as usize) / w);
+        for (dx, dy) in [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)] {
+            let (nx, ny) = (x as isize + dx, y as isize + dy);
+            if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                continue;
+            }
+            let j = ny as usize * w + nx as usize;
+            if scratch.cells[j] != GROWN && scratch.cells[j] != BORDER {
+                scratch.cells[j] = BORDER;
+                scratch.stack.push(j as u32);
+            }
+        }
+    }
+    out.clear();
+    let bit = 1u16 << class;
+    for y in 0..h {
+        let cells = &scratch.cells[y * w..(y + 1) * w];
+        let mask = &mut scratch.row_mask[..w];
+        let mut any = false;
+        for (m, &c) in mask.iter_mut().zip(cells) {
+            // Everything not reached from the border is the blob (grown or a hole).
+            *m = if c == BORDER { 0 } else { bit };
+            any |= c != BORDER;
+        }
+        if any {
+            out.push_row((win.y0 + y) as u32, win.x0 as u32, mask);
+        } else {
+            out.break_rows();
+        }
+    }
+    out.finish();
+    Grown::Blob
+}
+
+const NEIGHBOURS: [(isize, isize); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];

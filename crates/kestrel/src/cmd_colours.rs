@@ -1,0 +1,297 @@
+//! `kestrel colours`: learn each marker's seed and grow colour boxes from one image in
+//! which the user points once at each LED, and write them into a copy of the body file
+//! (all other text and comments kept).
+
+use anyhow::{Context, bail};
+use kestrel_types::{Body, YuvBox};
+use kestrel_vision::learn::{BoxMargin, Click, LearnConfig, LearnedMarker, learn_colours};
+use serde_json::json;
+use std::path::PathBuf;
+
+/// Arguments of `kestrel colours`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The body file to start from (its markers' names; its text is kept).
+    #[arg(long)]
+    pub body: PathBuf,
+    /// The image: PNG or JPEG, colour, any size up to 100 megapixels.
+    #[arg(long)]
+    pub image: PathBuf,
+    /// One LED: `NAME=U,V`, the marker's name and a pixel on its ball (pixel-centre
+    /// convention, (0, 0) the centre of the top-left pixel). Repeat for each marker.
+    #[arg(long = "at", value_name = "NAME=U,V", required = true)]
+    pub at: Vec<String>,
+    /// Where to write the body file with the learned `yuv_min`/`yuv_max`/`grow_min`/
+    /// `grow_max` of the pointed markers (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the result as one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses one `--at NAME=U,V`.
+fn parse_at(s: &str) -> anyhow::Result<(String, f64, f64)> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--at {s:?}: expected NAME=U,V (a marker name and a pixel, e.g. front=320.5,240)"
+        )
+    };
+    let (name, uv) = s.rsplit_once('=').ok_or_else(bad)?;
+    let (u, v) = uv.split_once(',').ok_or_else(bad)?;
+    let name = name.trim();
+    let u: f64 = u.trim().parse().map_err(|_| bad())?;
+    let v: f64 = v.trim().parse().map_err(|_| bad())?;
+    if name.is_empty() || !u.is_finite() || !v.is_finite() {
+        return Err(bad());
+    }
+    Ok((name.to_string(), u, v))
+}
+
+/// Runs `kestrel colours`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let body_text = std::fs::read_to_string(&args.body)
+        .with_context(|| format!("--body {}: cannot read", args.body.display()))?;
+    let file = args.body.display().to_string();
+    let body = kestrel_config::parse_body(&body_text, &file).context("--body")?;
+    let mut clicks = Vec::with_capacity(args.at.len());
+    for s in &args.at {
+        let (name, u, v) = parse_at(s)?;
+        let Some(k) = body.markers.iter().position(|m| m.name == name) else {
+            let names: Vec<&str> = body.markers.iter().map(|m| m.name.as_str()).collect();
+            bail!(
+                "--at {s:?}: {file} has no marker {name:?} (its markers: {})",
+                names.join(", ")
+            );
+        };
+        if let Some(prev) = clicks.iter().position(|c: &Click| c.marker == k) {
+            bail!(
+                "--at {s:?}: marker {name:?} was already pointed at by --at {:?}; point at each marker once",
+                args.at[prev]
+            );
+        }
+        clicks.push(Click { marker: k, u, v });
+    }
+    let frame = crate::cmd_detect::load_colour_image(&args.image, "--image")?;
+    let learned = learn_colours(&frame.view(), &clicks, &LearnConfig::default()).map_err(|e| {
+        use kestrel_vision::learn::LearnError as E;
+        let which = match &e {
+            E::OutsideImage { index, .. } | E::Dark { index, .. } | E::NotCompact { index, .. } => {
+                format!(": --at {:?}", args.at[*index])
+            }
+            E::SameBlob { first, second } => {
+                format!(
+                    ": --at {:?} and --at {:?}",
+                    args.at[*first], args.at[*second]
+                )
+            }
+            _ => String::new(),
+        };
+        anyhow::anyhow!("--image {}{which}: {e}", args.image.display())
+    })?;
+
+    let new_text = edit_body_text(&body_text, &body, &learned)
+        .with_context(|| format!("--body {file}: cannot edit its [[marker]] tables"))?;
+    // The edited text must parse to the same body with the learned boxes.
+    let mut check = kestrel_config::parse_body(&new_text, &args.out.display().to_string())
+        .context("internal error: the edited body file does not parse")?;
+    let mut expected = body.clone();
+    for l in &learned {
+        expected.markers[l.marker].yuv = l.seed;
+        expected.markers[l.marker].grow_yuv = Some(l.grow);
+    }
+    for (m, e) in check.markers.iter_mut().zip(&expected.markers) {
+        // rgb defaults to the box centre when the file gives none.
+        m.rgb = e.rgb;
+    }
+    anyhow::ensure!(
+        check == expected,
+        "internal error: the edited body file does not hold the learned boxes"
+    );
+    kestrel_io::write_atomic(&args.out, new_text.as_bytes())
+        .with_context(|| format!("--out {}", args.out.display()))?;
+
+    let name = |k: usize| body.markers[k].name.as_str();
+    if args.json {
+        let ms: Vec<_> = learned
+            .iter()
+            .map(|l| {
+                json!({
+                    "name": name(l.marker),
+                    "seed_min": l.seed.min, "seed_max": l.seed.max,
+                    "grow_min": l.grow.min, "grow_max": l.grow.max,
+                    "pixels": l.pixels,
+                    "center_px": l.center_px, "radius_px": l.radius_px,
+                    "margin": {"seed": margin_json(&l.seed_margin), "grow": margin_json(&l.grow_margin)},
+                })
+            })
+            .collect();
+        println!("{}", json!({ "markers": ms }));
+    } else {
+        eprintln!(
+            "{:<10}{:>8}{:>7}  {:<27}{:<27}{:>9}{:>9}",
+            "marker", "pixels", "r_px", "seed box (min..max)", "grow box", "admits", "gap_dn"
+        );
+        for l in &learned {
+            eprintln!(
+                "{:<10}{:>8}{:>7.1}  {:<27}{:<27}{:>8.3}%{:>9}",
+                name(l.marker),
+                l.pixels,
+                l.radius_px,
+                fmt_box(&l.seed),
+                fmt_box(&l.grow),
+                100.0 * l.seed_margin.admitted_fraction,
+                l.seed_margin
+                    .cluster_distance_dn
+                    .map_or("-".to_string(), |d| format!("{d:.1}"))
+            );
+        }
+        eprintln!(
+            "(admits: share of the image's other pixels the seed box admits; gap_dn: YUV \
+             distance from the seed box to the nearest other colour cluster)\nwrote {}",
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn fmt_box(b: &YuvBox) -> String {
+    format!("{:?}..{:?}", b.min, b.max)
+        .replace(' ', "")
+        .replace(",", " ")
+}
+
+fn margin_json(m: &BoxMargin) -> serde_json::Value {
+    json!({
+        "marker_fraction": m.marker_fraction,
+        "admitted_pixels": m.admitted_pixels,
+        "admitted_fraction": m.admitted_fraction,
+        "cluster_distance_dn": m.cluster_distance_dn,
+    })
+}
+
+/// Whether a (trimmed, comment-free) line is a table header.
+fn header(line: &str) -> Option<&str> {
+    let t = line.split('#').next().unwrap_or("").trim();
+    t.starts_with('[').then_some(t)
+}
+
+/// If `line` assigns `key` (`key = ...`), the byte offset just after its `=`.
+fn assigns(line: &str, key: &str) -> Option<usize> {
+    let lead = line.len() - line.trim_start().len();
+    let rest = line[lead..].strip_prefix(key)?;
+    let after = rest.trim_start();
+    after.starts_with('=').then(|| line.len() - after.len() + 1)
+}
+
+/// Replaces or inserts `yuv_min`, `yuv_max`, `grow_min`, `grow_max` of the learned
+/// markers in the text of their `[[marker]]` tables (the k-th `[[marker]]` table is
+/// marker k), keeping every other line, comment and trailing comment.
+fn edit_body_text(text: &str, body: &Body, learned: &[LearnedMarker]) -> anyhow::Result<String> {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let tables: Vec<usize> = lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| header(l) == Some("[[marker]]"))
+        .map(|(i, _)| i)
+        .collect();
+    anyhow::ensure!(
+        tables.len() == body.markers.len(),
+        "found {} `[[marker]]` headers for {} markers (only plain [[marker]] tables can be edited)",
+        tables.len(),
+        body.markers.len()
+    );
+    // Edit from the last table up, so earlier line numbers stay valid.
+    let mut order: Vec<&LearnedMarker> = learned.iter().collect();
+    order.sort_by_key(|l| std::cmp::Reverse(l.marker));
+    for l in order {
+        let start = tables[l.marker];
+        let end = (start + 1..lines.len())
+            .find(|&i| header(&lines[i]).is_some())
+            .unwrap_or(lines.len());
+        let values = [
+            ("yuv_min", l.seed.min),
+            ("yuv_max", l.seed.max),
+            ("grow_min", l.grow.min),
+            ("grow_max", l.grow.max),
+        ];
+        let mut end = end;
+        let mut last_box_line = None;
+        for (key, val) in values {
+            let value = format!("[{}, {}, {}]", val[0], val[1], val[2]);
+            let found = (start + 1..end).find_map(|i| assigns(&lines[i], key).map(|at| (i, at)));
+            match found {
+                Some((i, at)) => {
+                    // The value runs from `[` to the matching `]`, maybe over lines.
+                    let open = lines[i][at..]
+                        .find('[')
+                        .map(|o| at + o)
+                        .with_context(|| format!("line {}: {key} is not an array", i + 1))?;
+                    let mut j = i;
+                    let mut from = open;
+                    let close = loop {
+                        if let Some(c) = lines[j][from..].find(']') {
+                            break from + c;
+                        }
+                        j += 1;
+                        from = 0;
+                        anyhow::ensure!(j < end, "line {}: unterminated {key} array", i + 1);
+                    };
+                    let tail = lines[j][close + 1..].to_string();
+                    let head = lines[i][..at].to_string();
+                    lines[i] = format!("{head} {value}{tail}");
+                    // Drop the continuation lines of a multi-line array.
+                    lines.drain(i + 1..=j);
+                    end -= j - i;
+                    last_box_line = Some(i);
+                }
+                None => {
+                    let at = match last_box_line {
+                        Some(i) => i + 1,
+                        None => {
+                            // After the table's last key line.
+                            let mut k = end;
+                            while k > start + 1 {
+                                let t = lines[k - 1].trim();
+                                if !(t.is_empty() || t.starts_with('#')) {
+                                    break;
+                                }
+                                k -= 1;
+                            }
+                            k
+                        }
+                    };
+                    lines.insert(at, format!("{key} = {value}"));
+                    end += 1;
+                    last_box_line = Some(at);
+                }
+            }
+        }
+    }
+    let mut out = lines.join("\n");
+    if text.ends_with('\n') {
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn at_parses_and_rejects() {
+        assert_eq!(parse_at("front=1.5,2").unwrap(), ("front".into(), 1.5, 2.0));
+        for bad in [
+            "front",
+            "front=1",
+            "=1,2",
+            "front=a,2",
+            "front=1,2,3",
+            "front=nan,1",
+        ] {
+            assert!(parse_at(bad).is_err(), "{bad}");
+        }
+    }
+}

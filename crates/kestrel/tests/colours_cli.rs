@@ -1,0 +1,410 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! `kestrel colours` and `kestrel detect` through the binary: learning boxes from a
+//! synthetic image and finding the balls again, the bad inputs of issue 3 (clear error
+//! naming the argument, nothing written, non-zero exit), and the real-LED photos
+//! (teach on `desk.png`, detect on `controllers.png` and `headset.png`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn kestrel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("kestrel-colours-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+const BODY: &str = "# test body: keep this comment\nname = \"t\"\n\n[[marker]]\nname = \"red\"\nposition = [0.1, 0.0, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]   # to be learned\nyuv_max = [255, 255, 255]\n\n[[marker]]\nname = \"green\"\nposition = [0.0, 0.1, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]\nyuv_max = [255, 255, 255]\n\n[[marker]]\nname = \"blue\"\nposition = [-0.1, 0.0, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]\nyuv_max = [1, 1, 1]\n";
+
+/// A dark 200×150 image: a red ball at (50, 60) r 12, a green ball at (140, 70) r 9
+/// (anti-aliased edges, 1 px glow), a dim red square, grey noise-free background.
+fn scene(dir: &Path) -> PathBuf {
+    let (w, h) = (200u32, 150u32);
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        let mut c = [30.0f64, 30.0, 34.0];
+        for (cu, cv, r, rgb) in [
+            (50.0, 60.0, 12.0, [250.0, 50.0, 40.0]),
+            (140.0, 70.0, 9.0, [40.0, 240.0, 60.0]),
+        ] {
+            let d = (x as f64 - cu).hypot(y as f64 - cv);
+            let a = (r + 0.5 - d).clamp(0.0, 1.0);
+            for k in 0..3 {
+                c[k] = a * rgb[k] + (1.0 - a) * c[k];
+            }
+        }
+        if (90..104).contains(&x) && (120..134).contains(&y) {
+            c = [110.0, 35.0, 30.0];
+        }
+        image::Rgb(c.map(|v| v.round() as u8))
+    });
+    let p = dir.join("scene.png");
+    img.save(&p).unwrap();
+    p
+}
+
+fn setup(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let d = tmp(name);
+    let body = d.join("body.toml");
+    std::fs::write(&body, BODY).unwrap();
+    let img = scene(&d);
+    (d, body, img)
+}
+
+#[test]
+fn learns_boxes_keeps_the_text_and_detect_finds_the_balls() {
+    let (d, body, img) = setup("ok");
+    let out = d.join("out.toml");
+    let o = kestrel(&[
+        "colours",
+        "--body",
+        s(&body),
+        "--image",
+        s(&img),
+        "--at",
+        "red=50,60",
+        "--at",
+        "green=141,69",
+        "--out",
+        s(&out),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let ms = doc["markers"].as_array().unwrap();
+    assert_eq!(ms.len(), 2);
+    assert_eq!(ms[0]["name"], "red");
+    for m in ms {
+        for k in [
+            "seed_min", "seed_max", "grow_min", "grow_max", "pixels", "margin",
+        ] {
+            assert!(!m[k].is_null(), "missing {k}");
+        }
+    }
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.starts_with("# test body: keep this comment\n"));
+    assert!(
+        text.contains("# to be learned"),
+        "trailing comment lost:\n{text}"
+    );
+    assert!(text.contains("grow_min"));
+    // The blue marker was not pointed at: untouched.
+    assert!(text.contains("yuv_max = [1, 1, 1]"));
+    let o = kestrel(&[
+        "detect",
+        "--body",
+        s(&out),
+        "--image",
+        s(&img),
+        "--json",
+        "--overlay",
+        s(&d.join("ov.png")),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let det: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(det["width"], 200);
+    assert_eq!(det["height"], 150);
+    let find = |n: &str| {
+        det["markers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == n)
+            .unwrap_or_else(|| panic!("{n} not found: {det}"))
+            .clone()
+    };
+    // Anti-aliased discs: the detector's centre is sub-pixel; ½ px is generous.
+    for (n, u, v, r) in [("red", 50.0, 60.0, 12.0), ("green", 140.0, 70.0, 9.0)] {
+        let m = find(n);
+        let c = m["center_px"].as_array().unwrap();
+        let (du, dv) = (c[0].as_f64().unwrap() - u, c[1].as_f64().unwrap() - v);
+        assert!(du.hypot(dv) < 0.5, "{n}: {m}");
+        assert!(
+            (m["radius_px"].as_f64().unwrap() - r).abs() < 1.5,
+            "{n}: {m}"
+        );
+    }
+    assert!(image::open(d.join("ov.png")).is_ok());
+}
+
+fn fails_with(args: &[&str], needles: &[&str], not_written: &Path) {
+    let o = kestrel(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{args:?} succeeded");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: stderr lacks {n:?}: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        !not_written.exists(),
+        "{} was written",
+        not_written.display()
+    );
+}
+
+#[test]
+fn bad_points_are_clear_errors_and_nothing_is_written() {
+    let (d, body, img) = setup("bad");
+    let out = d.join("out.toml");
+    let colours = |at: &[&str]| {
+        let mut a = vec![
+            "colours",
+            "--body",
+            s(&body),
+            "--image",
+            s(&img),
+            "--out",
+            s(&out),
+        ];
+        for x in at {
+            a.push("--at");
+            a.push(x);
+        }
+        a.into_iter().map(str::to_string).collect::<Vec<_>>()
+    };
+    let run = |at: &[&str], needles: &[&str]| {
+        let a = colours(at);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        fails_with(&a, needles, &out);
+    };
+    run(&["red=250,60"], &["red=250,60", "outside"]);
+    run(&["red=-3,60"], &["red=-3,60", "outside"]);
+    run(&["red=5,5"], &["red=5,5", "dark"]);
+    run(
+        &["red=50,60", "green=53,62"],
+        &["red=50,60", "green=53,62", "same blob"],
+    );
+    run(
+        &["purple=50,60"],
+        &["purple", "no marker", "red, green, blue"],
+    );
+    run(&["red=50,60", "red=51,60"], &["red", "once"]);
+    for bad in ["red", "red=50", "red=a,60", "red=50;60", "=50,60"] {
+        run(&[bad], &[bad, "NAME=U,V"]);
+    }
+}
+
+#[test]
+fn bad_images_are_clear_errors_for_both_commands() {
+    let (d, body, img) = setup("badimg");
+    let out = d.join("out.toml");
+    let ov = d.join("ov.png");
+    let text = d.join("not_an_image.png");
+    std::fs::write(&text, "hello, I am text").unwrap();
+    let grey = d.join("grey.png");
+    image::GrayImage::from_pixel(20, 20, image::Luma([200]))
+        .save(&grey)
+        .unwrap();
+    let truncated = d.join("truncated.png");
+    let bytes = std::fs::read(&img).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    // A PNG header claiming 20000 × 20000 (400 megapixels): refused before decoding.
+    let huge = d.join("huge.png");
+    std::fs::write(&huge, png_header(20000, 20000)).unwrap();
+    let zero = d.join("zero.png");
+    std::fs::write(&zero, png_header(0, 10)).unwrap();
+    let missing = d.join("missing.png");
+    for (file, needle) in [
+        (&text, "not a readable"),
+        (&grey, "grey"),
+        (&truncated, "truncated.png"),
+        (&huge, "megapixels"),
+        (&zero, "zero.png"),
+        (&missing, "missing.png"),
+    ] {
+        fails_with(
+            &[
+                "colours",
+                "--body",
+                s(&body),
+                "--image",
+                s(file),
+                "--at",
+                "red=50,60",
+                "--out",
+                s(&out),
+            ],
+            &["--image", s(file), needle],
+            &out,
+        );
+        fails_with(
+            &[
+                "detect",
+                "--body",
+                s(&body),
+                "--image",
+                s(file),
+                "--overlay",
+                s(&ov),
+            ],
+            &["--image", s(file), needle],
+            &ov,
+        );
+    }
+    // A body that is no body.
+    fails_with(
+        &["detect", "--body", s(&text), "--image", s(&img)],
+        &["not_an_image.png"],
+        &ov,
+    );
+}
+
+/// The 8-byte signature and an IHDR chunk (CRC included) of a `w`×`h` RGB8 PNG, and an empty IDAT.
+fn png_header(w: u32, h: u32) -> Vec<u8> {
+    let mut v = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    let mut chunk = b"IHDR".to_vec();
+    chunk.extend_from_slice(&w.to_be_bytes());
+    chunk.extend_from_slice(&h.to_be_bytes());
+    chunk.extend_from_slice(&[8, 2, 0, 0, 0]);
+    v.extend_from_slice(&13u32.to_be_bytes());
+    v.extend_from_slice(&chunk);
+    v.extend_from_slice(&crc32(&chunk).to_be_bytes());
+    // An empty IDAT: decoders read the header up to the first data chunk.
+    v.extend_from_slice(&0u32.to_be_bytes());
+    v.extend_from_slice(b"IDAT");
+    v.extend_from_slice(&crc32(b"IDAT").to_be_bytes());
+    v
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// `../shared/data/real-leds` beside the workspace, or `None` (with a notice) when it is
+/// absent and `KESTREL_REQUIRE_SHARED` is not 1.
+fn real_leds() -> Option<PathBuf> {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real-leds");
+    if d.join("labels.json").is_file() {
+        return Some(d);
+    }
+    assert!(
+        std::env::var("KESTREL_REQUIRE_SHARED").as_deref() != Ok("1"),
+        "KESTREL_REQUIRE_SHARED=1 but {} is missing",
+        d.display()
+    );
+    eprintln!(
+        "SKIPPED: {} is missing (set KESTREL_REQUIRE_SHARED=1 to fail)",
+        d.display()
+    );
+    None
+}
+
+/// Teach on desk.png (pointing at the labelled centres), detect on the other two photos.
+/// A ball counts as found when `detect` reports it within a third of its labelled radius
+/// (the labels are ±3 px and the balls unevenly lit: centres to a fraction of the radius).
+/// The figures are printed; the test pins what works today so regressions show.
+#[test]
+fn real_leds_teach_on_desk_detect_on_the_others() {
+    let Some(dir) = real_leds() else {
+        return;
+    };
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let d = tmp("real");
+    let body = d.join("body.toml");
+    std::fs::write(
+        &body,
+        BODY.replace("yuv_max = [1, 1, 1]", "yuv_max = [255, 255, 255]"),
+    )
+    .unwrap();
+    let out = d.join("learned.toml");
+    let mut args = vec![
+        "colours".to_string(),
+        "--body".into(),
+        s(&body).into(),
+        "--image".into(),
+        s(&dir.join("desk.png")).into(),
+        "--out".into(),
+        s(&out).into(),
+    ];
+    for l in labels["images"]["desk.png"].as_array().unwrap() {
+        let c = l["center_px"].as_array().unwrap();
+        args.push("--at".into());
+        args.push(format!(
+            "{}={},{}",
+            l["marker"].as_str().unwrap(),
+            c[0],
+            c[1]
+        ));
+    }
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = kestrel(&a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{}", String::from_utf8_lossy(&o.stderr));
+    let mut found = 0;
+    let mut total = 0;
+    let mut self_found = 0;
+    for img in ["desk.png", "controllers.png", "headset.png"] {
+        let o = kestrel(&[
+            "detect",
+            "--body",
+            s(&out),
+            "--image",
+            s(&dir.join(img)),
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let det: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for l in labels["images"][img].as_array().unwrap() {
+            let name = l["marker"].as_str().unwrap();
+            let c = l["center_px"].as_array().unwrap();
+            let r = l["radius_px"].as_f64().unwrap();
+            let m = det["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|m| m["name"] == name);
+            let err = m.map(|m| {
+                let p = m["center_px"].as_array().unwrap();
+                (p[0].as_f64().unwrap() - c[0].as_f64().unwrap())
+                    .hypot(p[1].as_f64().unwrap() - c[1].as_f64().unwrap())
+            });
+            let ok = err.is_some_and(|e| e <= r / 3.0);
+            eprintln!(
+                "{img} {name}: {}",
+                match err {
+                    Some(e) => format!(
+                        "found {e:.1} px from the label (r {r}){}",
+                        if ok { "" } else { ": WRONG" }
+                    ),
+                    None => "not found".into(),
+                }
+            );
+            if img == "desk.png" {
+                self_found += usize::from(ok);
+            } else {
+                total += 1;
+                found += usize::from(ok);
+            }
+        }
+    }
+    eprintln!(
+        "real LEDs: taught on desk.png ({self_found}/3 found there); held out: {found}/{total} found"
+    );
+    assert!(
+        self_found >= 2,
+        "only {self_found}/3 balls found in the teaching image"
+    );
+    assert!(found >= 1, "no held-out ball found");
+}
