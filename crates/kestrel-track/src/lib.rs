@@ -116,6 +116,14 @@ pub struct TrackerConfig {
     /// correct fit has a residual of ≈1 mm; a wrong correspondence moves a marker by at
     /// least a marker spacing (≫ 10 cm). 15 mm separates the two with wide margins.
     pub max_fit_residual_m: f64,
+    /// Smallest ratio of a whole-looking blob's radius to the radius the pose predicts
+    /// for it (`f·R/depth`). Default 0.75: a whole ball's measured radius is within ≈ 10 %
+    /// of the prediction (off-axis stretch ≤ 1/cos 30° along one axis, the estimator's
+    /// ±5 %); a ball partly hidden by an edge that the detector did not recognise as cut
+    /// has the area radius `√visible · r`, so this rejects those ≲ 56 % visible, whose
+    /// centres are off by ≳ 1 px, instead of using them biased. Blobs the detector
+    /// recovered carry the fitted radius and are bounded by its visible fraction instead.
+    pub min_radius_ratio: f64,
 }
 
 impl Default for TrackerConfig {
@@ -126,6 +134,7 @@ impl Default for TrackerConfig {
             min_distance_m: 0.4,
             max_distance_m: 6.0,
             max_fit_residual_m: 0.015,
+            min_radius_ratio: 0.75,
         }
     }
 }
@@ -206,6 +215,8 @@ pub struct Tracker {
     config: TrackerConfig,
     /// The last two valid poses `(t_ns, ref_from_body)`, newest last: the prediction.
     history: Vec<(TimeNs, Isometry3<f64>)>,
+    /// This frame's first pose when the radius check then dropped views from it.
+    provisional: Option<Isometry3<f64>>,
     predicted: bool,
     plan: Vec<Search>,
 }
@@ -260,6 +271,7 @@ impl Tracker {
             marker_names: body.markers.iter().map(|m| m.name.clone()).collect(),
             config,
             history: Vec::with_capacity(2),
+            provisional: None,
             predicted: false,
             plan: vec![Search::Full; body.markers.len()],
         })
@@ -325,7 +337,7 @@ impl Tracker {
                         && px.x <= k.width as f64 - 1.0 + r
                         && px.y <= k.height as f64 - 1.0 + r;
                     if inside {
-                        Search::Near {
+                        Search::Known {
                             center_px: px,
                             radius_px: r,
                         }
@@ -581,6 +593,9 @@ impl Tracker {
         self.update_tracks(tri);
         match &result {
             Ok(p) => {
+                if self.history.last().is_some_and(|(t, _)| *t == t_ns) {
+                    self.history.pop();
+                }
                 if self.history.len() == 2 {
                     self.history.remove(0);
                 }
@@ -591,7 +606,89 @@ impl Tracker {
         result
     }
 
-    fn fit_body(&self, t_ns: TimeNs, tri: &mut Triangulation) -> Result<BodyPose, InvalidPose> {
+    /// [`Tracker::fit_body_once`], then the radius check: a blob that the detector took
+    /// for a whole ball but whose radius is well below the radius the pose predicts
+    /// (`f·R/depth`) is a partly hidden ball with a biased centre; its view is dropped
+    /// (the marker re-triangulated from its other views, or dropped) and the pose
+    /// refitted.
+    fn fit_body(&mut self, t_ns: TimeNs, tri: &mut Triangulation) -> Result<BodyPose, InvalidPose> {
+        self.provisional = None;
+        for _ in 0..self.body_points.len() {
+            let pose = self.fit_body_once(t_ns, tri)?;
+            if !self.drop_small_views(&pose.ref_from_body, tri) {
+                return Ok(pose);
+            }
+            self.provisional.get_or_insert(pose.ref_from_body);
+        }
+        self.fit_body_once(t_ns, tri)
+    }
+
+    /// Drops the views whose unrecovered blob is smaller than
+    /// [`TrackerConfig::min_radius_ratio`] of the radius `ref_from_body` predicts;
+    /// returns whether anything changed.
+    fn drop_small_views(&self, ref_from_body: &Isometry3<f64>, tri: &mut Triangulation) -> bool {
+        let mut changed = false;
+        let mut k = 0;
+        while k < tri.markers.len() {
+            let m = tri.markers[k].marker;
+            let centre = ref_from_body * self.body_points[m];
+            let mut small: Vec<(usize, f64, f64)> = Vec::new();
+            for (cam, b) in &tri.blobs[k] {
+                let camera = &self.cameras[*cam];
+                let depth = camera.depth_of(&centre);
+                if b.recovered || depth <= self.marker_radii_m[m] {
+                    continue;
+                }
+                let f = camera.intrinsics.fx.max(camera.intrinsics.fy);
+                let expected = f * self.marker_radii_m[m] / depth;
+                if b.radius_px < self.config.min_radius_ratio * expected {
+                    small.push((*cam, b.radius_px, expected));
+                }
+            }
+            if small.is_empty() {
+                k += 1;
+                continue;
+            }
+            changed = true;
+            for &(cam, got, expected) in &small {
+                tri.rejected.push(MarkerRejection {
+                    marker: m,
+                    reason: format!(
+                        "camera {:?}: blob radius {got:.1} px < {:.0} % of the {expected:.1} px \
+                         the pose predicts (partly hidden, centre biased)",
+                        self.camera_names[cam],
+                        self.config.min_radius_ratio * 100.0
+                    ),
+                });
+            }
+            let rest: Vec<(usize, Blob2)> = tri.blobs[k]
+                .iter()
+                .filter(|(c, _)| !small.iter().any(|(s, _, _)| s == c))
+                .cloned()
+                .collect();
+            let redone = (rest.len() >= 2)
+                .then(|| self.hypothesis(m, &rest, &self.config.triangulation).ok())
+                .flatten();
+            match redone {
+                Some((h, _)) => {
+                    tri.markers[k] = h.marker;
+                    tri.blobs[k] = h.blobs;
+                    k += 1;
+                }
+                None => {
+                    tri.markers.remove(k);
+                    tri.blobs.remove(k);
+                }
+            }
+        }
+        changed
+    }
+
+    fn fit_body_once(
+        &self,
+        t_ns: TimeNs,
+        tri: &mut Triangulation,
+    ) -> Result<BodyPose, InvalidPose> {
         let n = self.body_points.len();
         let mut measured: Vec<Option<Point3<f64>>> = vec![None; n];
         for m in &tri.markers {
@@ -704,6 +801,68 @@ impl Tracker {
         }
     }
 
+    /// After a pose from a *full* search (no prediction) — or a pose that fell apart
+    /// because partly hidden views were dropped from it — searches again, in this frame,
+    /// every marker the pose puts inside a camera's image that the pose did not use from
+    /// that camera, as a ball of the radius the pose predicts ([`Search::Known`]: a
+    /// partly hidden marker is fitted with that radius instead of being lost or biased),
+    /// then triangulates and solves again. Returns whether it searched. After a
+    /// predicted search the markers were already searched this way, so nothing is done.
+    pub fn refine_with_pose(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+        detections: &mut [Result<Detections, String>],
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+    ) -> bool {
+        // The pose, or the one the radius check took apart (its depth is good enough
+        // to predict where and how large the markers are).
+        let ref_from_body = match (pose.as_ref(), self.provisional) {
+            (Ok(p), _) => p.ref_from_body,
+            (Err(_), Some(p)) => p,
+            (Err(_), None) => return false,
+        };
+        if self.predicted || images.len() != self.detectors.len() {
+            return false;
+        }
+        let mut searched = false;
+        for (cam, img) in images.iter().enumerate() {
+            let (Some(img), Some(Ok(d))) = (img, detections.get_mut(cam)) else {
+                continue;
+            };
+            self.plan_for(cam, &ref_from_body);
+            let mut any = false;
+            for (m, plan) in self.plan.iter_mut().enumerate() {
+                let used = tri
+                    .markers
+                    .iter()
+                    .zip(&tri.blobs)
+                    .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam));
+                if used {
+                    *plan = Search::Skip;
+                }
+                any |= matches!(plan, Search::Known { .. });
+            }
+            if !any {
+                continue;
+            }
+            searched = true;
+            if let Ok(found) = self.detectors[cam].process_with(img, t_ns, &self.plan, false) {
+                for b in found.blobs {
+                    d.blobs.retain(|x| x.marker != b.marker);
+                    d.blobs.push(b);
+                }
+                d.blobs.sort_by_key(|b| b.marker);
+            }
+        }
+        if searched {
+            *tri = self.triangulate(detections);
+            *pose = self.solve_pose(t_ns, tri);
+        }
+        searched
+    }
+
     /// All three stages for one rig frame.
     pub fn process(
         &mut self,
@@ -718,6 +877,7 @@ impl Tracker {
             tri = self.triangulate(&detections);
             pose = self.solve_pose(t_ns, &mut tri);
         }
+        self.refine_with_pose(t_ns, images, &mut detections, &mut tri, &mut pose);
         Ok(TrackOutput {
             t_ns,
             detections,

@@ -4,11 +4,32 @@
 //!
 //! - `full_frame/*`: the detector with no history (reset before each frame).
 //! - `roi/*`: steady-state ROI tracking of the 4 markers.
-//! - `full_frame/rgb8_bright_background`: the same frame brightened by 140 DN, where
-//!   the dark-pixel early reject never fires (worst case of the classification).
+//! - `full_frame/{rgb8,yuyv}_bright_background`: the same scene brightened by 140 DN
+//!   (a grey wall, Y ≈ 150), where the dark-pixel early reject never fires and every
+//!   block of pixels must be shown to miss the colour boxes (worst case of the
+//!   classification).
 //! - `naive_baseline/rgb8`: per-pixel float RGB→YUV of the whole frame into a buffer,
 //!   then one thresholding pass per colour with a plain centroid — the textbook
 //!   pipeline, for a ratio measured in the same run.
+//!
+//! # Comparing with OpenCV
+//!
+//! `KESTREL_BENCH_DUMP=1 cargo bench -p kestrel-vision --bench detect` also writes the
+//! four benchmarked frames and the colour boxes to `$TMPDIR/kestrel_bench/`
+//! (`rgb8_dark.png`, `rgb8_bright.png`, `yuyv_dark.yuyv`, `yuyv_bright.yuyv` — raw
+//! 640×480 YUYV — and `boxes.json`). Then
+//!
+//! ```text
+//! python3 crates/kestrel-vision/benches/opencv_baseline.py \
+//!     --criterion "${CARGO_TARGET_DIR:-target}/criterion"
+//! ```
+//!
+//! runs the usual OpenCV pipeline on the same frames, single-threaded
+//! (`cv2.setNumThreads(1)`): `cv2.cvtColor` to Y'CrCb (YUYV: to RGB first), one
+//! `cv2.inRange` per colour, `cv2.findContours` and `cv2.moments` of every contour,
+//! timed with `time.perf_counter` over many iterations, and prints its time per frame
+//! next to criterion's estimate of `full_frame/*` and the ratio. Run both on the same
+//! idle machine, one after the other.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -134,6 +155,87 @@ fn naive(data: &[u8], yuv: &mut [[f32; 3]], boxes: &[YuvBox]) -> Vec<(f32, f32)>
         .collect()
 }
 
+/// Writes the benchmarked frames (PNG for RGB8, raw bytes for YUYV) and the colour
+/// boxes (`boxes.json`: per colour `min` and `max` as `[Y, U, V]`) for
+/// `opencv_baseline.py`.
+fn dump(frames: &[(&str, &Vec<u8>)]) {
+    let dir = std::env::temp_dir().join("kestrel_bench");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, data) in frames {
+        let bytes = if name.ends_with(".png") {
+            png_rgb8(W, H, data)
+        } else {
+            data.to_vec()
+        };
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    let boxes: Vec<String> = classes()
+        .iter()
+        .map(|c| format!("{{\"min\": {:?}, \"max\": {:?}}}", c.yuv.min, c.yuv.max))
+        .collect();
+    let json = format!(
+        "{{\"width\": {W}, \"height\": {H}, \"boxes\": [{}]}}\n",
+        boxes.join(", ")
+    );
+    std::fs::write(dir.join("boxes.json"), json).unwrap();
+    eprintln!("frames and boxes written to {}", dir.display());
+}
+
+/// A minimal PNG encoder (8-bit RGB, filter 0, stored deflate blocks).
+fn png_rgb8(w: usize, h: usize, rgb: &[u8]) -> Vec<u8> {
+    fn crc32(data: &[u8]) -> u32 {
+        let mut c = !0u32;
+        for &b in data {
+            c ^= b as u32;
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let start = out.len();
+        out.extend_from_slice(kind);
+        out.extend_from_slice(data);
+        let crc = crc32(&out[start..]);
+        out.extend_from_slice(&crc.to_be_bytes());
+    }
+    let mut raw = Vec::with_capacity(h * (3 * w + 1));
+    for row in rgb.chunks_exact(3 * w) {
+        raw.push(0);
+        raw.extend_from_slice(row);
+    }
+    let mut z = vec![0x78, 0x01];
+    let blocks: Vec<&[u8]> = raw.chunks(65_535).collect();
+    for (i, b) in blocks.iter().enumerate() {
+        z.push(u8::from(i + 1 == blocks.len()));
+        let len = b.len() as u16;
+        z.extend_from_slice(&len.to_le_bytes());
+        z.extend_from_slice(&(!len).to_le_bytes());
+        z.extend_from_slice(b);
+    }
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in &raw {
+        a = (a + x as u32) % 65_521;
+        b = (b + a) % 65_521;
+    }
+    z.extend_from_slice(&((b << 16) | a).to_be_bytes());
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&(w as u32).to_be_bytes());
+    ihdr.extend_from_slice(&(h as u32).to_be_bytes());
+    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    chunk(&mut out, b"IHDR", &ihdr);
+    chunk(&mut out, b"IDAT", &z);
+    chunk(&mut out, b"IEND", &[]);
+    out
+}
+
 fn bench(c: &mut Criterion) {
     let mut rng = Rng::new(1);
     let px = canvas();
@@ -165,21 +267,36 @@ fn bench(c: &mut Criterion) {
         });
     }
     // Worst case for the dark-pixel early reject: a bright grey background (Y ≈ 150),
-    // so every pixel is converted and tested.
+    // so no chunk is dark and every block must be tested against the colour boxes.
     let bright: Vec<u8> = rgb.iter().map(|&b| b.saturating_add(140)).collect();
-    let view = ImageView {
-        width: W as u32,
-        height: H as u32,
-        format: PixelFormat::Rgb8,
-        data: &bright,
-    };
-    let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
-    c.bench_function("full_frame/rgb8_bright_background", |b| {
-        b.iter(|| {
-            det.reset();
-            black_box(det.process(black_box(&view), 0).unwrap())
-        })
-    });
+    let bright_px: Vec<[f64; 3]> = px.iter().map(|p| p.map(|c| c + 140.0)).collect();
+    let bright_yuv = yuyv(&bright_px, &mut rng);
+    for (name, data, format) in [
+        ("rgb8", &bright, PixelFormat::Rgb8),
+        ("yuyv", &bright_yuv, PixelFormat::Yuyv),
+    ] {
+        let view = ImageView {
+            width: W as u32,
+            height: H as u32,
+            format,
+            data,
+        };
+        let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
+        c.bench_function(&format!("full_frame/{name}_bright_background"), |b| {
+            b.iter(|| {
+                det.reset();
+                black_box(det.process(black_box(&view), 0).unwrap())
+            })
+        });
+    }
+    if std::env::var_os("KESTREL_BENCH_DUMP").is_some_and(|v| v == "1") {
+        dump(&[
+            ("rgb8_dark.png", &rgb),
+            ("rgb8_bright.png", &bright),
+            ("yuyv_dark.yuyv", &yuv),
+            ("yuyv_bright.yuyv", &bright_yuv),
+        ]);
+    }
     let boxes: Vec<YuvBox> = classes().iter().map(|c| c.yuv).collect();
     let mut buf = vec![[0f32; 3]; W * H];
     c.bench_function("naive_baseline/rgb8", |b| {

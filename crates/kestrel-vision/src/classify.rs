@@ -5,6 +5,48 @@
 //! a pixel's mask is `ylut[Y] & ulut[U] & vlut[V]`. YUYV is looked up in its own space
 //! (the pixel pair shares U and V). RGB pixels are converted one at a time with
 //! [`yuv_from_rgb_fixed`] (exact integer BT.601 full range), never a whole frame.
+//!
+//! # Speed on any background: block rejection and a coarse RGB table
+//!
+//! The masks are computed exactly as described above; two shortcuts only avoid work
+//! where the answer is known to be 0 or known to be one mask, and each is exact:
+//!
+//! 1. **Block rejection** (RGB and YUYV). A row is processed in blocks of 64 pixels
+//!    (then 16, then single pixels at the end of a row segment). For a block, the
+//!    per-channel minimum and maximum of its bytes are taken with element-wise vector
+//!    `min`/`max` over 16-byte lanes whose channel pattern repeats (48 bytes = 16 RGB
+//!    pixels, 4 bytes = one YUYV pair), then folded by offsets that are multiples of
+//!    the pattern (24, 12, 6, 3 for RGB; 8, 4 for YUYV). From the RGB box
+//!    `[R_lo, R_hi] × [G_lo, G_hi] × [B_lo, B_hi]` the exact range of each *unrounded*
+//!    Y, U, V over the box follows by interval arithmetic (each is linear in R, G, B,
+//!    so its extremes lie at corners: the positive coefficients take one end, the
+//!    negative ones the other), in the same scaled integers as [`yuv_from_rgb_fixed`].
+//!    Any rounding of a value `x` — half up, half down, the reference's `f64` either
+//!    way at a tie — lies in `[⌈x − ½⌉, ⌊x + ½⌋]`, and clamping is monotone, so every
+//!    pixel's 8-bit Y, U, V lie in `[⌈lo − ½⌉, ⌊hi + ½⌋]` clamped. When that box of
+//!    8-bit values meets no class box (one 16-lane vector compare for all classes), no
+//!    pixel of the block is a hit of any class and the block's masks are 0 — exactly
+//!    what the per-pixel path gives. For YUYV the Y, U, V bytes are the values
+//!    themselves; a pixel's interpolated chroma `(3a + n + 2) >> 2` lies between its
+//!    own pair's chroma `a` and the neighbour's `n`, so the block's chroma range
+//!    includes the pairs just left and right of it. The old dark-pixel reject
+//!    (`max(R, G, B) < min Y of all boxes`) is kept as the first, cheapest test of an
+//!    RGB block: it is implied by the box test (`Y ≤ max(R, G, B)`) but needs no fold.
+//! 2. **Coarse RGB table** (RGB pixels of blocks that were not rejected). The RGB cube
+//!    is cut into 32³ cells of 8×8×8 colours. For each cell the same interval bound
+//!    gives the 8-bit Y, U, V ranges of its colours; the OR of `ylut` over the Y range
+//!    (likewise U, V), ANDed across channels, contains every colour's mask, and the
+//!    AND of `ylut` over the range (ANDed across channels) is contained in it. When
+//!    the two are equal every colour of the cell has that mask and the cell stores it;
+//!    otherwise (the cell straddles a box face) it stores [`MIXED`] and those pixels
+//!    take the exact per-pixel conversion ([`ColourLut::mask_rgb`]). A mask that
+//!    happens to equal [`MIXED`] (all 16 classes at once) is also stored as
+//!    [`MIXED`] and computed exactly, so the sentinel never costs exactness.
+//!
+//! Both are exact by construction, and the tests in this module check them against
+//! [`ColourLut::mask_rgb`] on all 2²⁴ colours and on random rows and windows. Building
+//! the table costs one pass over the 32 768 cells with ≤ 9 lookups per channel
+//! (≈ 1 ms, once per [`ColourLut::new`]).
 
 use kestrel_types::YuvBox;
 
@@ -53,6 +95,36 @@ pub fn yuv_from_rgb_fixed(r: u8, g: u8, b: u8) -> [u8; 3] {
     ]
 }
 
+/// Cell value of the coarse RGB table meaning "colours of this cell have different
+/// masks (or all 16 classes): classify the pixel exactly".
+pub(crate) const MIXED: u16 = u16::MAX;
+
+/// Bits per channel dropped by the coarse RGB table (cells of 8×8×8 colours).
+const CELL_SHIFT: u32 = 3;
+/// Cells per channel of the coarse RGB table.
+const CELLS: usize = 256 >> CELL_SHIFT;
+
+/// The coarse RGB table: per cell of 8×8×8 colours, its class mask or [`MIXED`].
+#[derive(Clone)]
+pub(crate) struct CellTable(Vec<u16>);
+
+impl std::fmt::Debug for CellTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mixed = self.0.iter().filter(|&&m| m == MIXED).count();
+        write!(f, "CellTable({} cells, {mixed} mixed)", self.0.len())
+    }
+}
+
+/// Per-class box bounds as 16 lanes (one per class bit), for the block test. Lanes of
+/// absent classes are marked absent in `present`.
+#[derive(Debug, Clone)]
+struct Lanes {
+    min: [[u8; MAX_CLASSES]; 3],
+    max: [[u8; MAX_CLASSES]; 3],
+    /// 0xff for lanes of absent classes (and boxes that admit nothing), else 0.
+    absent: [u8; MAX_CLASSES],
+}
+
 /// Lookup tables mapping each 8-bit channel value to the set of admitting classes.
 #[derive(Debug, Clone)]
 pub(crate) struct ColourLut {
@@ -62,6 +134,37 @@ pub(crate) struct ColourLut {
     /// Smallest `Y` any class admits: a pixel whose Y (or, for RGB, whose brightest
     /// channel, which bounds Y from above) is below it is no hit of any class.
     pub gate: u8,
+    lanes: Lanes,
+    cells: CellTable,
+}
+
+/// Bounds `[lo, hi]` on the 8-bit BT.601 `[Y, U, V]` of every colour in the RGB box
+/// `rgb_lo ..= rgb_hi`, whatever the rounding of ties (see the module docs).
+#[inline(always)]
+fn yuv_bounds(rgb_lo: [u8; 3], rgb_hi: [u8; 3]) -> ([u8; 3], [u8; 3]) {
+    let [rl, gl, bl] = rgb_lo.map(i32::from);
+    let [rh, gh, bh] = rgb_hi.map(i32::from);
+    // Scaled exactly as in `yuv_from_rgb_fixed`: 1000·Y, 10⁶·U, 10⁶·V (all ≥ 0).
+    let y_lo = 299 * rl + 587 * gl + 114 * bl;
+    let y_hi = 299 * rh + 587 * gh + 114 * bh;
+    let u_lo = 128_000_000 - 168_736 * rh - 331_264 * gh + 500_000 * bl;
+    let u_hi = 128_000_000 - 168_736 * rl - 331_264 * gl + 500_000 * bh;
+    let v_lo = 128_000_000 + 500_000 * rl - 418_688 * gh - 81_312 * bh;
+    let v_hi = 128_000_000 + 500_000 * rh - 418_688 * gl - 81_312 * bl;
+    // ⌈x − ½⌉ = ⌊(s − ½d + d − 1) / d⌋ and ⌊x + ½⌋ = ⌊(s + ½d) / d⌋ for x = s / d ≥ 0.
+    let q = |s: i32, d: i32| (s / d).min(255) as u8;
+    (
+        [
+            q(y_lo + 499, 1000),
+            q(u_lo + 499_999, 1_000_000),
+            q(v_lo + 499_999, 1_000_000),
+        ],
+        [
+            q(y_hi + 500, 1000),
+            q(u_hi + 500_000, 1_000_000),
+            q(v_hi + 500_000, 1_000_000),
+        ],
+    )
 }
 
 impl ColourLut {
@@ -71,6 +174,12 @@ impl ColourLut {
             u: [0; 256],
             v: [0; 256],
             gate: 255,
+            lanes: Lanes {
+                min: [[0; MAX_CLASSES]; 3],
+                max: [[0; MAX_CLASSES]; 3],
+                absent: [u8::MAX; MAX_CLASSES],
+            },
+            cells: CellTable(Vec::new()),
         };
         for (c, b) in boxes.iter().enumerate().take(MAX_CLASSES) {
             let bit = 1u16 << c;
@@ -78,12 +187,76 @@ impl ColourLut {
                 for val in b.min[ch]..=b.max[ch] {
                     table[val as usize] |= bit;
                 }
+                lut.lanes.min[ch][c] = b.min[ch];
+                lut.lanes.max[ch][c] = b.max[ch];
             }
+            // A box with min > max in some channel admits nothing.
+            lut.lanes.absent[c] = if (0..3).all(|ch| b.min[ch] <= b.max[ch]) {
+                0
+            } else {
+                u8::MAX
+            };
             lut.gate = lut.gate.min(b.min[0]);
         }
+        lut.cells = lut.build_cells();
         lut
     }
 
+    /// The coarse RGB table (see the module docs).
+    fn build_cells(&self) -> CellTable {
+        let span = |t: &[u16; 256], lo: u8, hi: u8| {
+            let s = &t[lo as usize..=hi as usize];
+            (
+                s.iter().fold(0u16, |a, &m| a | m),
+                s.iter().fold(u16::MAX, |a, &m| a & m),
+            )
+        };
+        let mut cells = Vec::with_capacity(CELLS * CELLS * CELLS);
+        let side = (1u8 << CELL_SHIFT) - 1;
+        for r in 0..CELLS as u8 {
+            for g in 0..CELLS as u8 {
+                for b in 0..CELLS as u8 {
+                    let lo = [r, g, b].map(|c| c << CELL_SHIFT);
+                    let (ql, qh) = yuv_bounds(lo, lo.map(|c| c + side));
+                    let (y_any, y_all) = span(&self.y, ql[0], qh[0]);
+                    let (u_any, u_all) = span(&self.u, ql[1], qh[1]);
+                    let (v_any, v_all) = span(&self.v, ql[2], qh[2]);
+                    let upper = y_any & u_any & v_any;
+                    let lower = y_all & u_all & v_all;
+                    cells.push(if upper == lower { upper } else { MIXED });
+                }
+            }
+        }
+        CellTable(cells)
+    }
+
+    /// Whether any class box meets the box `lo ..= hi` of 8-bit `[Y, U, V]` values.
+    /// Per lane (class), `min − hi` and `lo − max` saturate to 0 exactly when the two
+    /// ranges overlap in that channel (one vector of 16 lanes for all classes).
+    #[inline(always)]
+    fn meets_any(&self, lo: [u8; 3], hi: [u8; 3]) -> bool {
+        let l = &self.lanes;
+        let mut miss = l.absent;
+        for ch in 0..3 {
+            let (lo, hi) = (lo[ch], hi[ch]);
+            for ((m, &a), &b) in miss.iter_mut().zip(&l.min[ch]).zip(&l.max[ch]) {
+                *m |= a.saturating_sub(hi) | lo.saturating_sub(b);
+            }
+        }
+        miss.contains(&0)
+    }
+
+    /// Class mask of one RGB pixel through the coarse table, exact per pixel only in
+    /// mixed cells.
+    #[inline(always)]
+    fn mask_rgb_cell(&self, r: u8, g: u8, b: u8) -> u16 {
+        let i = ((r as usize >> CELL_SHIFT) * CELLS + (g as usize >> CELL_SHIFT)) * CELLS
+            + (b as usize >> CELL_SHIFT);
+        match self.cells.0.get(i) {
+            Some(&m) if m != MIXED => m,
+            _ => self.mask_rgb(r, g, b),
+        }
+    }
     /// Class mask of one RGB pixel (exact BT.601 conversion of that pixel only, channel
     /// by channel, stopping as soon as no class is left).
     #[inline(always)]
@@ -126,9 +299,15 @@ impl ColourLut {
 /// Pixels per chunk of the early-reject scan (a chunk with no bright byte is skipped).
 pub(crate) const CHUNK_PX: usize = 16;
 
-/// Classifies pixels `x0..x1` of one RGB row into `mask[x - x0]`. Chunks whose bytes
-/// are all below the gate are zero-filled without per-pixel work. Returns whether any
-/// pixel is a hit.
+/// Pixels per block of the block rejection (see the module docs).
+const BLOCK_PX: usize = 4 * CHUNK_PX;
+
+/// Blocks per extremes pass (a stack buffer of per-block lane extremes).
+const BATCH: usize = 16;
+
+/// Classifies pixels `x0..x1` of one RGB row into `mask[x - x0]`. Blocks of pixels
+/// that provably hit no class (see the module docs) are zero-filled without per-pixel
+/// work. Returns whether any pixel is a hit.
 #[inline]
 pub(crate) fn classify_row_rgb(
     lut: &ColourLut,
@@ -137,31 +316,108 @@ pub(crate) fn classify_row_rgb(
     x1: usize,
     mask: &mut [u16],
 ) -> bool {
-    let gate = lut.gate;
     let px = &row[x0 * 3..x1 * 3];
     let out = &mut mask[..x1 - x0];
-    let mut chunks = px.chunks_exact(CHUNK_PX * 3);
-    let mut outs = out.chunks_exact_mut(CHUNK_PX);
     let mut any = 0u16;
-    for (c, o) in (&mut chunks).zip(&mut outs) {
-        if !any_at_least(c, gate) {
-            o.fill(0);
-            continue;
-        }
-        for (p, m) in c.chunks_exact(3).zip(o.iter_mut()) {
-            *m = lut.mask_rgb(p[0], p[1], p[2]);
-            any |= *m;
+    let mut ext = [[0u8; 6 * CHUNK_PX]; BATCH];
+    let n_blocks = out.len() / BLOCK_PX * BLOCK_PX;
+    let n_chunks = out.len() / CHUNK_PX * CHUNK_PX;
+    let (body, tail) = px.split_at(3 * n_chunks);
+    let (obody, otail) = out.split_at_mut(n_chunks);
+    let (blocks, chunks) = body.split_at(3 * n_blocks);
+    let (oblocks, ochunks) = obody.split_at_mut(n_blocks);
+    for (part, o, block_px) in [(blocks, oblocks, BLOCK_PX), (chunks, ochunks, CHUNK_PX)] {
+        for (pb, ob) in part
+            .chunks(3 * BATCH * block_px)
+            .zip(o.chunks_mut(BATCH * block_px))
+        {
+            rgb_extremes(pb, 3 * block_px, &mut ext);
+            for ((c, oc), e) in pb
+                .chunks_exact(3 * block_px)
+                .zip(ob.chunks_exact_mut(block_px))
+                .zip(&ext)
+            {
+                any |= rgb_block(lut, c, oc, e);
+            }
         }
     }
-    for (p, m) in chunks
-        .remainder()
-        .chunks_exact(3)
-        .zip(outs.into_remainder().iter_mut())
-    {
-        *m = lut.mask_rgb(p[0], p[1], p[2]);
+    for (p, m) in tail.chunks_exact(3).zip(otail.iter_mut()) {
+        *m = lut.mask_rgb_cell(p[0], p[1], p[2]);
         any |= *m;
     }
     any != 0
+}
+
+/// Per block of `block_bytes` (whole 48-byte chunks) of `px`: the element-wise maximum
+/// (`e[..48]`) and minimum (`e[48..]`) over its chunks; byte `i` of every chunk is
+/// channel `i mod 3`. Kept out of line so that the compiler keeps the extremes in
+/// vector registers (inlined into the block test, it splits them into scalars).
+#[inline(never)]
+fn rgb_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 6 * CHUNK_PX]; BATCH]) {
+    for (blk, e) in px.chunks_exact(block_bytes).zip(ext.iter_mut()) {
+        let (mut hi, mut lo) = ([0u8; 3 * CHUNK_PX], [u8::MAX; 3 * CHUNK_PX]);
+        for c in blk.chunks_exact(3 * CHUNK_PX) {
+            for (h, &b) in hi.iter_mut().zip(c) {
+                *h = (*h).max(b);
+            }
+            for (l, &b) in lo.iter_mut().zip(c) {
+                *l = (*l).min(b);
+            }
+        }
+        e[..3 * CHUNK_PX].copy_from_slice(&hi);
+        e[3 * CHUNK_PX..].copy_from_slice(&lo);
+    }
+}
+
+/// Masks of one block of whole 16-pixel chunks (`px.len()` a multiple of 48, `o` one
+/// entry a pixel) with its extremes `e` from [`rgb_extremes`]; returns the OR.
+#[inline(always)]
+fn rgb_block(lut: &ColourLut, px: &[u8], o: &mut [u16], e: &[u8; 6 * CHUNK_PX]) -> u16 {
+    let (hi, lo) = e.split_at(3 * CHUNK_PX);
+    if !any_at_least(hi, lut.gate) {
+        o.fill(0);
+        return 0;
+    }
+    let (ql, qh) = yuv_bounds(fold_rgb(lo, u8::min), fold_rgb(hi, u8::max));
+    if !lut.meets_any(ql, qh) {
+        o.fill(0);
+        return 0;
+    }
+    let mut any = 0u16;
+    let several = px.len() > 3 * CHUNK_PX;
+    for (c, oc) in px
+        .chunks_exact(3 * CHUNK_PX)
+        .zip(o.chunks_exact_mut(CHUNK_PX))
+    {
+        if several && !any_at_least(c, lut.gate) {
+            oc.fill(0);
+            continue;
+        }
+        for (p, m) in c.chunks_exact(3).zip(oc.iter_mut()) {
+            *m = lut.mask_rgb_cell(p[0], p[1], p[2]);
+            any |= *m;
+        }
+    }
+    any
+}
+
+/// Reduces 48 interleaved RGB bytes to one value per channel with `f` (min or max):
+/// every fold pairs bytes a multiple of 3 apart, so channels never mix.
+#[inline(always)]
+fn fold_rgb(a: &[u8], f: fn(u8, u8) -> u8) -> [u8; 3] {
+    let mut b = [0u8; 24];
+    for i in 0..24 {
+        b[i] = f(a[i], a[i + 24]);
+    }
+    let mut c = [0u8; 12];
+    for i in 0..12 {
+        c[i] = f(b[i], b[i + 12]);
+    }
+    let mut d = [0u8; 6];
+    for i in 0..6 {
+        d[i] = f(c[i], c[i + 6]);
+    }
+    [f(d[0], d[3]), f(d[1], d[4]), f(d[2], d[5])]
 }
 
 /// Whether any byte of `c` is ≥ `gate`. Written as a saturating-subtract/OR reduction,
@@ -179,39 +435,14 @@ fn any_at_least(c: &[u8], gate: u8) -> bool {
     acc != 0
 }
 
-/// Whether any Y byte (even position) of a YUYV chunk is ≥ `gate`.
-#[inline(always)]
-fn any_y_at_least(c: &[u8], gate: u8) -> bool {
-    if gate == 0 {
-        return true;
-    }
-    let g1 = gate - 1;
-    let mut acc = 0u8;
-    if let Ok(c) = <&[u8; 2 * CHUNK_PX]>::try_from(c) {
-        for (b, k) in c.iter().zip(&Y_BYTES) {
-            acc |= b.saturating_sub(g1) & k;
-        }
-    } else {
-        for p in c.chunks_exact(2) {
-            acc |= p[0].saturating_sub(g1);
-        }
-    }
-    acc != 0
-}
-
-/// Keeps the Y bytes of YUYV (even positions).
-const Y_BYTES: [u8; 32] = [
-    0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff,
-    0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0, 0xff, 0,
-];
-
 /// Classifies pixels `x0..x1` of one YUYV row (`x0` and `x1` even) into `mask[x - x0]`.
 ///
 /// YUYV carries one U, V pair per two pixels. Thresholding that pair for both pixels
 /// makes every blob's left and right edges 2-px steps (a small disc turns into a
 /// rectangle); instead each pixel's chroma is interpolated from its own pair (¾) and
 /// the neighbouring pair on its side (¼), the linear interpolation for chroma sited
-/// between the two pixels. Still in Y'CbCr, per pixel, never a converted frame.
+/// between the two pixels. Still in Y'CbCr, per pixel, never a converted frame. Blocks
+/// that provably hit no class are zero-filled (see the module docs).
 #[inline]
 pub(crate) fn classify_row_yuyv(
     lut: &ColourLut,
@@ -220,23 +451,80 @@ pub(crate) fn classify_row_yuyv(
     x1: usize,
     mask: &mut [u16],
 ) -> bool {
-    let gate = lut.gate;
     let mut any = 0u16;
-    let px = &row[x0 * 2..x1 * 2];
     let out = &mut mask[..x1 - x0];
-    let mut chunks = px.chunks_exact(CHUNK_PX * 2);
-    let mut outs = out.chunks_exact_mut(CHUNK_PX);
+    let mut ext = [[0u8; 32]; BATCH];
+    let n_blocks = out.len() / BLOCK_PX * BLOCK_PX;
+    let n_chunks = out.len() / CHUNK_PX * CHUNK_PX;
+    let (obody, otail) = out.split_at_mut(n_chunks);
+    let (oblocks, ochunks) = obody.split_at_mut(n_blocks);
     let mut k0 = x0 / 2;
-    for (c, o) in (&mut chunks).zip(&mut outs) {
-        if any_y_at_least(c, gate) {
-            any |= yuyv_pairs(lut, row, k0, o);
-        } else {
-            o.fill(0);
+    for (o, block_px) in [(oblocks, BLOCK_PX), (ochunks, CHUNK_PX)] {
+        for ob in o.chunks_mut(BATCH * block_px) {
+            yuyv_extremes(&row[4 * k0..4 * k0 + 2 * ob.len()], 2 * block_px, &mut ext);
+            for (oc, e) in ob.chunks_exact_mut(block_px).zip(&ext) {
+                any |= yuyv_block(lut, row, k0, oc, e);
+                k0 += block_px / 2;
+            }
         }
-        k0 += CHUNK_PX / 2;
     }
-    any |= yuyv_pairs(lut, row, k0, outs.into_remainder());
+    any |= yuyv_pairs(lut, row, k0, otail);
     any != 0
+}
+
+/// Per block of `block_bytes` (whole 16-byte lanes) of `px`: the element-wise maximum
+/// (`e[..16]`) and minimum (`e[16..]`) over its lanes; byte `i` of every lane is Y, U,
+/// Y, V for `i mod 4` = 0, 1, 2, 3. Out of line for the reason given at
+/// [`rgb_extremes`].
+#[inline(never)]
+fn yuyv_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 32]; BATCH]) {
+    for (blk, e) in px.chunks_exact(block_bytes).zip(ext.iter_mut()) {
+        let (mut hi, mut lo) = ([0u8; 16], [u8::MAX; 16]);
+        for c in blk.chunks_exact(16) {
+            for (h, &b) in hi.iter_mut().zip(c) {
+                *h = (*h).max(b);
+            }
+            for (l, &b) in lo.iter_mut().zip(c) {
+                *l = (*l).min(b);
+            }
+        }
+        e[..16].copy_from_slice(&hi);
+        e[16..].copy_from_slice(&lo);
+    }
+}
+
+/// Masks of the pairs `k0..` of a YUYV row into `o` (a multiple of 16 entries, two a
+/// pair) with the block's extremes `e` from [`yuyv_extremes`], zero-filled when the
+/// block provably hits no class; returns the OR.
+#[inline(always)]
+fn yuyv_block(lut: &ColourLut, row: &[u8], k0: usize, o: &mut [u16], e: &[u8; 32]) -> u16 {
+    let (hi, lo) = e.split_at(16);
+    let (mut l4, mut h4) = ([0u8; 4], [0u8; 4]);
+    for i in 0..4 {
+        l4[i] = lo[i].min(lo[i + 4]).min(lo[i + 8].min(lo[i + 12]));
+        h4[i] = hi[i].max(hi[i + 4]).max(hi[i + 8].max(hi[i + 12]));
+    }
+    let (mut ql, mut qh) = (
+        [l4[0].min(l4[2]), l4[1], l4[3]],
+        [h4[0].max(h4[2]), h4[1], h4[3]],
+    );
+    // Chroma of the neighbouring pairs enters the edge pixels' interpolation.
+    for k in [k0.checked_sub(1), Some(k0 + o.len() / 2)]
+        .into_iter()
+        .flatten()
+    {
+        if let Some(p) = row.get(4 * k..4 * k + 4) {
+            ql[1] = ql[1].min(p[1]);
+            qh[1] = qh[1].max(p[1]);
+            ql[2] = ql[2].min(p[3]);
+            qh[2] = qh[2].max(p[3]);
+        }
+    }
+    if !lut.meets_any(ql, qh) {
+        o.fill(0);
+        return 0;
+    }
+    yuyv_pairs(lut, row, k0, o)
 }
 
 /// Masks of the pixel pairs `k0..` of a YUYV row into `o` (two entries a pair), with
@@ -265,4 +553,196 @@ fn yuyv_pairs(lut: &ColourLut, row: &[u8], k0: usize, o: &mut [u16]) -> u16 {
         any |= m[0] | m[1];
     }
     any
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use kestrel_types::rng::Rng;
+
+    fn random_box(rng: &mut Rng) -> YuvBox {
+        let mut b = YuvBox {
+            min: [0; 3],
+            max: [0; 3],
+        };
+        for ch in 0..3 {
+            let a = (rng.uniform() * 256.0) as u8;
+            let c = (rng.uniform() * 256.0) as u8;
+            b.min[ch] = a.min(c);
+            b.max[ch] = a.max(c);
+        }
+        b
+    }
+
+    /// Box sets: random ones, marker-like ones (Y from a floor up, U/V ±30 around a
+    /// colour), boxes touching 0 and 255, an empty-looking narrow one, and a full one.
+    fn box_sets() -> Vec<Vec<YuvBox>> {
+        let mut rng = Rng::new(11);
+        let mut sets: Vec<Vec<YuvBox>> = (0..3)
+            .map(|i| (0..1 + 5 * i).map(|_| random_box(&mut rng)).collect())
+            .collect();
+        let marker = |y: u8, u: u8, v: u8| YuvBox {
+            min: [y, u.saturating_sub(30), v.saturating_sub(30)],
+            max: [255, u.saturating_add(30), v.saturating_add(30)],
+        };
+        sets.push(vec![
+            marker(83, 92, 235),
+            marker(96, 67, 36),
+            marker(62, 212, 95),
+            marker(92, 193, 210),
+            YuvBox {
+                min: [235, 0, 0],
+                max: [255, 255, 255],
+            },
+        ]);
+        sets.push(vec![
+            YuvBox {
+                min: [0, 0, 0],
+                max: [10, 128, 255],
+            },
+            YuvBox {
+                min: [100, 128, 128],
+                max: [100, 128, 128],
+            },
+        ]);
+        sets.push(vec![
+            YuvBox {
+                min: [0; 3],
+                max: [255; 3],
+            };
+            16
+        ]);
+        sets
+    }
+
+    /// Every colour, laid out as rows of 4096 pixels (B fastest, then G), classified by
+    /// the row function equals the exact per-pixel mask: exercises the block test on
+    /// blocks that span B and the coarse table in every cell.
+    #[test]
+    fn rgb_rows_equal_exact_masks_for_all_colours() {
+        for boxes in box_sets() {
+            let lut = ColourLut::new(&boxes);
+            let mut row = vec![0u8; 3 * 4096];
+            let mut mask = vec![0u16; 4096];
+            let mut bad = 0u64;
+            for r in 0..=255u8 {
+                for g0 in (0..256).step_by(16) {
+                    for (i, p) in row.chunks_exact_mut(3).enumerate() {
+                        p.copy_from_slice(&[r, (g0 + i / 256) as u8, (i % 256) as u8]);
+                    }
+                    let any = classify_row_rgb(&lut, &row, 0, 4096, &mut mask);
+                    let mut want_any = false;
+                    for (p, &m) in row.chunks_exact(3).zip(&mask) {
+                        let want = lut.mask_rgb(p[0], p[1], p[2]);
+                        want_any |= want != 0;
+                        bad += u64::from(m != want);
+                    }
+                    bad += u64::from(any != want_any);
+                }
+            }
+            assert_eq!(bad, 0, "boxes {boxes:?}");
+        }
+    }
+
+    /// Random rows of noisy patches of random colour (near box faces and not) and random
+    /// windows: the row function equals the exact per-pixel masks.
+    #[test]
+    fn rgb_windows_equal_exact_masks() {
+        let mut rng = Rng::new(5);
+        for boxes in box_sets() {
+            let lut = ColourLut::new(&boxes);
+            for _ in 0..300 {
+                let w = 1 + (rng.uniform() * 300.0) as usize;
+                let mut row = Vec::with_capacity(3 * w);
+                let mut base = [0.0f64; 3];
+                for x in 0..w {
+                    if x % 37 == 0 {
+                        base = [0, 1, 2].map(|_| rng.uniform() * 255.0);
+                    }
+                    for c in base {
+                        row.push((c + 4.0 * rng.normal()).round().clamp(0.0, 255.0) as u8);
+                    }
+                }
+                let x0 = (rng.uniform() * w as f64) as usize;
+                let x1 = x0 + (rng.uniform() * (w - x0 + 1) as f64) as usize;
+                let x1 = x1.min(w);
+                let mut mask = vec![0xAAAAu16; w];
+                classify_row_rgb(&lut, &row, x0, x1, &mut mask);
+                for x in x0..x1 {
+                    let p = &row[3 * x..3 * x + 3];
+                    assert_eq!(mask[x - x0], lut.mask_rgb(p[0], p[1], p[2]), "x {x}");
+                }
+            }
+        }
+    }
+
+    /// Reference YUYV classification, one pixel at a time.
+    fn yuyv_reference(lut: &ColourLut, row: &[u8], x: usize) -> u16 {
+        let pairs = row.len() / 4;
+        let k = x / 2;
+        let own = [row[4 * k + 1], row[4 * k + 3]].map(u16::from);
+        let nk = if x.is_multiple_of(2) {
+            k.checked_sub(1)
+        } else {
+            (k + 1 < pairs).then_some(k + 1)
+        };
+        let nb = nk.map_or(own, |n| [row[4 * n + 1], row[4 * n + 3]].map(u16::from));
+        let ch = |a: u16, n: u16| ((3 * a + n + 2) >> 2) as usize;
+        lut.y[row[2 * x] as usize] & lut.u[ch(own[0], nb[0])] & lut.v[ch(own[1], nb[1])]
+    }
+
+    #[test]
+    fn yuyv_windows_equal_reference() {
+        let mut rng = Rng::new(9);
+        for boxes in box_sets() {
+            let lut = ColourLut::new(&boxes);
+            for _ in 0..400 {
+                let w = 2 * (1 + (rng.uniform() * 200.0) as usize);
+                let mut row = Vec::with_capacity(2 * w);
+                let mut base = [0.0f64; 3];
+                for k in 0..w / 2 {
+                    if k % 19 == 0 {
+                        base = [0, 1, 2].map(|_| rng.uniform() * 255.0);
+                    }
+                    let n = |c: f64, rng: &mut Rng| {
+                        (c + 4.0 * rng.normal()).round().clamp(0.0, 255.0) as u8
+                    };
+                    let y0 = n(base[0], &mut rng);
+                    let u = n(base[1], &mut rng);
+                    let y1 = n(base[0], &mut rng);
+                    let v = n(base[2], &mut rng);
+                    row.extend_from_slice(&[y0, u, y1, v]);
+                }
+                let x0 = 2 * (rng.uniform() * (w / 2) as f64) as usize;
+                let x1 = (x0 + 2 * (rng.uniform() * ((w - x0) / 2 + 1) as f64) as usize).min(w);
+                let mut mask = vec![0xAAAAu16; w];
+                classify_row_yuyv(&lut, &row, x0, x1, &mut mask);
+                for x in x0..x1 {
+                    assert_eq!(mask[x - x0], yuyv_reference(&lut, &row, x), "x {x}");
+                }
+            }
+        }
+    }
+
+    /// The interval bound contains the reference conversion of every colour of random
+    /// RGB boxes (small and large).
+    #[test]
+    fn yuv_bounds_contain_every_colour() {
+        let mut rng = Rng::new(3);
+        for _ in 0..2000 {
+            let side = if rng.uniform() < 0.5 { 8.0 } else { 256.0 };
+            let lo: [u8; 3] = [0, 1, 2].map(|_| (rng.uniform() * 256.0) as u8);
+            let hi = lo.map(|c| (c as f64 + rng.uniform() * side).min(255.0) as u8);
+            let (ql, qh) = yuv_bounds(lo, hi);
+            for _ in 0..50 {
+                let p: [u8; 3] = [0, 1, 2]
+                    .map(|c| (lo[c] as f64 + rng.uniform() * (hi[c] - lo[c] + 1) as f64) as u8);
+                let yuv = kestrel_types::yuv_from_rgb(p[0], p[1], p[2]);
+                for c in 0..3 {
+                    assert!(ql[c] <= yuv[c] && yuv[c] <= qh[c], "{lo:?}..{hi:?} {p:?}");
+                }
+            }
+        }
+    }
 }

@@ -6,9 +6,11 @@
 //! 1. **Classify** — one pass over the frame (or over the regions of interest) tests
 //!    every pixel against all marker colour boxes at once (a bit per class,
 //!    `ylut[Y] & ulut[U] & vlut[V]`). YUYV is thresholded in its own space; RGB pixels
-//!    are converted one at a time with exact integer BT.601 ([`yuv_from_rgb_fixed`]),
-//!    after an early reject of dark pixels (`max(R, G, B) < min Y of all boxes`) that
-//!    skips whole 16-pixel chunks of background.
+//!    are classified exactly (bit-identical to [`yuv_from_rgb_fixed`]); blocks of 64 and
+//!    16 pixels whose channel ranges cannot reach any box are skipped whole (dark or
+//!    bright background alike), and the rest go through a coarse 32³ RGB table whose
+//!    cells hold the mask when it is the same for every colour in the cell (exact
+//!    conversion otherwise); see the `classify` module.
 //! 2. **Group** — run-length connected components (8-connected) per class of the *seed*
 //!    hits, then **grow** each seed component (hysteresis, the `grow` module): within a
 //!    window around it, the 8-connected pixels in the class's grow box or saturated
@@ -189,15 +191,19 @@ pub struct DetectorConfig {
     /// box fill ≥ 0.6; a square rotated 45° fills 0.5 and must pass the circle fit.
     pub min_fill: f64,
     /// The fill tests apply only when both bounding-box sides have at least this many
-    /// pixels. Default 8: a hit is any pixel whose colour the box admits, which for the
+    /// pixels. At full colour resolution 8 suffices: a hit is any pixel whose colour the box admits, which for the
     /// usual wide boxes means coverage ≳ 10–35 %, not ½. The corner pixels of a 5×5 or
     /// 6×6 box lie only ≈ 2.8–3.2 px from the centre of a disc that spans it
     /// (r ≈ 2.5–3.2), so they are covered by up to ≈ ½ and are hits: a small disc fills
     /// its box like a square (a 5×5 box of 24 or 25 hits, fill 0.96–1). At 7×7 the
     /// corner pixels' nearest points are 3.5 px from the centre of a disc of r ≤ 4, still
     /// a few % covered, enough for a loose box. From 8×8 on (corner at ≥ 4.2 px, r ≤ 4.5)
-    /// they stay out. Below 8 px an axis-aligned square sticker is therefore not told
-    /// from a disc (a documented limit, like small squares at any angle).
+    /// they stay out. That holds at the resolution of the colour itself: webcams halve
+    /// it (MJPEG 4:2:0 in both axes, YUYV 4:2:2 across), and their chroma upsampling
+    /// turns a ball 8–15 px across into a rounded square of hits (measured: a 9 px blue
+    /// ball of a JPEG q 80 webcam frame fills 95 % of its box). So the default is 16 px
+    /// (8 chroma pixels). Below it an axis-aligned square sticker is not told from a disc
+    /// (a documented limit, like small squares at any angle).
     pub fill_check_min_px: u32,
     /// Half-window of the robust COG around the medians, as a multiple of the blob's
     /// area radius `√(n/π)`. Default 1.5: every hit of a full or partly occluded disc
@@ -225,14 +231,30 @@ pub struct DetectorConfig {
     /// to ≈ ¼ b = ½ px beyond the ½ level, and that varies around the ball with the
     /// background behind it (a dark boom, a grey wall); plus the ½ px of a pixel centre.
     pub fit_outside_margin_px: f64,
-    /// Smallest visible fraction `n / (π r²)` of a recovered circle. Default 0.3: with
-    /// more than 70 % hidden the arc left is too short for a trustworthy centre.
+    /// Smallest visible fraction `n / (π r²)` of a recovered circle (and of the limb
+    /// check's share of limb rays). Default 0.5, the tracking issue's line: down to half
+    /// visible a circle fit keeps the centre within ½ px; with more hidden the arc left
+    /// (< 180°) leaves the radius, and so the centre along the cut's normal, poorly
+    /// determined, so such a blob is rejected with its reason rather than used biased.
     pub min_visible_fraction: f64,
     /// A recovered circle showing at least this fraction `n / (π r²)` is a whole disc
     /// after all (irregular mask, not occluded) and takes the soft-centroid path.
     /// Default 0.9: hits cover ≈ π r² ± perimeter·½ px for a whole disc (≥ 0.9 for
     /// r ≥ 5 px).
     pub full_visible_fraction: f64,
+    /// With a known radius ([`Search::Known`]), a round blob whose area radius is below
+    /// this share of it is taken as partly hidden and fitted with that radius. Default
+    /// 0.9: a whole ball's hits cover its disc to within the ½-px rim (area radius
+    /// ≥ 0.9 r for r ≥ 5 px with a loose box, ≈ r with a tight one), while ≥ 19 % hidden
+    /// (√0.81 = 0.9) moves a plain centroid by ≳ 0.1 r.
+    pub known_radius_whole: f64,
+    /// Smallest known radius the known-radius fit is used for, px. Default 3.5: below
+    /// it the 16 limb rays leave ≈ 11 points on the visible 70 % of a 30 %-hidden limb,
+    /// too few against pixel ripple to pin the centre (measured: 1.3–1.5 px errors in 4
+    /// of 40 balls of r ≈ 3.2 px; from 3.5 px up 1 in 40, see the vision tests); such a
+    /// blob keeps its plain centre and `kestrel-track`'s radius check drops it when it
+    /// is partly hidden.
+    pub min_known_radius_px: f64,
     /// Try occlusion recovery on non-round blobs. Default true.
     pub occlusion_recovery: bool,
     /// Smallest bounding-box radius for recovery, px. Default 3: below it the outline has
@@ -297,13 +319,13 @@ impl Default for DetectorConfig {
             max_fill: 0.95,
             min_fill: 0.55,
             disc_fill_slack_px: 0.6,
-            fill_check_min_px: 8,
+            fill_check_min_px: 16,
             robust_cog_factor: 1.5,
             soft_pad_px: 2.5,
             outside_margin_px: 0.5,
             fit_outside_margin_px: 1.0,
             max_outside_fraction: 0.02,
-            min_visible_fraction: 0.3,
+            min_visible_fraction: 0.5,
             full_visible_fraction: 0.9,
             occlusion_recovery: true,
             min_recovery_radius_px: 3.0,
@@ -313,6 +335,8 @@ impl Default for DetectorConfig {
             min_arc_deg: 150.0,
             min_occluder_edge_pts: 2,
             limb_check: true,
+            known_radius_whole: 0.9,
+            min_known_radius_px: 3.5,
             grow: true,
             saturated_y: 235,
             grow_margin_factor: 1.0,
@@ -365,6 +389,8 @@ impl DetectorConfig {
         pos("fit_outside_margin_px", self.fit_outside_margin_px, true)?;
         unit("max_outside_fraction", self.max_outside_fraction)?;
         unit("min_visible_fraction", self.min_visible_fraction)?;
+        unit("known_radius_whole", self.known_radius_whole)?;
+        pos("min_known_radius_px", self.min_known_radius_px, true)?;
         unit("full_visible_fraction", self.full_visible_fraction)?;
         unit("max_fill", self.max_fill)?;
         unit("min_fill", self.min_fill)?;
@@ -644,6 +670,17 @@ pub enum Search {
         /// Predicted radius, px.
         radius_px: f64,
     },
+    /// Around a predicted image whose radius is known (a pose predicts `f·R/depth`): a
+    /// blob there that is smaller than the prediction or not round is a partly hidden
+    /// ball, and its centre is fitted as a circle of this radius through its visible
+    /// limb (flagged `recovered`; rejected when less than
+    /// [`DetectorConfig::min_visible_fraction`] of the disc shows).
+    Known {
+        /// Predicted centre, px.
+        center_px: Point2<f64>,
+        /// Predicted radius, px.
+        radius_px: f64,
+    },
     /// The whole frame, with no history.
     Full,
     /// Not at all (the marker cannot be in this image).
@@ -685,6 +722,7 @@ pub struct MarkerDetector {
     claimed: Vec<cc::Run>,
     rejected: Vec<Rejected>,
     plan: Vec<Search>,
+    known_r: Vec<Option<f64>>,
     full_pass: bool,
     row_mask: Vec<u16>,
     tracks: Vec<Option<Track>>,
@@ -764,6 +802,7 @@ impl MarkerDetector {
             claimed: Vec::with_capacity(256),
             rejected: Vec::with_capacity(64),
             plan: vec![Search::Auto; n],
+            known_r: vec![None; n],
             full_pass: false,
             row_mask: vec![0; width as usize],
             tracks: vec![None; n],
@@ -1043,6 +1082,10 @@ impl MarkerDetector {
                 Search::Near {
                     center_px,
                     radius_px,
+                }
+                | Search::Known {
+                    center_px,
+                    radius_px,
                 } => Some(Track {
                     u: center_px.x,
                     v: center_px.y,
@@ -1052,10 +1095,17 @@ impl MarkerDetector {
                 Search::Skip => {
                     self.rois[k] = None;
                     self.tracks[k] = None;
+                    self.known_r[k] = None;
                     continue;
                 }
             };
             wanted |= 1 << k;
+            self.known_r[k] = match self.plan[k] {
+                Search::Known { radius_px, .. } if radius_px.is_finite() && radius_px > 0.0 => {
+                    Some(radius_px)
+                }
+                _ => None,
+            };
             self.tracks[k] = track;
             self.rois[k] = track.and_then(|t| {
                 let half = self.config.roi_radius_factor * t.r + self.config.roi_margin_px;
@@ -1185,22 +1235,6 @@ impl MarkerDetector {
             Grown::Blob if grown.comps.len() == 1 => {
                 self.claimed.extend(grown.runs.iter().copied());
                 let gc = grown.comps[0];
-                if std::env::var_os("KDBG").is_some() {
-                    eprintln!(
-                        "seed n={} bbox {}..{} x {}..{} -> grown n={} bbox {}..{} x {}..{} win {:?}",
-                        comp.count,
-                        comp.x_min,
-                        comp.x_max,
-                        comp.y_min,
-                        comp.y_max,
-                        gc.count,
-                        gc.x_min,
-                        gc.x_max,
-                        gc.y_min,
-                        gc.y_max,
-                        win
-                    );
-                }
                 self.consider(src, &grown, 0, &gc);
             }
             _ => self.consider(src, seeds, ci, comp),
@@ -1351,7 +1385,8 @@ impl MarkerDetector {
         let round = roundness >= min_round
             && (!fill_checked || (fill >= cfg.min_fill && fill <= disc_fill_max));
         let mut recovered = None;
-        if !round {
+        let known = self.known_r[k];
+        if !round && known.is_none() {
             if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
                 reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
                 return;
@@ -1452,11 +1487,61 @@ impl MarkerDetector {
                     roundness,
                     recovered: false,
                 };
+                // With a known radius the known-radius fit below decides instead.
                 let limb = match soft {
-                    Some(soft) if cfg.occlusion_recovery && r_bb >= cfg.min_recovery_radius_px => {
+                    Some(soft)
+                        if known.is_none()
+                            && cfg.occlusion_recovery
+                            && r_bb >= cfg.min_recovery_radius_px =>
+                    {
                         self.limb_check(src, &soft, &whole, (r_lo, r_hi))
                     }
                     _ => None,
+                };
+                // A known radius (from a pose): a blob smaller than it, or not round, is
+                // a partly hidden ball; fit the circle of that radius to its limb.
+                let limb = match (limb, known, soft) {
+                    (None, Some(re), Some(sf))
+                        if re >= cfg.min_known_radius_px
+                            && (!round || area_r < cfg.known_radius_whole * re) =>
+                    {
+                        match refine::known_radius_fit(src, &sf, re, &mut self.soft) {
+                            Some(f) => {
+                                // The soft (coverage-weighted) area: hit counts overstate
+                                // small balls by their rim.
+                                let visible = (sf.radius / re).powi(2).min(1.0);
+                                if visible < cfg.min_visible_fraction {
+                                    reject(
+                                        self,
+                                        (f.cu, f.cv),
+                                        re,
+                                        RejectReason::TooHidden {
+                                            visible,
+                                            min: cfg.min_visible_fraction,
+                                        },
+                                    );
+                                    return;
+                                }
+                                Some(Blob2 {
+                                    center_px: Point2::new(f.cu, f.cv),
+                                    radius_px: re,
+                                    roundness: visible,
+                                    recovered: true,
+                                    ..whole.clone()
+                                })
+                            }
+                            None if !round => {
+                                reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
+                                return;
+                            }
+                            None => None,
+                        }
+                    }
+                    (None, Some(_), None) if !round => {
+                        reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
+                        return;
+                    }
+                    (l, ..) => l,
                 };
                 // The same shape check as for recovered circles: against the fitted
                 // circle when part of the limb is hidden, else against the disc of the

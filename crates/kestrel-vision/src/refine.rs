@@ -694,3 +694,117 @@ fn median(v: &mut [f64]) -> Option<f64> {
     let (_, m, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
     Some(*m)
 }
+
+/// A circle of *known* radius through a partly hidden limb.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct KnownFit {
+    pub cu: f64,
+    pub cv: f64,
+}
+
+/// Band of a limb point on the known circle, px: the ½-coverage edge points of a whole
+/// limb scatter by σ ≲ 0.15 px (see [`LIMB_CUT_MIN_PX`]) and the predicted radius is
+/// good to ≈ 3 % (≈ 0.15 px at r = 5); 0.5 px is ≈ 3σ of both together.
+const KNOWN_BAND_PX: f64 = 0.5;
+
+/// The centre of a ball of known image radius `r` (from a pose: `f·R/depth`) whose limb
+/// is partly hidden. Limb points come from [`limb_fit`]'s rays, cast from the soft centre
+/// out to `r + 2.5` px; an occluder ends its rays *inside* the true circle, never
+/// outside, so of the centres through each pair of points (two per pair) the one with
+/// the most points on the circle and at most a tenth well outside it (noise, glow) wins, and is refined by
+/// Gauss–Newton on the points within [`KNOWN_BAND_PX`]. With the radius known, two
+/// parameters rest on the visible arc, far better conditioned than a free circle on a
+/// short arc. `None` with fewer than 6 points on the circle.
+pub(crate) fn known_radius_fit(
+    src: &Src<'_>,
+    s0: &Soft,
+    r: f64,
+    s: &mut SoftScratch,
+) -> Option<KnownFit> {
+    if !(r.is_finite() && r > 0.5) {
+        return None;
+    }
+    let probe = Soft { radius: r, ..*s0 };
+    s.pts.clear();
+    let _ = limb_fit(src, &probe, s);
+    let pts = &s.pts;
+    let n = pts.len();
+    if n < 6 {
+        return None;
+    }
+    let score = |cu: f64, cv: f64| -> (usize, usize) {
+        let (mut on, mut out) = (0, 0);
+        for &(x, y) in pts {
+            let d = dist(x - cu, y - cv) - r;
+            if d.abs() <= KNOWN_BAND_PX {
+                on += 1;
+            } else if d > 2.0 * KNOWN_BAND_PX {
+                out += 1;
+            }
+        }
+        (on, out)
+    };
+    let mut best: Option<(f64, f64, usize)> = None;
+    for i in 0..n {
+        for j in i + 1..n {
+            let (a, b) = (pts[i], pts[j]);
+            let (mx, my) = (0.5 * (a.0 + b.0), 0.5 * (a.1 + b.1));
+            let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+            let chord = dist(dx, dy);
+            if chord < 0.5 || chord > 2.0 * r {
+                continue;
+            }
+            let h = (r * r - 0.25 * chord * chord).max(0.0).sqrt();
+            let (nx, ny) = (-dy / chord, dx / chord);
+            for sign in [1.0, -1.0] {
+                let (cu, cv) = (mx + sign * h * nx, my + sign * h * ny);
+                let (on, out) = score(cu, cv);
+                if out <= n / 10 && best.is_none_or(|(_, _, b)| on > b) {
+                    best = Some((cu, cv, on));
+                }
+            }
+        }
+    }
+    let (mut cu, mut cv, _) = best?;
+    // Gauss–Newton on the centre: minimise Σ (|p − c| − r)² over the points on the circle.
+    for _ in 0..5 {
+        let (mut jtj, mut jtr) = (nalgebra::Matrix2::zeros(), nalgebra::Vector2::zeros());
+        for &(x, y) in pts {
+            let d = dist(x - cu, y - cv);
+            let e = d - r;
+            if e.abs() > KNOWN_BAND_PX || d < 1e-9 {
+                continue;
+            }
+            let j = nalgebra::Vector2::new(-(x - cu) / d, -(y - cv) / d);
+            jtj += j * j.transpose();
+            jtr += j * e;
+        }
+        let step = jtj.lu().solve(&(-jtr))?;
+        cu += step[0];
+        cv += step[1];
+        if step.norm() < 1e-6 {
+            break;
+        }
+    }
+    let (inliers, out) = score(cu, cv);
+    if inliers < 6 || out > n / 10 {
+        return None;
+    }
+    // The visible limb must span more than a half circle: a circle of radius r through
+    // an arc of more than 180° is unique, through a shorter one it can slide along the
+    // cut (the centre is then not determined, and the ball is more than half hidden).
+    s.res.clear();
+    s.res.extend(
+        pts.iter()
+            .filter(|&&(x, y)| (dist(x - cu, y - cv) - r).abs() <= KNOWN_BAND_PX)
+            .map(|&(x, y)| (y - cv).atan2(x - cu)),
+    );
+    s.res.sort_by(f64::total_cmp);
+    let mut gap = s.res[0] + std::f64::consts::TAU - s.res[s.res.len() - 1];
+    for w in s.res.windows(2) {
+        gap = gap.max(w[1] - w[0]);
+    }
+    // One ray spacing of slack: the arc's end points are partly cut by the occluder.
+    let spacing = std::f64::consts::TAU / n.max(LIMB_RAYS_MIN) as f64;
+    (gap < std::f64::consts::PI + spacing).then_some(KnownFit { cu, cv })
+}

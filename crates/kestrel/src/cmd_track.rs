@@ -126,6 +126,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             d_pose += t3.elapsed();
             full_searches += 1;
         }
+        // A pose from a full search: look again where it puts the markers it did not use.
+        let t4 = Instant::now();
+        if tracker.refine_with_pose(t_ns, &views, &mut detections, &mut tri, &mut pose) {
+            d_detect += t4.elapsed();
+        }
         timer.add("detect", d_detect);
         timer.add("triangulate", d_tri);
         timer.add("pose", d_pose);

@@ -71,18 +71,25 @@ fn aan_scale() -> [f32; 8] {
 /// An 8 × 8 block as 8 rows of 8 lanes.
 type Block = [[f32; 8]; 8];
 
-/// Forward AAN 1-D DCT down the rows of `b` (along the first index), for all 8 lanes.
+/// Forward AAN 1-D DCT of `s` along its first index (`T = false`: lane `i` is column
+/// `s[·][i]`) or along its second (`T = true`: lane `i` is row `s[i][·]`, a transpose
+/// folded into the loads), for all 8 lanes; the result's first index is the frequency.
+/// Written as a fresh block read by lanes, the transposing variant compiles to register
+/// shuffles (an in-place transpose compiles to scalar stores that the next vector loads
+/// stall on).
 #[inline(always)]
-fn fdct_pass(b: &mut Block) {
+fn fdct_pass<const T: bool>(s: &Block) -> Block {
+    let mut b: Block = [[0.0; 8]; 8];
     for i in 0..8 {
-        let tmp0 = b[0][i] + b[7][i];
-        let tmp7 = b[0][i] - b[7][i];
-        let tmp1 = b[1][i] + b[6][i];
-        let tmp6 = b[1][i] - b[6][i];
-        let tmp2 = b[2][i] + b[5][i];
-        let tmp5 = b[2][i] - b[5][i];
-        let tmp3 = b[3][i] + b[4][i];
-        let tmp4 = b[3][i] - b[4][i];
+        let x = |k: usize| if T { s[i][k] } else { s[k][i] };
+        let tmp0 = x(0) + x(7);
+        let tmp7 = x(0) - x(7);
+        let tmp1 = x(1) + x(6);
+        let tmp6 = x(1) - x(6);
+        let tmp2 = x(2) + x(5);
+        let tmp5 = x(2) - x(5);
+        let tmp3 = x(3) + x(4);
+        let tmp4 = x(3) - x(4);
         // Even part.
         let tmp10 = tmp0 + tmp3;
         let tmp13 = tmp0 - tmp3;
@@ -108,26 +115,30 @@ fn fdct_pass(b: &mut Block) {
         b[1][i] = z11 + z4;
         b[7][i] = z11 - z4;
     }
+    b
 }
 
-/// Inverse AAN 1-D DCT down the rows of `b`, for all 8 lanes.
+/// Inverse AAN 1-D DCT of `s`, lanes as in [`fdct_pass`]; the result's first index is
+/// the sample position.
 #[inline(always)]
-fn idct_pass(b: &mut Block) {
+fn idct_pass<const T: bool>(s: &Block) -> Block {
+    let mut b: Block = [[0.0; 8]; 8];
     for i in 0..8 {
+        let x = |k: usize| if T { s[i][k] } else { s[k][i] };
         // Even part.
-        let tmp10 = b[0][i] + b[4][i];
-        let tmp11 = b[0][i] - b[4][i];
-        let tmp13 = b[2][i] + b[6][i];
-        let tmp12 = (b[2][i] - b[6][i]) * std::f32::consts::SQRT_2 - tmp13;
+        let tmp10 = x(0) + x(4);
+        let tmp11 = x(0) - x(4);
+        let tmp13 = x(2) + x(6);
+        let tmp12 = (x(2) - x(6)) * std::f32::consts::SQRT_2 - tmp13;
         let tmp0 = tmp10 + tmp13;
         let tmp3 = tmp10 - tmp13;
         let tmp1 = tmp11 + tmp12;
         let tmp2 = tmp11 - tmp12;
         // Odd part.
-        let z13 = b[5][i] + b[3][i];
-        let z10 = b[5][i] - b[3][i];
-        let z11 = b[1][i] + b[7][i];
-        let z12 = b[1][i] - b[7][i];
+        let z13 = x(5) + x(3);
+        let z10 = x(5) - x(3);
+        let z11 = x(1) + x(7);
+        let z12 = x(1) - x(7);
         let tmp7 = z11 + z13;
         let tmp11 = (z11 - z13) * std::f32::consts::SQRT_2;
         let z5 = (z10 + z12) * 1.847_759;
@@ -145,17 +156,7 @@ fn idct_pass(b: &mut Block) {
         b[4][i] = tmp3 + tmp4;
         b[3][i] = tmp3 - tmp4;
     }
-}
-
-#[inline(always)]
-fn transpose(b: &mut Block) {
-    for r in 0..8 {
-        for c in (r + 1)..8 {
-            let t = b[r][c];
-            b[r][c] = b[c][r];
-            b[c][r] = t;
-        }
-    }
+    b
 }
 
 /// Rounds to the nearest integer (ties to even) for |x| < 2²², in f32 without a
@@ -165,13 +166,6 @@ fn transpose(b: &mut Block) {
 fn rne(x: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0;
     (x + MAGIC) - MAGIC
-}
-
-/// `floor` for the non-negative sums of 8-bit samples here (truncation; `f32::floor` is
-/// a library call without SSE4.1).
-#[inline(always)]
-fn trunc(x: f32) -> f32 {
-    x as i32 as f32
 }
 
 /// One component's quantiser: the forward divisors and inverse multipliers with the AAN
@@ -203,18 +197,15 @@ impl Quantiser {
     /// Level-shifted samples in, level-shifted reconstruction out (not rounded): FDCT,
     /// quantise (round half up), dequantise, IDCT.
     #[inline]
-    pub(crate) fn roundtrip(&self, b: &mut Block) {
-        fdct_pass(b);
-        transpose(b);
-        fdct_pass(b);
+    pub(crate) fn roundtrip(&self, block: &mut Block) {
+        // [y][x] → [v][x] → [u][v] (the quantiser's layout) → [x][v] → [y][x].
+        let mut b = fdct_pass::<true>(&fdct_pass::<false>(block));
         for r in 0..8 {
             for c in 0..8 {
                 b[r][c] = rne(b[r][c] * self.fwd[r][c]) * self.inv[r][c];
             }
         }
-        idct_pass(b);
-        transpose(b);
-        idct_pass(b);
+        *block = idct_pass::<true>(&idct_pass::<false>(&b));
     }
 }
 
@@ -257,9 +248,7 @@ pub fn fast_fdct(f: &[[f64; 8]; 8]) -> [[f64; 8]; 8] {
             b[y][x] = f[y][x] as f32;
         }
     }
-    fdct_pass(&mut b);
-    transpose(&mut b);
-    fdct_pass(&mut b);
+    let b = fdct_pass::<true>(&fdct_pass::<false>(&b));
     // b[u][v] now: u horizontal frequency (first index after the transpose).
     let mut out = [[0.0; 8]; 8];
     for (v, row) in out.iter_mut().enumerate() {
@@ -272,6 +261,12 @@ pub fn fast_fdct(f: &[[f64; 8]; 8]) -> [[f64; 8]; 8] {
 
 /// The JPEG stage for one image size: owns its planes (allocated once) and applies the
 /// lossy part of JPEG to an RGB8 image, in place.
+///
+/// The encoder half runs per 16 × 16 MCU (colour conversion, down-sampling and the six
+/// block round trips on data that stays in L1), writing the decoded 8-bit samples into
+/// planes; the decoder half then up-samples and converts back to RGB whole rows at a
+/// time. All integer steps are exact (the f32 sums of colour conversion are integers
+/// below 2²⁴), so the result is libjpeg's integer arithmetic to the bit.
 #[derive(Debug, Clone)]
 pub struct JpegCodec {
     width: usize,
@@ -282,14 +277,56 @@ pub struct JpegCodec {
     ph: usize,
     luma: Quantiser,
     chroma: Quantiser,
-    y: Vec<f32>,
-    cb: Vec<f32>,
-    cr: Vec<f32>,
-    /// Decoded chroma rows, full width (scratch for upsampling two rows).
-    up_cb: Vec<f32>,
-    up_cr: Vec<f32>,
-    colsum: Vec<i32>,
+    /// Decoded samples (decoder output, 8 bits), `pw × ph` and `pw/2 × ph/2`.
+    y: Vec<u8>,
+    cb: Vec<u8>,
+    cr: Vec<u8>,
+    /// Vertically filtered chroma of one output row (`3·near + far`), one per plane.
+    colsum_cb: Vec<i16>,
+    colsum_cr: Vec<i16>,
+    /// Up-sampled chroma of one output row, full width.
+    up_cb: Vec<u8>,
+    up_cr: Vec<u8>,
     tables: YccTables,
+}
+
+/// Fixed-point colour conversion weights of libjpeg's `rgb_ycc_convert` (16 fraction
+/// bits), and the offsets `½` (luma) and `128 + ½ − 2⁻¹⁶` (chroma) added before the
+/// shift.
+const Y_R: f32 = 19595.0;
+const Y_G: f32 = 38470.0;
+const Y_B: f32 = 7471.0;
+const CB_R: f32 = -11059.0;
+const CB_G: f32 = -21709.0;
+const CR_G: f32 = -27439.0;
+const CR_B: f32 = -5329.0;
+const C_HALF: f32 = 32768.0;
+const Y_OFFSET: f32 = 32768.0;
+const C_OFFSET: f32 = ((128 << 16) + 32767) as f32;
+
+/// `⌊x⌋` for `0 ≤ x < 2²²` in f32 arithmetic only (a float → int conversion does not
+/// vectorise on baseline x86-64): round to nearest by adding `2²³`, then step down
+/// where that rounded up. Exact: every step is.
+#[inline(always)]
+pub(crate) fn floor_small(x: f32) -> f32 {
+    const TWO23: f32 = 8_388_608.0;
+    let r = (x + TWO23) - TWO23;
+    r - if r > x { 1.0 } else { 0.0 }
+}
+
+/// `S >> 16` for the colour-conversion sums `S` (integers in `[0, 2²⁴)`, exact in f32;
+/// the quotient by 2¹⁶ is exact too).
+#[inline(always)]
+fn shr16(s: f32) -> f32 {
+    floor_small(s * (1.0 / 65536.0))
+}
+
+/// `clamp(x, 0, 255)` rounded to the nearest integer (ties to even), as a byte: adding
+/// `1.5·2²³` leaves the integer in the low mantissa bits (no float → int conversion).
+#[inline(always)]
+fn to_u8(x: f32) -> u8 {
+    const MAGIC: f32 = 12_582_912.0;
+    (x.clamp(0.0, 255.0) + MAGIC).to_bits() as u8
 }
 
 impl JpegCodec {
@@ -313,12 +350,13 @@ impl JpegCodec {
             ph,
             luma,
             chroma,
-            y: vec![0.0; pw * ph],
-            cb: vec![0.0; pw * ph / 4],
-            cr: vec![0.0; pw * ph / 4],
-            up_cb: vec![0.0; pw * 2],
-            up_cr: vec![0.0; pw * 2],
-            colsum: vec![0; pw / 2],
+            y: vec![0; pw * ph],
+            cb: vec![0; pw * ph / 4],
+            cr: vec![0; pw * ph / 4],
+            colsum_cb: vec![0; pw / 2],
+            colsum_cr: vec![0; pw / 2],
+            up_cb: vec![0; pw],
+            up_cr: vec![0; pw],
             tables: YccTables::new(),
         })
     }
@@ -361,74 +399,110 @@ impl JpegCodec {
         u1: usize,
         v1: usize,
     ) {
+        // The region's last real pixel column/row (replicated beyond).
+        let ulast = u1.min(self.width) - 1;
+        let vlast = v1.min(self.height) - 1;
+        for bv in (v0..v1).step_by(16) {
+            for bu in (u0..u1).step_by(16) {
+                self.code_mcu(rgb, stride, bu, bv, ulast, vlast);
+            }
+        }
+        self.decode_rows(rgb, stride, u0, v0, u1, v1);
+    }
+
+    /// Encoder and decoder for the MCU at `(bu, bv)`: colour conversion (libjpeg
+    /// `rgb_ycc_convert`, 16-bit fixed point), 4:2:0 down-sampling (libjpeg
+    /// `h2v2_downsample`: `(sum + bias) >> 2`, bias 1 and 2 alternating), and the six
+    /// blocks' DCT round trips, into the decoded planes.
+    #[inline(never)]
+    fn code_mcu(
+        &mut self,
+        rgb: &[u8],
+        stride: usize,
+        bu: usize,
+        bv: usize,
+        ulast: usize,
+        vlast: usize,
+    ) {
+        let (pw, cw) = (self.pw, self.pw / 2);
+        // Luma blocks: top left, top right, bottom left, bottom right.
+        let mut yb: [Block; 4] = [[[0.0; 8]; 8]; 4];
+        let mut cbb: Block = [[0.0; 8]; 8];
+        let mut crb: Block = [[0.0; 8]; 8];
+        let interior = bu + 16 <= ulast + 1;
+        for cr_row in 0..8 {
+            let mut cb_sum = [0.0f32; 16];
+            let mut cr_sum = [0.0f32; 16];
+            for dv in 0..2 {
+                let rr = cr_row * 2 + dv;
+                let row_start = (bv + rr).min(vlast) * stride * 3;
+                let mut px = [0u8; 48];
+                if interior {
+                    px.copy_from_slice(&rgb[row_start + bu * 3..row_start + bu * 3 + 48]);
+                } else {
+                    for (c, p) in px.chunks_exact_mut(3).enumerate() {
+                        let s = row_start + (bu + c).min(ulast) * 3;
+                        p.copy_from_slice(&rgb[s..s + 3]);
+                    }
+                }
+                let mut r = [0.0f32; 16];
+                let mut g = [0.0f32; 16];
+                let mut b = [0.0f32; 16];
+                for c in 0..16 {
+                    r[c] = px[3 * c] as f32;
+                    g[c] = px[3 * c + 1] as f32;
+                    b[c] = px[3 * c + 2] as f32;
+                }
+                let mut ys = [0.0f32; 16];
+                for c in 0..16 {
+                    let (r, g, b) = (r[c], g[c], b[c]);
+                    ys[c] = shr16(Y_R * r + Y_G * g + Y_B * b + Y_OFFSET) - 128.0;
+                    cb_sum[c] += shr16(CB_R * r + CB_G * g + C_HALF * b + C_OFFSET);
+                    cr_sum[c] += shr16(C_HALF * r + CR_G * g + CR_B * b + C_OFFSET);
+                }
+                let (top, row) = (rr / 8 * 2, rr % 8);
+                yb[top][row].copy_from_slice(&ys[..8]);
+                yb[top + 1][row].copy_from_slice(&ys[8..]);
+            }
+            for k in 0..8 {
+                let bias = if k % 2 == 0 { 1.0 } else { 2.0 };
+                let down = |s: &[f32; 16]| floor_small((s[2 * k] + s[2 * k + 1] + bias) * 0.25);
+                cbb[cr_row][k] = down(&cb_sum) - 128.0;
+                crb[cr_row][k] = down(&cr_sum) - 128.0;
+            }
+        }
+        for (k, blk) in yb.iter_mut().enumerate() {
+            self.luma.roundtrip(blk);
+            let (ou, ov) = (bu + (k & 1) * 8, bv + (k >> 1) * 8);
+            store_block(blk, &mut self.y, pw, ou, ov);
+        }
+        self.chroma.roundtrip(&mut cbb);
+        store_block(&cbb, &mut self.cb, cw, bu / 2, bv / 2);
+        self.chroma.roundtrip(&mut crb);
+        store_block(&crb, &mut self.cr, cw, bu / 2, bv / 2);
+    }
+
+    /// The decoder's output side over the region: "fancy" h2v2 up-sampling (libjpeg
+    /// `h2v2_fancy_upsample`: 3/4 nearer, 1/4 farther sample in each direction, the
+    /// region's edge rows/columns replicated) and Y'CbCr → RGB (libjpeg
+    /// `ycc_rgb_convert`'s tables), row by row.
+    // Kept out of line (as `code_mcu`): inlined into the caller they measured slower.
+    #[inline(never)]
+    fn decode_rows(
+        &mut self,
+        rgb: &mut [u8],
+        stride: usize,
+        u0: usize,
+        v0: usize,
+        u1: usize,
+        v1: usize,
+    ) {
         let (w, h, pw) = (self.width, self.height, self.pw);
         let cw = pw / 2;
-        // The region's last real pixel column/row (replicated beyond).
-        let ulast = u1.min(w) - 1;
-        let vlast = v1.min(h) - 1;
-        // 1. Colour conversion (libjpeg `rgb_ycc_convert`, 16-bit fixed point) and
-        //    4:2:0 down-sampling (libjpeg `h2v2_downsample`: (sum + bias) >> 2, bias 1
-        //    and 2 alternating).
-        let (cb_row, cr_row) = (&mut self.up_cb, &mut self.up_cr);
-        for v in (v0..v1).step_by(2) {
-            for dv in 0..2 {
-                let sv = (v + dv).min(vlast);
-                let src = &rgb[sv * stride * 3..(sv * stride + ulast + 1) * 3];
-                let yrow = &mut self.y[(v + dv) * pw..(v + dv + 1) * pw];
-                for u in u0..u1 {
-                    let p = u.min(ulast) * 3;
-                    let (r, g, b) = (src[p] as i32, src[p + 1] as i32, src[p + 2] as i32);
-                    yrow[u] = ((19595 * r + 38470 * g + 7471 * b + 32768) >> 16) as f32;
-                    cb_row[dv * pw + u] =
-                        ((-11059 * r - 21709 * g + 32768 * b + (128 << 16) + 32767) >> 16) as f32;
-                    cr_row[dv * pw + u] =
-                        ((32768 * r - 27439 * g - 5329 * b + (128 << 16) + 32767) >> 16) as f32;
-                }
-            }
-            let crow = (v / 2) * cw;
-            for u in (u0..u1).step_by(2) {
-                let bias = if (u / 2) % 2 == 0 { 1.0 } else { 2.0 };
-                let sb = cb_row[u] + cb_row[u + 1] + cb_row[pw + u] + cb_row[pw + u + 1];
-                let sr = cr_row[u] + cr_row[u + 1] + cr_row[pw + u] + cr_row[pw + u + 1];
-                self.cb[crow + u / 2] = trunc((sb + bias) * 0.25);
-                self.cr[crow + u / 2] = trunc((sr + bias) * 0.25);
-            }
-        }
-        // 2. Blocks.
-        let mut blk: Block = [[0.0; 8]; 8];
-        let mut code = |plane: &mut [f32], pstride: usize, bu: usize, bv: usize, q: &Quantiser| {
-            for (r, row) in blk.iter_mut().enumerate() {
-                let o = (bv + r) * pstride + bu;
-                for (c, x) in row.iter_mut().enumerate() {
-                    *x = plane[o + c] - 128.0;
-                }
-            }
-            q.roundtrip(&mut blk);
-            for (r, row) in blk.iter().enumerate() {
-                let o = (bv + r) * pstride + bu;
-                for (c, &x) in row.iter().enumerate() {
-                    // Decoder output samples: rounded and range-limited to 8 bits.
-                    plane[o + c] = rne((x + 128.0).clamp(0.0, 255.0));
-                }
-            }
-        };
-        for bv in (v0..v1).step_by(8) {
-            for bu in (u0..u1).step_by(8) {
-                code(&mut self.y, pw, bu, bv, &self.luma);
-            }
-        }
-        for bv in (v0 / 2..v1 / 2).step_by(8) {
-            for bu in (u0 / 2..u1 / 2).step_by(8) {
-                code(&mut self.cb, cw, bu, bv, &self.chroma);
-                code(&mut self.cr, cw, bu, bv, &self.chroma);
-            }
-        }
-        // 3. Fancy h2v2 up-sampling (libjpeg `h2v2_fancy_upsample`: 3/4 nearer, 1/4
-        //    farther sample in each direction, the region's edge rows/columns
-        //    replicated) and Y'CbCr → RGB (libjpeg `ycc_rgb_convert`'s tables).
         let (cu0, cu1) = (u0 / 2, u1 / 2);
         let (cv0, cv1) = (v0 / 2, v1 / 2);
         let uend = u1.min(w);
+        let n = cu1 - cu0;
         for cv in cv0..cv1 {
             for half in 0..2 {
                 let v = cv * 2 + half;
@@ -440,38 +514,65 @@ impl JpegCodec {
                 } else {
                     (cv + 1).min(cv1 - 1)
                 };
-                for (plane, up) in [(&self.cb, &mut self.up_cb), (&self.cr, &mut self.up_cr)] {
+                for (plane, sums, up) in [
+                    (&self.cb, &mut self.colsum_cb, &mut self.up_cb),
+                    (&self.cr, &mut self.colsum_cr, &mut self.up_cr),
+                ] {
                     let this = &plane[cv * cw + cu0..cv * cw + cu1];
                     let next = &plane[nv * cw + cu0..nv * cw + cu1];
-                    let sums = &mut self.colsum[..cu1 - cu0];
-                    for ((s, &t), &n) in sums.iter_mut().zip(this).zip(next) {
-                        *s = 3 * t as i32 + n as i32;
+                    let sums = &mut sums[..n];
+                    for ((s, &t), &x) in sums.iter_mut().zip(this).zip(next) {
+                        *s = 3 * t as i16 + x as i16;
                     }
-                    let out = &mut up[2 * cu0..2 * cu1];
-                    let n = sums.len();
-                    for i in 0..n {
-                        let t = sums[i];
-                        let l = if i > 0 { sums[i - 1] } else { t };
-                        let r = if i + 1 < n { sums[i + 1] } else { t };
-                        // First and last columns: libjpeg's `t·4 + 8 >> 4` = l or r = t.
-                        out[2 * i] = ((3 * t + l + 8) >> 4) as f32;
-                        out[2 * i + 1] = ((3 * t + r + 7) >> 4) as f32;
-                    }
+                    upsample_row(sums, &mut up[..2 * n]);
                 }
-                let row = &self.y[v * pw..(v + 1) * pw];
+                let yrow = &self.y[v * pw + u0..v * pw + uend];
                 let dst = &mut rgb[(v * stride + u0) * 3..(v * stride + uend) * 3];
-                for (i, px) in dst.chunks_exact_mut(3).enumerate() {
-                    let u = u0 + i;
-                    let yy = row[u] as i32;
-                    let cb = self.up_cb[u] as usize;
-                    let cr = self.up_cr[u] as usize;
-                    let t = &self.tables;
+                let t = &self.tables;
+                for (((px, &yy), &cb), &cr) in dst
+                    .chunks_exact_mut(3)
+                    .zip(yrow)
+                    .zip(&self.up_cb[..])
+                    .zip(&self.up_cr[..])
+                {
+                    let yy = yy as i32;
+                    let (cb, cr) = (cb as usize, cr as usize);
                     px[0] = (yy + t.cr_r[cr]).clamp(0, 255) as u8;
                     px[1] = (yy + ((t.cb_g[cb] + t.cr_g[cr]) >> 16)).clamp(0, 255) as u8;
                     px[2] = (yy + t.cb_b[cb]).clamp(0, 255) as u8;
                 }
             }
         }
+    }
+}
+
+/// Decoder output samples of a block (level shift undone, rounded, range-limited to
+/// 8 bits) into `plane` at `(ou, ov)`.
+#[inline(always)]
+fn store_block(b: &Block, plane: &mut [u8], pstride: usize, ou: usize, ov: usize) {
+    for (r, row) in b.iter().enumerate() {
+        let o = (ov + r) * pstride + ou;
+        for (d, &x) in plane[o..o + 8].iter_mut().zip(row) {
+            *d = to_u8(x + 128.0);
+        }
+    }
+}
+
+/// The horizontal half of libjpeg's fancy up-sampling of one row: `sums` are the
+/// vertically filtered samples (`3·near + far`, ≤ 1020); output `2i` is
+/// `(3·s[i] + s[i−1] + 8) >> 4`, `2i + 1` is `(3·s[i] + s[i+1] + 7) >> 4`, the end
+/// samples replicated (there libjpeg's `(4·s + 8) >> 4` is the same value).
+fn upsample_row(sums: &[i16], out: &mut [u8]) {
+    let n = sums.len();
+    if n == 0 {
+        return;
+    }
+    let last = sums[n - 1];
+    for (i, (pair, &t)) in out.chunks_exact_mut(2).zip(sums).enumerate() {
+        let l = if i > 0 { sums[i - 1] } else { t };
+        let r = if i + 1 < n { sums[i + 1] } else { last };
+        pair[0] = ((3 * t + l + 8) >> 4) as u8;
+        pair[1] = ((3 * t + r + 7) >> 4) as u8;
     }
 }
 

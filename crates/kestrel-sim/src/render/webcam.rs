@@ -2,7 +2,7 @@
 //! bytes a driver hands over (see [`WebcamModel`] for the order of the stages).
 
 use super::RenderError;
-use super::jpeg::JpegCodec;
+use super::jpeg::{JpegCodec, floor_small};
 use super::raster::{FastRng, PxRect};
 use std::str::FromStr;
 
@@ -434,6 +434,9 @@ pub(crate) fn vignetting_map(
 /// Size of the gamma look-up table: linear 0..=255 DN in steps of 1/64 DN.
 const GAMMA_LUT_STEPS_PER_DN: f32 = 64.0;
 
+/// Entries of the gamma table as stored: `255 · 64 + 1` used, padded to a power of two.
+const LUT_LEN: usize = 1 << 14;
+
 /// The sensor and ISP stages over whole-frame buffers, run per region.
 #[derive(Debug, Clone)]
 pub(crate) struct Isp {
@@ -446,8 +449,10 @@ pub(crate) struct Isp {
     /// Bloom spill accumulator, same layout as `raw` (zero outside a frame's use).
     spill: Vec<f32>,
     spill_kernel: Vec<f32>,
-    /// Linear → 8-bit encoded.
-    lut: Vec<u8>,
+    /// Per image row: whether this frame's sampling left a photosite above full well.
+    sat_rows: Vec<bool>,
+    /// Linear → 8-bit encoded, padded with 255 to a power of two.
+    lut: Box<[u8; LUT_LEN]>,
     adc_step: f32,
     pub jpeg: Option<JpegCodec>,
 }
@@ -461,14 +466,13 @@ impl Isp {
         shot_dn2_per_dn: f64,
     ) -> Result<Isp, RenderError> {
         let n = (255.0 * GAMMA_LUT_STEPS_PER_DN) as usize + 1;
-        let lut = (0..n)
-            .map(|i| {
-                let x = i as f64 / GAMMA_LUT_STEPS_PER_DN as f64 / 255.0;
-                (model.gamma.encode(x) * 255.0 + 0.5)
-                    .floor()
-                    .clamp(0.0, 255.0) as u8
-            })
-            .collect();
+        let mut lut = Box::new([255u8; LUT_LEN]);
+        for (i, e) in lut.iter_mut().enumerate().take(n) {
+            let x = i as f64 / GAMMA_LUT_STEPS_PER_DN as f64 / 255.0;
+            *e = (model.gamma.encode(x) * 255.0 + 0.5)
+                .floor()
+                .clamp(0.0, 255.0) as u8;
+        }
         let jpeg = match model.jpeg_quality {
             Some(q) => Some(JpegCodec::new(w, h, q)?),
             None => None,
@@ -487,6 +491,7 @@ impl Isp {
             raw: vec![0.0; w * h * chans],
             spill: vec![0.0; w * h * chans],
             spill_kernel,
+            sat_rows: vec![false; h],
             lut,
             adc_step: 255.0 / ((1u32 << model.adc_bits) - 1) as f32,
             jpeg,
@@ -508,39 +513,41 @@ impl Isp {
         let w = self.w;
         let noisy = self.read2 > 0.0 || self.shot > 0.0;
         let (read2, shot) = (self.read2, self.shot);
-        let mut noise = |s: f32| -> f32 {
-            if noisy {
-                s + normals[fast.next_u16()] * (read2 + shot * s.max(0.0)).sqrt()
-            } else {
-                s
-            }
-        };
         let chans = if self.model.bayer { 1 } else { 3 };
-        // 1. Sample, add noise.
+        // 1. Sample, add noise (the generator in a local, so that it stays in registers).
+        let mut rng = fast.clone();
         let mut any_sat = false;
         for v in r.v0..r.v1 {
-            for u in r.u0..r.u1 {
-                let p = v * w + u;
-                if self.model.bayer {
-                    let c = (v & 1) + (u & 1); // R 0, G 1, B 2 (RGGB)
-                    let x = noise(scene[p * 3 + c]);
-                    any_sat |= x > 255.0;
-                    self.raw[p] = x;
-                } else {
-                    for c in 0..3 {
-                        let x = noise(scene[p * 3 + c]);
-                        any_sat |= x > 255.0;
-                        self.raw[p * 3 + c] = x;
-                    }
+            let src = &scene[(v * w + r.u0) * 3..(v * w + r.u1) * 3];
+            let dst = &mut self.raw[(v * w + r.u0) * chans..(v * w + r.u1) * chans];
+            // R 0, G 1, B 2 (RGGB): channel (v & 1) + (u & 1).
+            let (c0, parity) = (v & 1, r.u0 & 1);
+            let sat = match (noisy, self.model.bayer) {
+                (true, true) => {
+                    sample_row::<true, true>(src, dst, c0, parity, read2, shot, normals, &mut rng)
                 }
-            }
+                (true, false) => {
+                    sample_row::<true, false>(src, dst, c0, parity, read2, shot, normals, &mut rng)
+                }
+                (false, true) => {
+                    sample_row::<false, true>(src, dst, c0, parity, read2, shot, normals, &mut rng)
+                }
+                (false, false) => {
+                    sample_row::<false, false>(src, dst, c0, parity, read2, shot, normals, &mut rng)
+                }
+            };
+            self.sat_rows[v] = sat;
+            any_sat |= sat;
         }
+        *fast = rng;
         // 2. Full well + bloom (spill of the excess, re-clipped), ADC.
         let bloom = self.model.bloom.fraction as f32;
         if any_sat && bloom > 0.0 {
             let k = &self.spill_kernel;
             let rad = k.len() / 2;
-            for v in r.v0..r.v1 {
+            // Rows without a saturated photosite spill nothing (skipping them keeps the
+            // order of every pixel's spill sum).
+            for v in (r.v0..r.v1).filter(|&v| self.sat_rows[v]) {
                 for u in r.u0..r.u1 {
                     for c in 0..chans {
                         let p = (v * w + u) * chans + c;
@@ -582,16 +589,15 @@ impl Isp {
             let a = (v * w + r.u0) * chans;
             let b = (v * w + r.u1) * chans;
             for x in &mut self.raw[a..b] {
-                *x = ((x.clamp(0.0, 255.0) * inv_step + 0.5) as i32) as f32 * step;
+                // ⌊·⌋ of a value in [0, 2¹⁶ + ½] (NaN → 0): exact in f32, and it
+                // vectorises (a float → int conversion does not).
+                *x = floor_small(clamp_full_well(*x) * inv_step + 0.5) * step;
             }
         }
         // 3. Demosaic, white balance, gamma.
         let wb = self.model.white_balance.map(|g| g as f32);
         let lut = &self.lut;
-        let enc = |x: f32| -> u8 {
-            let i = (x.clamp(0.0, 255.0) * GAMMA_LUT_STEPS_PER_DN + 0.5) as usize;
-            lut[i.min(lut.len() - 1)]
-        };
+        let enc = |x: f32| -> u8 { encode_lut(lut, x) };
         if !self.model.bayer {
             for v in r.v0..r.v1 {
                 for u in r.u0..r.u1 {
@@ -629,26 +635,132 @@ impl Isp {
         for v in r.v0..r.v1 {
             let vi = v as isize;
             let (vn, vs) = (rv(vi - 1), rv(vi + 1));
-            for u in r.u0..r.u1 {
-                let ui = u as isize;
-                let (uw, ue) = (ru(ui - 1), ru(ui + 1));
-                let at = |vv: usize, uu: usize| raw[vv * w + uu];
-                let c = at(v, u);
-                let cross = 0.25 * (at(vn, u) + at(vs, u) + at(v, uw) + at(v, ue));
-                let diag = 0.25 * (at(vn, uw) + at(vn, ue) + at(vs, uw) + at(vs, ue));
-                let horiz = 0.5 * (at(v, uw) + at(v, ue));
-                let vert = 0.5 * (at(vn, u) + at(vs, u));
-                let rgb = match ((v & 1), (u & 1)) {
-                    (0, 0) => [c, cross, diag],
-                    (0, _) => [horiz, c, vert],
-                    (_, 0) => [vert, c, horiz],
-                    _ => [diag, cross, c],
-                };
-                let p = (v * w + u) * 3;
+            let (rn, rc, rs) = (
+                &raw[vn * w..(vn + 1) * w],
+                &raw[v * w..(v + 1) * w],
+                &raw[vs * w..(vs + 1) * w],
+            );
+            let orow = &mut out[v * w * 3..(v + 1) * w * 3];
+            let rows = [rn, rc, rs];
+            // The region's edge columns reflect; the interior needs no reflection.
+            let (first, last) = (r.u0, r.u1 - 1);
+            let mut pixel = |u: usize, uw: usize, ue: usize| {
+                let rgb = demosaic_px(&rows, v & 1, u, uw, ue);
+                let o = &mut orow[u * 3..u * 3 + 3];
                 for c in 0..3 {
-                    out[p + c] = enc(rgb[c] * wb[c]);
+                    o[c] = enc(rgb[c] * wb[c]);
                 }
+            };
+            pixel(first, ru(first as isize - 1), ru(first as isize + 1));
+            if last > first {
+                pixel(last, ru(last as isize - 1), ru(last as isize + 1));
+            }
+            if last > first + 1 {
+                demosaic_row(
+                    &rows,
+                    v & 1,
+                    first + 1,
+                    last,
+                    &mut orow[..last * 3],
+                    wb,
+                    lut,
+                );
             }
         }
     }
+}
+
+/// Samples one row of the region: `src` the scene's RGB, `dst` the photosites (one
+/// channel each with `BAYER`, channel `c0 + ((i ^ parity) & 1)`, else three), with
+/// shot and read noise when `NOISY` (one draw per photosite, in order). Returns whether
+/// a photosite ended above full well.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sample_row<const NOISY: bool, const BAYER: bool>(
+    src: &[f32],
+    dst: &mut [f32],
+    c0: usize,
+    parity: usize,
+    read2: f32,
+    shot: f32,
+    normals: &[f32],
+    rng: &mut FastRng,
+) -> bool {
+    let mut sat = false;
+    let mut noise = |s: f32| -> f32 {
+        let x = if NOISY {
+            s + normals[rng.next_u16()] * (read2 + shot * s.max(0.0)).sqrt()
+        } else {
+            s
+        };
+        sat |= x > 255.0;
+        x
+    };
+    if BAYER {
+        for (i, (x, px)) in dst.iter_mut().zip(src.chunks_exact(3)).enumerate() {
+            *x = noise(px[c0 + ((i ^ parity) & 1)]);
+        }
+    } else {
+        for (x, &s) in dst.iter_mut().zip(src) {
+            *x = noise(s);
+        }
+    }
+    sat
+}
+
+/// Bilinear demosaicing of the photosite at column `u` of the middle row of `rows`
+/// (north, this, south; `row_parity` this row's `v & 1`), `uw`/`ue` its west and east
+/// neighbours' columns: linear RGB. Only the estimates the photosite needs, each summed
+/// in the written order.
+#[inline(always)]
+fn demosaic_px(rows: &[&[f32]; 3], row_parity: usize, u: usize, uw: usize, ue: usize) -> [f32; 3] {
+    let [rn, rc, rs] = *rows;
+    let c = rc[u];
+    let cross = || 0.25 * (rn[u] + rs[u] + rc[uw] + rc[ue]);
+    let diag = || 0.25 * (rn[uw] + rn[ue] + rs[uw] + rs[ue]);
+    let horiz = || 0.5 * (rc[uw] + rc[ue]);
+    let vert = || 0.5 * (rn[u] + rs[u]);
+    match (row_parity, u & 1) {
+        (0, 0) => [c, cross(), diag()],
+        (0, _) => [horiz(), c, vert()],
+        (_, 0) => [vert(), c, horiz()],
+        _ => [diag(), cross(), c],
+    }
+}
+
+/// [`demosaic_px`], white balance and the tone curve over the interior columns
+/// `u0..u1` of a row (whose neighbours need no reflection), into `orow` (RGB8).
+// Out of line: inlined into `Isp::process` it measured slower.
+#[inline(never)]
+fn demosaic_row(
+    rows: &[&[f32]; 3],
+    row_parity: usize,
+    u0: usize,
+    u1: usize,
+    orow: &mut [u8],
+    wb: [f32; 3],
+    lut: &[u8; LUT_LEN],
+) {
+    for (u, o) in (u0..u1).zip(orow[u0 * 3..u1 * 3].chunks_exact_mut(3)) {
+        let rgb = demosaic_px(rows, row_parity, u, u - 1, u + 1);
+        for c in 0..3 {
+            o[c] = encode_lut(lut, rgb[c] * wb[c]);
+        }
+    }
+}
+
+/// The tone curve by table: entry `⌊clamp(x, 0, 255)·64 + ½⌋` (NaN → 0), the index
+/// taken from the float's bits (no float → int conversion, no bounds check).
+#[inline(always)]
+fn encode_lut(lut: &[u8; LUT_LEN], x: f32) -> u8 {
+    let i = floor_small(x.clamp(0.0, 255.0) * GAMMA_LUT_STEPS_PER_DN + 0.5) + 8_388_608.0;
+    lut[i.to_bits() as usize & (LUT_LEN - 1)]
+}
+
+/// `x` clipped to `[0, 255]`, NaN to 0 (as the integer conversion it replaces did;
+/// `f32::clamp` keeps NaN).
+#[allow(clippy::manual_clamp)]
+#[inline(always)]
+fn clamp_full_well(x: f32) -> f32 {
+    x.max(0.0).min(255.0)
 }
