@@ -173,12 +173,9 @@ impl Default for RigSection {
 }
 
 /// The simulator's camera model when a scenario names none: the one place to switch it.
-///
-/// `Ideal` for now: with `Webcam` the tracker misses more than 5 % of the positioning
-/// table's frames (partly hidden markers with glow and JPEG are rejected or biased), so
-/// the table and flight figures would measure the detector's gap, not the system.
-/// Scenarios choose `[camera] model = "webcam"` explicitly until the detector holds.
-pub const SIM_CAMERA_MODEL: crate::render::CameraPreset = crate::render::CameraPreset::Ideal;
+/// A typical USB webcam in MJPEG mode (see `crate::render::CameraPreset::Webcam`);
+/// scenarios set `[camera] model = "ideal"` for exact, clean renders.
+pub const SIM_CAMERA_MODEL: crate::render::CameraPreset = crate::render::CameraPreset::Webcam;
 
 /// Capture and rendering options (see `crate::render` for the camera model).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -725,14 +725,33 @@ impl Tracker {
                     .filter(|(_, (a, _))| a.marker == m)
                     .map(|(i, (a, _))| (Some(i), Some(a.point_in_ref_m)));
                 let leave_out = (found.len() > 3).then_some((None, None));
+                // Leaving out a marker seen partly hidden (a recovered blob: the least
+                // certain centre) is preferred to leaving out a whole one, when both
+                // bring the fit within the limit: with three markers left any fit is
+                // close, so the residual alone can blame a good marker.
+                let partial = tri
+                    .markers
+                    .iter()
+                    .position(|x| x.marker == m)
+                    .is_some_and(|k| tri.blobs[k].iter().any(|(_, b)| b.recovered));
                 for (alt, point) in alternates.chain(leave_out) {
                     let mut m2 = measured.clone();
                     m2[m] = point;
-                    if let Ok(f) = fit(&m2)
-                        && candidate
-                            .as_ref()
-                            .is_none_or(|(_, _, c)| f.residual_m < c.residual_m)
-                    {
+                    let Ok(f) = fit(&m2) else { continue };
+                    let rank = |f: &kestrel_geometry::PoseFit, partial_out: bool| {
+                        (f.residual_m > limit, !partial_out, f.residual_m)
+                    };
+                    let mine = rank(&f, alt.is_none() && partial);
+                    let better = candidate.as_ref().is_none_or(|(cm, calt, c)| {
+                        let c_partial = calt.is_none()
+                            && tri
+                                .markers
+                                .iter()
+                                .position(|x| x.marker == *cm)
+                                .is_some_and(|k| tri.blobs[k].iter().any(|(_, b)| b.recovered));
+                        mine.partial_cmp(&rank(c, c_partial)) == Some(std::cmp::Ordering::Less)
+                    });
+                    if better {
                         candidate = Some((m, alt, f));
                     }
                 }

@@ -8,9 +8,10 @@
 //! soft — so the centroid of its hits is biased and the ring fails every shape test.
 //!
 //! Growth starts from the seed component's pixels and adds every 8-connected pixel in a
-//! window around it that is in the class's *grow* box or *saturated* (`Y` at or above
+//! window around it that is in the class's *grow* box, *saturated* (`Y` at or above
 //! the detector's saturation level: a clipped core belongs to the coloured blob it lies
-//! in, whatever its hue). Holes (pixels of the window enclosed by the grown mask and not
+//! in, whatever its hue), or on the seed's *over-exposure line* (brighter than the seed
+//! and paler along the same hue: see `CoreLine`). Holes (pixels of the window enclosed by the grown mask and not
 //! connected to the window's border through non-mask pixels: a core just below the
 //! saturation level, a JPEG block artefact, a noise dip) are filled: an LED ball has no
 //! hole. The result replaces the seed component for shape tests and centring.
@@ -21,6 +22,7 @@
 
 use crate::Rect;
 use crate::cc::{Labeller, Run};
+use crate::classify::yuv_from_rgb_fixed;
 use crate::classify::{self, ColourLut};
 use crate::refine::Src;
 
@@ -32,6 +34,7 @@ pub(crate) struct GrowScratch {
     cells: Vec<u8>,
     stack: Vec<u32>,
     row_mask: Vec<u16>,
+    seed_runs: Vec<Run>,
 }
 
 const OUT: u8 = 0;
@@ -63,6 +66,9 @@ pub(crate) fn grow<'r>(
 ) -> Grown {
     let (w, h) = (win.x1 - win.x0, win.y1 - win.y0);
     let accept = (1u16 << class) | sat_bit.map_or(0, |b| 1u16 << b);
+    scratch.seed_runs.clear();
+    scratch.seed_runs.extend(seed.copied());
+    let core = CoreLine::of_seed(src, &scratch.seed_runs);
     scratch.cells.clear();
     scratch.cells.resize(w * h, OUT);
     scratch.row_mask.resize(w.max(scratch.row_mask.len()), 0);
@@ -80,15 +86,15 @@ pub(crate) fn grow<'r>(
             classify::classify_row_rgb(grow_lut, row, win.x0, win.x1, mask);
         }
         let cells = &mut scratch.cells[(y - win.y0) * w..(y - win.y0 + 1) * w];
-        for (c, &m) in cells.iter_mut().zip(mask.iter()) {
-            if m & accept != 0 {
+        for (i, (c, &m)) in cells.iter_mut().zip(mask.iter()).enumerate() {
+            if m & accept != 0 || core.is_some_and(|k| k.admits(yuv_at(src, win.x0 + i, y))) {
                 *c = CAND;
             }
         }
     }
     // Seeds: every seed pixel is grown (the seed box lies inside the grow box).
     scratch.stack.clear();
-    for r in seed {
+    for r in &scratch.seed_runs {
         let (y, x0, x1) = (r.y as usize, r.x0 as usize, r.x1 as usize);
         if y < win.y0 || y >= win.y1 {
             continue;
@@ -186,6 +192,77 @@ pub(crate) fn grow<'r>(
     }
     out.finish();
     Grown::Blob
+}
+
+/// The over-exposed core of an LED: towards its centre the dominant channel clips first
+/// and the others keep rising, so the colour moves along the line from the LED's hue to
+/// white — luma up, chroma down along the same hue (a ring of seed hits around a paler
+/// core). A pixel at least as bright as the seed's mean luma whose chroma points along
+/// the seed's mean chroma (within ≈ 27°) with a quarter to all of its magnitude is on
+/// that line; a white wall (chroma ≈ 0), another hue or a more saturated neighbour is
+/// not.
+#[derive(Debug, Clone, Copy)]
+struct CoreLine {
+    y_min: f64,
+    dir: (f64, f64),
+    min_proj: f64,
+    max_proj: f64,
+}
+
+impl CoreLine {
+    fn of_seed(src: &Src<'_>, runs: &[Run]) -> Option<CoreLine> {
+        let (mut n, mut sy, mut su, mut sv) = (0.0, 0.0, 0.0, 0.0);
+        for r in runs {
+            for x in r.x0 as usize..=r.x1 as usize {
+                let [y, u, v] = yuv_at(src, x, r.y as usize);
+                n += 1.0;
+                sy += y as f64;
+                su += u as f64 - 128.0;
+                sv += v as f64 - 128.0;
+            }
+        }
+        if n < 1.0 {
+            return None;
+        }
+        let (cu, cv) = (su / n, sv / n);
+        let mag = cu.hypot(cv);
+        // A seed without a hue (a white marker) has no line to follow.
+        (mag >= 8.0).then(|| CoreLine {
+            y_min: sy / n,
+            dir: (cu / mag, cv / mag),
+            min_proj: 0.25 * mag,
+            max_proj: mag,
+        })
+    }
+
+    #[inline]
+    fn admits(&self, [y, u, v]: [u8; 3]) -> bool {
+        if (y as f64) < self.y_min {
+            return false;
+        }
+        let (cu, cv) = (u as f64 - 128.0, v as f64 - 128.0);
+        let proj = cu * self.dir.0 + cv * self.dir.1;
+        let perp = (cv * self.dir.0 - cu * self.dir.1).abs();
+        // Paler than the seed's mean, on its hue (within ≈ 27°): not a neighbouring LED
+        // of a nearby hue, which is as saturated as its own seed.
+        proj >= self.min_proj && proj <= self.max_proj && perp <= 0.5 * proj
+    }
+}
+
+/// `[Y, U, V]` of one pixel (YUYV: the pair's chroma).
+#[inline]
+fn yuv_at(src: &Src<'_>, x: usize, y: usize) -> [u8; 3] {
+    if src.yuyv {
+        let b = (y * src.width + (x & !1)) * 2;
+        [
+            src.data[(y * src.width + x) * 2],
+            src.data[b + 1],
+            src.data[b + 3],
+        ]
+    } else {
+        let i = (y * src.width + x) * 3;
+        yuv_from_rgb_fixed(src.data[i], src.data[i + 1], src.data[i + 2])
+    }
 }
 
 const NEIGHBOURS: [(isize, isize); 8] = [

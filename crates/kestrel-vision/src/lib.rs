@@ -231,6 +231,12 @@ pub struct DetectorConfig {
     /// to ≈ ¼ b = ½ px beyond the ½ level, and that varies around the ball with the
     /// background behind it (a dark boom, a grey wall); plus the ½ px of a pixel centre.
     pub fit_outside_margin_px: f64,
+    /// The share of hits allowed outside a *fitted* circle (beyond its margin and the
+    /// outline's median offset), at least 4. Default 0.04: the hits' outline on a webcam
+    /// wanders by a pixel where a neighbour's glow, JPEG ringing or a Bayer fringe adds
+    /// to it (a few pixels of a 60-pixel ball), while a diamond or rotated square sticks
+    /// ≈ 6 % of its pixels out at its corners.
+    pub max_fit_outside_fraction: f64,
     /// Smallest visible fraction `n / (π r²)` of a recovered circle (and of the limb
     /// check's share of limb rays). Default 0.5, the tracking issue's line: down to half
     /// visible a circle fit keeps the centre within ½ px; with more hidden the arc left
@@ -324,6 +330,7 @@ impl Default for DetectorConfig {
             soft_pad_px: 2.5,
             outside_margin_px: 0.5,
             fit_outside_margin_px: 1.0,
+            max_fit_outside_fraction: 0.04,
             max_outside_fraction: 0.02,
             min_visible_fraction: 0.5,
             full_visible_fraction: 0.9,
@@ -387,6 +394,7 @@ impl DetectorConfig {
         pos("disc_fill_slack_px", self.disc_fill_slack_px, true)?;
         pos("outside_margin_px", self.outside_margin_px, true)?;
         pos("fit_outside_margin_px", self.fit_outside_margin_px, true)?;
+        unit("max_fit_outside_fraction", self.max_fit_outside_fraction)?;
         unit("max_outside_fraction", self.max_outside_fraction)?;
         unit("min_visible_fraction", self.min_visible_fraction)?;
         unit("known_radius_whole", self.known_radius_whole)?;
@@ -520,6 +528,31 @@ fn hits_outside(l: &Labeller, ci: u32, cu: f64, cv: f64, reach: f64) -> u32 {
             r.len() - inside
         })
         .sum()
+}
+
+/// How far the blob's hit outline lies beyond a circle fitted to its ½-coverage edge:
+/// the median of `d − r` over the outline pixels (the ends of the runs) with
+/// `d − r > −1.5` px (those on the visible arc; an occluder's cut lies farther inside),
+/// at least 0. The colour box admits the LED's glow and a soft rim down to a coverage
+/// below ½, so on a webcam the hits end a pixel or two beyond the edge all around; the
+/// outside test measures from there. A polygon's corners stick out of that median too.
+fn outline_offset(l: &Labeller, ci: u32, cu: f64, cv: f64, r: f64) -> f64 {
+    let mut d: Vec<f64> = Vec::with_capacity(64);
+    for run in comp_runs(l, ci) {
+        let dy = run.y as f64 - cv;
+        for x in [run.x0, run.x1] {
+            let e = (x as f64 - cu).hypot(dy) + 0.5 - r;
+            if e > -1.5 {
+                d.push(e);
+            }
+        }
+    }
+    if d.is_empty() {
+        return 0.0;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+    m.max(0.0)
 }
 
 /// Last known image of a tracked marker.
@@ -1418,9 +1451,15 @@ impl MarkerDetector {
             }
             // An occluder only removes pixels: hits well outside the circle mean the blob
             // is no circle at all (a diamond, a rectangle whose sides were fitted).
-            let outside =
-                hits_outside(lab, ci32, fit.cu, fit.cv, fit.r + cfg.fit_outside_margin_px);
-            if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
+            let glow = outline_offset(lab, ci32, fit.cu, fit.cv, fit.r);
+            let outside = hits_outside(
+                lab,
+                ci32,
+                fit.cu,
+                fit.cv,
+                fit.r + glow + cfg.fit_outside_margin_px,
+            );
+            if outside as f64 > (cfg.max_fit_outside_fraction * count).max(4.0) {
                 reject(
                     self,
                     (fit.cu, fit.cv),
@@ -1552,16 +1591,32 @@ impl MarkerDetector {
                         b.center_px.x,
                         b.center_px.y,
                         b.radius_px,
-                        cfg.fit_outside_margin_px,
+                        cfg.fit_outside_margin_px
+                            + outline_offset(lab, ci32, b.center_px.x, b.center_px.y, b.radius_px),
                     ),
                     None => (u, v, area_r, cfg.outside_margin_px),
                 };
+                let max_out = (cfg.max_outside_fraction * count).max(2.0);
+                let max_fit_out = (cfg.max_fit_outside_fraction * count).max(4.0);
                 let outside = hits_outside(lab, ci32, ou, ov, or + margin);
-                if outside as f64 > (cfg.max_outside_fraction * count).max(2.0) {
-                    reject(self, (ou, ov), or, RejectReason::NotCircular { outside });
-                    return;
+                let over = if limb.is_some() { max_fit_out } else { max_out };
+                if outside as f64 > over {
+                    // A limb (or known-radius) circle that the hits overrun was fitted to
+                    // an outline a neighbour's colour or glow had eaten into, not to a cut:
+                    // the blob may still be a whole ball, judged against its own area.
+                    let whole_out = if limb.is_some() && round {
+                        hits_outside(lab, ci32, u, v, area_r + cfg.outside_margin_px)
+                    } else {
+                        u32::MAX
+                    };
+                    if whole_out as f64 > max_out {
+                        reject(self, (ou, ov), or, RejectReason::NotCircular { outside });
+                        return;
+                    }
+                    whole
+                } else {
+                    limb.unwrap_or(whole)
                 }
-                limb.unwrap_or(whole)
             }
         };
         let score = match self.tracks[k] {
