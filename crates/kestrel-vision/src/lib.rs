@@ -306,9 +306,11 @@ pub struct DetectorConfig {
     /// bright area is abandoned for its seed (see `grow`). 255 turns it off.
     pub saturated_y: u8,
     /// Margin of the growth window around the seed blob's bounding box, as a multiple
-    /// of its bounding-box radius, plus 2 px. Default 1: the seed admits at least the
-    /// ball's core (for a white core, the ring around it), so the ball lies within its
-    /// bounding box grown by its own radius; growth that reaches farther is no ball.
+    /// of its bounding-box radius, plus 2 px. Default 0.5: the seed admits at least the
+    /// ball's core (for a white core, the ring around it, whose box is the ball's), and
+    /// growth adds the soft rim, ≲ 2 px, or the paler core inside; half the radius
+    /// again leaves room for a seed that covers only the inner half of a ball with a
+    /// loose grow box. Growth that reaches farther is no ball.
     pub grow_margin_factor: f64,
 }
 
@@ -346,7 +348,7 @@ impl Default for DetectorConfig {
             min_known_radius_px: 3.5,
             grow: true,
             saturated_y: 235,
-            grow_margin_factor: 1.0,
+            grow_margin_factor: 0.5,
         }
     }
 }
@@ -1237,7 +1239,22 @@ impl MarkerDetector {
         }
         let r_hi = class.max_radius_px * (1.0 + cfg.radius_tolerance) + cfg.radius_slack_px;
         let r_bb = 0.5 * comp.width().max(comp.height()) as f64;
-        if !cfg.grow || r_bb > r_hi {
+        // A seed blob that is already a whole, filled disc (a ball lit below clipping,
+        // its rim left to the soft centroid) gains nothing from growth when the grow
+        // box is the seed box: skip the window.
+        let whole_disc = class.grow == class.yuv && {
+            let (bw, bh) = (comp.width(), comp.height());
+            let (cxx, cyy, cxy) = comp.central_moments();
+            let l1 = 0.5 * (cxx + cyy)
+                + (0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy).sqrt()
+                + 1.0 / 12.0;
+            let roundness = comp.count as f64 / (4.0 * std::f64::consts::PI * l1);
+            let fill = comp.count as f64 / (bw as f64 * bh as f64);
+            r_bb > 0.0
+                && roundness >= cfg.min_roundness - cfg.roundness_slack_px / r_bb
+                && fill >= std::f64::consts::FRAC_PI_4 - 0.05
+        };
+        if !cfg.grow || r_bb > r_hi || whole_disc {
             self.consider(src, seeds, ci, comp);
             return;
         }

@@ -707,10 +707,10 @@ fn never_a_wrong_pose_webcam_preset() {
     never_wrong(Camera::Webcam, Flight::Random);
 }
 
-/// Fails today: frame 23 (front 52 % visible in the left camera, centre 2 px off, kept;
-/// right, whole, dropped as the outlier) gives a pose 15.6 mm and 6.0° off.
+/// One tracker over the circle. Regression: frame 23 (front 52 % visible in the left
+/// camera, centre 2 px off; right, whole, dropped as the body-fit outlier) gave a pose
+/// 15.6 mm and 6.0° off.
 #[test]
-#[ignore = "issue 8 target, not yet met: circle frame 23 off 15.6 mm, 6.0°"]
 fn never_a_wrong_pose_webcam_preset_circle() {
     never_wrong(Camera::Webcam, Flight::Circle);
 }
@@ -807,7 +807,7 @@ fn webcam_rows() -> [&'static Row; 2] {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: 67 % of eligible frames posed (circle 71 %)"]
+#[ignore = "issue 8 target, not yet met: 76 % of eligible frames posed (circle 67 %)"]
 fn issue8_target_99_percent_of_eligible_frames_posed() {
     for r in webcam_rows() {
         assert!(
@@ -822,7 +822,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.3 mm (circle 2.0 mm)"]
+#[ignore = "issue 8 target, not yet met: median 1.7 mm (circle 2.1 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -831,7 +831,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 9.7 mm (circle 8.9 mm)"]
+#[ignore = "issue 8 target, not yet met: max 9.7 mm (circle 11.9 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
@@ -845,7 +845,7 @@ fn issue8_target_max_position_error_3_mm() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.10 px (circle 0.12 px)"]
+#[ignore = "issue 8 target, not yet met: median 0.105 px (circle 0.118 px)"]
 fn issue8_target_whole_marker_centres_0_05_px_median() {
     for r in webcam_rows() {
         let m = median(&r.whole_err_px);
