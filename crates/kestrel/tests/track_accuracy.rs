@@ -8,7 +8,7 @@ use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, RenderTruth, SensorNoise};
 use kestrel_sim::{default_body, paper_rig, ref_from_world_in_front};
 use kestrel_track::{Tracker, TrackerConfig, blob_of};
-use kestrel_types::{Body, Frame, ImageView, Rig, rng::Rng};
+use kestrel_types::{Body, Frame, ImageView, PixelFormat, Rig, rng::Rng};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
 /// A random plausible pose: 2–4 m in front of the paper rig, within ±0.5 m laterally and
@@ -294,6 +294,17 @@ fn circle_fit_recovers_a_marker_hidden_by_an_edge() {
 /// everywhere, and the tracked markers still sit where they were rendered.
 #[test]
 fn clutter_never_becomes_a_marker() {
+    clutter_run(PixelFormat::Rgb8);
+}
+
+/// The same with the renderer writing YUYV 4:2:2, as a UVC webcam delivers (the detector
+/// thresholds YUYV in its own space, chroma shared by pixel pairs).
+#[test]
+fn yuyv_clutter_never_becomes_a_marker() {
+    clutter_run(PixelFormat::Yuyv);
+}
+
+fn clutter_run(format: PixelFormat) {
     let rig = paper_rig();
     let body = default_body();
     let mut rng = Rng::new(99);
@@ -302,6 +313,7 @@ fn clutter_never_becomes_a_marker() {
         let pose = random_pose(&mut rng);
         let config = RenderConfig {
             distractors: Distractor::random_clutter(&mut rng, 640, 480, &colours, 25),
+            format,
             ..RenderConfig::default()
         };
         let r = render_all(&rig, &body, &pose, &config, &mut rng);

@@ -8,10 +8,25 @@ use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, VehicleModel};
 use kestrel_sim::{default_body, paper_rig, ref_from_world_in_front};
 use kestrel_track::{Tracker, TrackerConfig};
-use kestrel_types::{ImageView, rng::Rng};
+use kestrel_types::{ImageView, PixelFormat, rng::Rng};
 
 #[test]
 fn a_same_colour_same_size_lookalike_in_one_camera_never_becomes_the_marker() {
+    lookalike_run(PixelFormat::Rgb8, 0.005);
+}
+
+/// The same with the renderer writing YUYV 4:2:2, as a UVC webcam delivers. A lookalike
+/// sits 40–120 px from the marker in camera 0; at 2–3.5 m with fx ≈ 554 px that is
+/// ≥ 40 · 2 / 554 ≈ 0.14 m, so a marker or pose within 2 cm of the truth is the real one.
+/// (The RGB bound of 5 mm is a precision bound; YUYV's shared chroma makes centres less
+/// precise: up to ≈ 6 mm in these cases.)
+#[test]
+fn yuyv_a_same_colour_same_size_lookalike_in_one_camera_never_becomes_the_marker() {
+    lookalike_run(PixelFormat::Yuyv, 0.02);
+}
+
+/// `bound_m`: how close to the truth a used marker and a reported pose must be.
+fn lookalike_run(format: PixelFormat, bound_m: f64) {
     let rig = paper_rig();
     let body = default_body();
     let mut rng = Rng::new(4242);
@@ -51,6 +66,7 @@ fn a_same_colour_same_size_lookalike_in_one_camera_never_becomes_the_marker() {
                 distractors,
                 vehicle: VehicleModel::None,
                 camera_index: i,
+                format,
                 ..RenderConfig::default()
             };
             let mut r = MarkerRenderer::new(cam, &body, config).unwrap();
@@ -70,7 +86,7 @@ fn a_same_colour_same_size_lookalike_in_one_camera_never_becomes_the_marker() {
             let m = out.markers.iter().find(|m| m.marker == marker).unwrap();
             let d = (m.point_in_ref_m - truth_m.unwrap()).norm();
             assert!(
-                d < 0.005,
+                d < bound_m,
                 "case {k}: marker {marker} used {d} m from the truth"
             );
         } else {
@@ -81,10 +97,12 @@ fn a_same_colour_same_size_lookalike_in_one_camera_never_becomes_the_marker() {
         match &out.pose {
             Ok(p) => {
                 let (dt, _) = pose_error(&p.ref_from_body, &pose);
-                assert!(dt < 0.005, "case {k}: pose off by {dt} m");
+                assert!(dt < bound_m, "case {k}: pose off by {dt} m");
             }
             Err(_) => invalid += 1,
         }
     }
-    eprintln!("lookalike cases: marker not used {dropped}/20, frame without pose {invalid}/20");
+    eprintln!(
+        "{format:?} lookalike cases: marker not used {dropped}/20, frame without pose {invalid}/20"
+    );
 }
