@@ -325,13 +325,13 @@ impl Tracker {
     fn plan_for(&mut self, cam: usize, ref_from_body: &Isometry3<f64>) {
         let camera = &self.cameras[cam];
         let k = camera.intrinsics;
-        let f = k.fx.max(k.fy);
-        for (m, p) in self.plan.iter_mut().enumerate() {
+        for m in 0..self.plan.len() {
             let centre = ref_from_body * self.body_points[m];
-            let depth = camera.depth_of(&centre);
-            *p = match camera.project(&centre) {
-                Some(px) if depth > self.marker_radii_m[m] => {
-                    let r = f * self.marker_radii_m[m] / depth;
+            self.plan[m] = match (
+                camera.project(&centre),
+                self.predicted_radius_px(cam, m, &centre),
+            ) {
+                (Some(px), Some(r)) => {
                     let inside = px.x >= -r
                         && px.y >= -r
                         && px.x <= k.width as f64 - 1.0 + r
@@ -348,6 +348,16 @@ impl Tracker {
                 _ => Search::Skip,
             };
         }
+    }
+
+    /// The image radius `f·R/depth` of marker `m` centred at `centre` (reference frame)
+    /// in camera `cam`; `None` when the sphere is not in front of the camera.
+    fn predicted_radius_px(&self, cam: usize, m: usize, centre: &Point3<f64>) -> Option<f64> {
+        let camera = &self.cameras[cam];
+        let depth = camera.depth_of(centre);
+        let radius_m = self.marker_radii_m[m];
+        (depth > radius_m)
+            .then(|| camera.intrinsics.fx.max(camera.intrinsics.fy) * radius_m / depth)
     }
 
     /// Stage 1: detects the markers in each camera's image. With a recent pose, each
@@ -634,13 +644,12 @@ impl Tracker {
             let centre = ref_from_body * self.body_points[m];
             let mut small: Vec<(usize, f64, f64)> = Vec::new();
             for (cam, b) in &tri.blobs[k] {
-                let camera = &self.cameras[*cam];
-                let depth = camera.depth_of(&centre);
-                if b.recovered || depth <= self.marker_radii_m[m] {
+                if b.recovered {
                     continue;
                 }
-                let f = camera.intrinsics.fx.max(camera.intrinsics.fy);
-                let expected = f * self.marker_radii_m[m] / depth;
+                let Some(expected) = self.predicted_radius_px(*cam, m, &centre) else {
+                    continue;
+                };
                 if b.radius_px < self.config.min_radius_ratio * expected {
                     small.push((*cam, b.radius_px, expected));
                 }
@@ -714,6 +723,20 @@ impl Tracker {
         if best.residual_m > limit {
             // Candidate changes: (marker, Some(alternate index) | None = leave it out).
             let mut candidate: Option<(usize, Option<usize>, kestrel_geometry::PoseFit)> = None;
+            // Leaving out a marker seen partly hidden (a recovered blob: the least certain
+            // centre) is preferred to leaving out a whole one, when both bring the fit
+            // within the limit: with three markers left any fit is close, so the residual
+            // alone can blame a good marker.
+            let mut partial = vec![false; n];
+            for (mk, blobs) in tri.markers.iter().zip(&tri.blobs) {
+                if mk.marker < n {
+                    partial[mk.marker] = blobs.iter().any(|(_, b)| b.recovered);
+                }
+            }
+            let rank = |m: usize, alt: Option<usize>, f: &kestrel_geometry::PoseFit| {
+                let partial_out = alt.is_none() && partial[m];
+                (f.residual_m > limit, !partial_out, f.residual_m)
+            };
             for m in 0..n {
                 if measured[m].is_none() {
                     continue;
@@ -725,31 +748,13 @@ impl Tracker {
                     .filter(|(_, (a, _))| a.marker == m)
                     .map(|(i, (a, _))| (Some(i), Some(a.point_in_ref_m)));
                 let leave_out = (found.len() > 3).then_some((None, None));
-                // Leaving out a marker seen partly hidden (a recovered blob: the least
-                // certain centre) is preferred to leaving out a whole one, when both
-                // bring the fit within the limit: with three markers left any fit is
-                // close, so the residual alone can blame a good marker.
-                let partial = tri
-                    .markers
-                    .iter()
-                    .position(|x| x.marker == m)
-                    .is_some_and(|k| tri.blobs[k].iter().any(|(_, b)| b.recovered));
                 for (alt, point) in alternates.chain(leave_out) {
                     let mut m2 = measured.clone();
                     m2[m] = point;
                     let Ok(f) = fit(&m2) else { continue };
-                    let rank = |f: &kestrel_geometry::PoseFit, partial_out: bool| {
-                        (f.residual_m > limit, !partial_out, f.residual_m)
-                    };
-                    let mine = rank(&f, alt.is_none() && partial);
                     let better = candidate.as_ref().is_none_or(|(cm, calt, c)| {
-                        let c_partial = calt.is_none()
-                            && tri
-                                .markers
-                                .iter()
-                                .position(|x| x.marker == *cm)
-                                .is_some_and(|k| tri.blobs[k].iter().any(|(_, b)| b.recovered));
-                        mine.partial_cmp(&rank(c, c_partial)) == Some(std::cmp::Ordering::Less)
+                        rank(m, alt, &f).partial_cmp(&rank(*cm, *calt, c))
+                            == Some(std::cmp::Ordering::Less)
                     });
                     if better {
                         candidate = Some((m, alt, f));

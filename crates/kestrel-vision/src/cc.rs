@@ -60,6 +60,18 @@ impl Component {
             self.sum_xy / n - mx * my,
         )
     }
+    /// Roundness `n / (4π λ₁)` (at most 1): λ₁ the larger second moment of the pixel
+    /// centres plus 1/12 for the pixel area; 1 for a whole disc.
+    pub fn roundness(&self) -> f64 {
+        let (cxx, cyy, cxy) = self.central_moments();
+        let lambda1 =
+            0.5 * (cxx + cyy) + (0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy).sqrt() + 1.0 / 12.0;
+        (self.count as f64 / (4.0 * std::f64::consts::PI * lambda1)).min(1.0)
+    }
+    /// Share of the bounding box covered by the component's pixels.
+    pub fn fill(&self) -> f64 {
+        self.count as f64 / (self.width() as f64 * self.height() as f64)
+    }
 }
 
 /// Reusable labelling state (`Default`: empty, for swapping out of a struct only).

@@ -757,7 +757,6 @@ pub struct MarkerDetector {
     claimed: Vec<cc::Run>,
     rejected: Vec<Rejected>,
     plan: Vec<Search>,
-    known_r: Vec<Option<f64>>,
     full_pass: bool,
     row_mask: Vec<u16>,
     tracks: Vec<Option<Track>>,
@@ -837,7 +836,6 @@ impl MarkerDetector {
             claimed: Vec::with_capacity(256),
             rejected: Vec::with_capacity(64),
             plan: vec![Search::Auto; n],
-            known_r: vec![None; n],
             full_pass: false,
             row_mask: vec![0; width as usize],
             tracks: vec![None; n],
@@ -1130,17 +1128,10 @@ impl MarkerDetector {
                 Search::Skip => {
                     self.rois[k] = None;
                     self.tracks[k] = None;
-                    self.known_r[k] = None;
                     continue;
                 }
             };
             wanted |= 1 << k;
-            self.known_r[k] = match self.plan[k] {
-                Search::Known { radius_px, .. } if radius_px.is_finite() && radius_px > 0.0 => {
-                    Some(radius_px)
-                }
-                _ => None,
-            };
             self.tracks[k] = track;
             self.rois[k] = track.and_then(|t| {
                 let half = self.config.roi_radius_factor * t.r + self.config.roi_margin_px;
@@ -1242,18 +1233,10 @@ impl MarkerDetector {
         // A seed blob that is already a whole, filled disc (a ball lit below clipping,
         // its rim left to the soft centroid) gains nothing from growth when the grow
         // box is the seed box: skip the window.
-        let whole_disc = class.grow == class.yuv && {
-            let (bw, bh) = (comp.width(), comp.height());
-            let (cxx, cyy, cxy) = comp.central_moments();
-            let l1 = 0.5 * (cxx + cyy)
-                + (0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy).sqrt()
-                + 1.0 / 12.0;
-            let roundness = comp.count as f64 / (4.0 * std::f64::consts::PI * l1);
-            let fill = comp.count as f64 / (bw as f64 * bh as f64);
-            r_bb > 0.0
-                && roundness >= cfg.min_roundness - cfg.roundness_slack_px / r_bb
-                && fill >= std::f64::consts::FRAC_PI_4 - 0.05
-        };
+        let whole_disc = class.grow == class.yuv
+            && r_bb > 0.0
+            && comp.roundness() >= cfg.min_roundness - cfg.roundness_slack_px / r_bb
+            && comp.fill() >= std::f64::consts::FRAC_PI_4 - 0.05;
         if !cfg.grow || r_bb > r_hi || whole_disc {
             self.consider(src, seeds, ci, comp);
             return;
@@ -1409,7 +1392,7 @@ impl MarkerDetector {
             }
             return;
         }
-        let fill = comp.count as f64 / (bw as f64 * bh as f64);
+        let fill = comp.fill();
         let fill_checked = bw.min(bh) >= cfg.fill_check_min_px;
         if fill_checked && fill > cfg.max_fill {
             reject(
@@ -1423,11 +1406,8 @@ impl MarkerDetector {
             );
             return;
         }
-        let (cxx, cyy, cxy) = comp.central_moments();
-        let lambda1 =
-            0.5 * (cxx + cyy) + (0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy).sqrt() + 1.0 / 12.0;
         let count = comp.count as f64;
-        let roundness = (count / (4.0 * std::f64::consts::PI * lambda1)).min(1.0);
+        let roundness = comp.roundness();
         let bbox = (comp.x_min, comp.x_max, comp.y_min, comp.y_max);
         let ci32 = ci as u32;
         let min_round = cfg.min_roundness - cfg.roundness_slack_px / r_bb;
@@ -1435,7 +1415,12 @@ impl MarkerDetector {
         let round = roundness >= min_round
             && (!fill_checked || (fill >= cfg.min_fill && fill <= disc_fill_max));
         let mut recovered = None;
-        let known = self.known_r[k];
+        let known = match self.plan[k] {
+            Search::Known { radius_px, .. } if radius_px.is_finite() && radius_px > 0.0 => {
+                Some(radius_px)
+            }
+            _ => None,
+        };
         if !round && known.is_none() {
             if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
                 reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
