@@ -1001,14 +1001,7 @@ impl MarkerDetector {
                 if self.full_pass {
                     // The whole frame is labelled already: look at the missing classes'
                     // blobs again, now without their ROIs.
-                    let seeds = std::mem::take(&mut self.labeller);
-                    for ci in 0..seeds.comps.len() {
-                        let comp = seeds.comps[ci];
-                        if missing & (1 << comp.class) != 0 {
-                            self.seed(&src, &seeds, ci, &comp);
-                        }
-                    }
-                    self.labeller = seeds;
+                    self.consider_labelled(&src, missing);
                 } else {
                     self.rects.clear();
                     self.rects.push(Rect {
@@ -1193,16 +1186,19 @@ impl MarkerDetector {
             let rect = self.rects[ri];
             self.scan_region(src, rect, row_bytes);
             self.labeller.finish();
-            let seeds = std::mem::take(&mut self.labeller);
-            for ci in 0..seeds.comps.len() {
-                let comp = seeds.comps[ci];
-                if wanted & (1 << comp.class) == 0 {
-                    continue;
-                }
-                self.seed(src, &seeds, ci, &comp);
-            }
-            self.labeller = seeds;
+            self.consider_labelled(src, wanted);
         }
+    }
+
+    /// Grows and considers every labelled seed component of the `wanted` classes.
+    fn consider_labelled(&mut self, src: &Src<'_>, wanted: u16) {
+        let seeds = std::mem::take(&mut self.labeller);
+        for (ci, comp) in seeds.comps.iter().enumerate() {
+            if wanted & (1 << comp.class) != 0 {
+                self.seed(src, &seeds, ci, comp);
+            }
+        }
+        self.labeller = seeds;
     }
 
     /// Grows one seed component (unless already part of a grown blob) and considers the
