@@ -89,7 +89,7 @@ pub(crate) fn grow<'r>(
         for (i, (c, &m)) in cells.iter_mut().zip(mask.iter()).enumerate() {
             if m & accept != 0
                 || core.is_some_and(|k| {
-                    luma_at(src, win.x0 + i, y) >= k.y_min && k.admits(yuv_at(src, win.x0 + i, y))
+                    src.luma(win.x0 + i, y) >= k.y_min && k.admits(yuv_at(src, win.x0 + i, y))
                 })
             {
                 *c = CAND;
@@ -250,22 +250,6 @@ impl CoreLine {
         // Paler than the seed's mean, on its hue (within ≈ 27°): not a neighbouring LED
         // of a nearby hue, which is as saturated as its own seed.
         proj >= self.min_proj && proj <= self.max_proj && perp <= 0.5 * proj
-    }
-}
-
-/// Luma of one pixel, unrounded (cheap gate before [`yuv_at`]).
-#[inline]
-fn luma_at(src: &Src<'_>, x: usize, y: usize) -> f64 {
-    if src.yuyv {
-        src.data[(y * src.width + x) * 2] as f64
-    } else {
-        let i = (y * src.width + x) * 3;
-        let (r, g, b) = (
-            src.data[i] as u32,
-            src.data[i + 1] as u32,
-            src.data[i + 2] as u32,
-        );
-        (299 * r + 587 * g + 114 * b) as f64 * 1e-3
     }
 }
 
