@@ -23,10 +23,15 @@
 //! cargo run --release -p kestrel --example four_cameras [-- OUT_DIR]
 //! ```
 
+#[path = "../tests/support/circle_flight.rs"]
+mod circle_flight;
+
 use anyhow::{Context, bail, ensure};
+use circle_flight::{CENTRE_BELOW_M, CENTRE_DISTANCE_M, circle_pose};
+use kestrel_geometry::Camera;
 use kestrel_sim::{PAPER_BASELINE_M, PAPER_CONVERGE_DEG, default_body, paper_rig};
 use kestrel_types::{CameraSpec, Rig};
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -37,63 +42,52 @@ const FRAMES: usize = 200;
 const FPS: f64 = 30.0;
 /// Timed `track` runs per rig.
 const REPEATS: usize = 3;
-/// Flight centre: this far in front of the baseline centre and below the cameras, m.
-const CENTRE_DISTANCE_M: f64 = 3.0;
-const CENTRE_BELOW_M: f64 = 0.25;
 /// Side cameras: this far to each side of the flight centre, and above it, m.
 const SIDE_DISTANCE_M: f64 = 3.2;
 const SIDE_ABOVE_M: f64 = 0.45;
 
-/// `rig_from_cam` of the paper rig's left camera (camera 0, the reference frame): the rig
-/// frame is centred between the cameras, x right, y down, z forward
-/// (`kestrel_sim::two_camera_rig`).
-fn rig_from_cam0() -> Isometry3<f64> {
-    Isometry3::from_parts(
+/// The paper pair plus two side cameras looking at the circle's centre, image rows as
+/// close to the pair's "down" as the view allows ([`Camera::look_at`] in the reference
+/// frame, camera 0's).
+fn four_camera_rig() -> anyhow::Result<Rig> {
+    let pair = paper_rig();
+    // The rig frame: centred between the pair, x right, y down, z forward
+    // (`kestrel_sim::two_camera_rig`); camera 0 sits at −b/2, turned in by the converge
+    // angle about y.
+    let ref_from_rig = Isometry3::from_parts(
         Translation3::new(-0.5 * PAPER_BASELINE_M, 0.0, 0.0),
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PAPER_CONVERGE_DEG.to_radians()),
     )
-}
-
-/// `rig_from_cam` of a camera at `eye` (rig frame) looking at `target`, image rows
-/// pointing as close to rig +y (down) as the view allows.
-fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
-    let z = (target - eye).normalize();
-    let x = Vector3::y().cross(&z).normalize();
-    let y = z.cross(&x);
-    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(
-        Translation3::from(eye.coords),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    )
-}
-
-/// The paper pair plus two side cameras.
-fn four_camera_rig() -> anyhow::Result<Rig> {
-    let pair = paper_rig();
-    // Check the frame convention used here against the simulator's own rig.
-    let right = Isometry3::from_parts(
+    .inverse();
+    // Check that convention against the simulator's own rig (camera 1 at +b/2, turned
+    // in the other way).
+    let rig_from_cam1 = Isometry3::from_parts(
         Translation3::new(0.5 * PAPER_BASELINE_M, 0.0, 0.0),
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -PAPER_CONVERGE_DEG.to_radians()),
     );
-    let d = (right.inverse() * rig_from_cam0()).to_homogeneous()
+    let d = (rig_from_cam1.inverse() * ref_from_rig.inverse()).to_homogeneous()
         - pair.cameras[1].cam_from_ref.to_homogeneous();
     ensure!(
         d.abs().max() < 1e-9,
         "rig frame convention differs from kestrel_sim::paper_rig"
     );
-    let centre = Point3::new(0.0, CENTRE_BELOW_M, CENTRE_DISTANCE_M);
+    let centre = ref_from_rig * Point3::new(0.0, CENTRE_BELOW_M, CENTRE_DISTANCE_M);
+    let up = ref_from_rig * -Vector3::y();
     let mut cameras = pair.cameras.clone();
     for (name, side) in [("side_right", 1.0), ("side_left", -1.0)] {
-        let eye = Point3::new(
-            side * SIDE_DISTANCE_M,
-            CENTRE_BELOW_M - SIDE_ABOVE_M,
-            CENTRE_DISTANCE_M,
-        );
-        let rig_from_cam = look_at(eye, centre);
+        let eye = ref_from_rig
+            * Point3::new(
+                side * SIDE_DISTANCE_M,
+                CENTRE_BELOW_M - SIDE_ABOVE_M,
+                CENTRE_DISTANCE_M,
+            );
+        let intrinsics = pair.cameras[0].intrinsics;
+        let camera = Camera::look_at(intrinsics, &eye, &centre, &up)
+            .map_err(|e| anyhow::anyhow!("side camera {name}: {e}"))?;
         cameras.push(CameraSpec {
             name: name.to_string(),
-            intrinsics: pair.cameras[0].intrinsics,
-            cam_from_ref: rig_from_cam.inverse() * rig_from_cam0(),
+            intrinsics,
+            cam_from_ref: camera.cam_from_ref,
             device: None,
         });
     }
@@ -101,29 +95,6 @@ fn four_camera_rig() -> anyhow::Result<Rig> {
         cameras,
         ref_from_world: None,
     })
-}
-
-/// The flight at `t_s` (camera-0 frame), one lap in `lap_s`.
-fn flight_pose(t_s: f64, lap_s: f64) -> Isometry3<f64> {
-    let centre = kestrel_sim::ref_from_world_in_front(
-        PAPER_BASELINE_M,
-        PAPER_CONVERGE_DEG,
-        CENTRE_DISTANCE_M,
-        CENTRE_BELOW_M,
-        0.0,
-        0.0,
-    );
-    let a = std::f64::consts::TAU * t_s / lap_s;
-    let world_from_body = Isometry3::from_parts(
-        Translation3::new(0.75 * a.sin(), 0.75 * (1.0 - a.cos()) - 0.75, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
-            * UnitQuaternion::from_euler_angles(
-                8f64.to_radians() * (2.0 * a).sin(),
-                8f64.to_radians() * (3.0 * a).cos(),
-                0.0,
-            ),
-    );
-    centre * world_from_body
 }
 
 fn kestrel_bin() -> anyhow::Result<PathBuf> {
@@ -343,7 +314,7 @@ fn main() -> anyhow::Result<()> {
     let lap_s = FRAMES as f64 / FPS;
     let poses: Vec<kestrel_io::PoseListEntry> = (0..FRAMES)
         .map(|i| {
-            let p = flight_pose(i as f64 / FPS, lap_s);
+            let p = circle_pose(i as f64 / FPS, lap_s);
             kestrel_io::PoseListEntry {
                 position_m: p.translation.vector.into(),
                 rotation: kestrel_io::rows(p.rotation.to_rotation_matrix().matrix()),

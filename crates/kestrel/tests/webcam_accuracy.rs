@@ -30,6 +30,10 @@
 //! [`DEFAULT_FRAMES`]), `KESTREL_ACC_CLUTTER=n` the clutter items per camera (default
 //! [`CLUTTER`]).
 
+#[path = "support/circle_flight.rs"]
+mod circle_flight;
+
+use circle_flight::circle_pose;
 use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{
     CameraPreset, Distractor, MarkerRenderer, RenderConfig, RenderTruth, SensorNoise, WebcamModel,
@@ -210,25 +214,6 @@ fn moved(pose: &Isometry3<f64>, v_mps: &Vector3<f64>, yaw_rad_s: f64, dt_s: f64)
         Translation3::from(pose.translation.vector + v_mps * dt_s),
         pose.rotation * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad_s * dt_s),
     )
-}
-
-/// The smooth flight at `t_s`: a level circle of radius 0.75 m in the world's horizontal
-/// plane around a point 3 m in front of the baseline and 0.25 m below the cameras (so
-/// 2.25–3.75 m out), one lap in [`LAP_S`] (≈ 0.94 m/s), turning once with it and rocking
-/// ±8° in roll and pitch.
-fn circle_pose(t_s: f64) -> Isometry3<f64> {
-    let centre = ref_from_world_in_front(1.4, 15.0, 3.0, 0.25, 0.0, 0.0);
-    let a = std::f64::consts::TAU * t_s / LAP_S;
-    let world_from_body = Isometry3::from_parts(
-        Translation3::new(0.75 * a.sin(), 0.75 * (1.0 - a.cos()) - 0.75, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
-            * UnitQuaternion::from_euler_angles(
-                8f64.to_radians() * (2.0 * a).sin(),
-                8f64.to_radians() * (3.0 * a).cos(),
-                0.0,
-            ),
-    );
-    centre * world_from_body
 }
 
 /// Whether a disc of `radius_px` around `p` overlaps any of `clutter`.
@@ -499,8 +484,11 @@ fn measure(camera: Camera, flight: Flight, n: usize) -> Row {
                 (p, offsets.iter().map(|&o| moved(&p, &v, w, o)).collect())
             }
             Flight::Circle => (
-                circle_pose(t_s),
-                offsets.iter().map(|&o| circle_pose(t_s + o)).collect(),
+                circle_pose(t_s, LAP_S),
+                offsets
+                    .iter()
+                    .map(|&o| circle_pose(t_s + o, LAP_S))
+                    .collect(),
             ),
         };
         let t_ns = ns_from_s(t_s);
