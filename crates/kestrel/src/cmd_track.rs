@@ -104,26 +104,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let views: Vec<Option<ImageView<'_>>> =
             frames.iter().map(|f| f.as_ref().map(Frame::view)).collect();
 
-        let t1 = Instant::now();
-        let mut detections = tracker.detect(t_ns, &views)?;
-        let mut d_detect = t1.elapsed();
-        let t2 = Instant::now();
-        let mut tri = tracker.triangulate(&detections);
-        let mut d_tri = t2.elapsed();
-        let t3 = Instant::now();
-        let mut pose = tracker.solve_pose(t_ns, &mut tri);
-        let mut d_pose = t3.elapsed();
-        if pose.is_err() && tracker.used_prediction() {
-            // The prediction found no pose: search this frame again in full.
+        // One pass of the three stages (the predicted search, or a full one), timed.
+        let (mut d_detect, mut d_tri, mut d_pose) = Default::default();
+        let mut pass = |tracker: &mut Tracker, full: bool| -> anyhow::Result<_> {
             let t1 = Instant::now();
-            detections = tracker.detect_full(t_ns, &views)?;
+            let detections = if full {
+                tracker.detect_full(t_ns, &views)?
+            } else {
+                tracker.detect(t_ns, &views)?
+            };
             d_detect += t1.elapsed();
             let t2 = Instant::now();
-            tri = tracker.triangulate(&detections);
+            let mut tri = tracker.triangulate(&detections);
             d_tri += t2.elapsed();
             let t3 = Instant::now();
-            pose = tracker.solve_pose(t_ns, &mut tri);
+            let pose = tracker.solve_pose(t_ns, &mut tri);
             d_pose += t3.elapsed();
+            Ok((detections, tri, pose))
+        };
+        let (mut detections, mut tri, mut pose) = pass(&mut tracker, false)?;
+        if pose.is_err() && tracker.used_prediction() {
+            // The prediction found no pose: search this frame again in full.
+            (detections, tri, pose) = pass(&mut tracker, true)?;
             full_searches += 1;
         }
         // A pose from a full search: look again where it puts the markers it did not use.
