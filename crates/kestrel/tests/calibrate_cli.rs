@@ -1,8 +1,10 @@
 //! `kestrel calibrate` end to end on OpenCV's stereo samples, and its bad-input errors.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "support/cli.rs"]
+mod cli;
+use cli::kestrel;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn data_dir() -> Option<PathBuf> {
     let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-stereo");
@@ -24,17 +26,7 @@ fn data_dir() -> Option<PathBuf> {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kestrel_calib_cli_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn kestrel(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_kestrel"))
-        .args(args)
-        .output()
-        .unwrap()
+    cli::tmp_dir("kestrel_calib_cli", name)
 }
 
 fn p(path: &Path) -> &str {

@@ -5,24 +5,13 @@
 //! (teach on `desk.png`, detect on `controllers.png` and `headset.png`).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn kestrel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_kestrel"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+#[path = "support/cli.rs"]
+mod cli;
+use cli::{kestrel, s};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("kestrel-colours-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    cli::tmp_dir("kestrel-colours-cli", name)
 }
 
 const BODY: &str = "# test body: keep this comment\nname = \"t\"\n\n[[marker]]\nname = \"red\"\nposition = [0.1, 0.0, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]   # to be learned\nyuv_max = [255, 255, 255]\n\n[[marker]]\nname = \"green\"\nposition = [0.0, 0.1, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]\nyuv_max = [255, 255, 255]\n\n[[marker]]\nname = \"blue\"\nposition = [-0.1, 0.0, 0.0]\ndiameter = 0.04\nyuv_min = [0, 0, 0]\nyuv_max = [1, 1, 1]\n";

@@ -2,11 +2,9 @@
 //! The shipped example files in `configs/` describe the simulator's built-in rig and
 //! body exactly (set KESTREL_WRITE_CONFIGS=1 to regenerate them).
 
-use std::path::PathBuf;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+#[path = "support/cli.rs"]
+mod cli;
+use cli::root;
 
 #[test]
 fn shipped_configs_match_the_builtin_scene() {
