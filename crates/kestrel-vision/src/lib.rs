@@ -538,8 +538,9 @@ fn hits_outside(l: &Labeller, ci: u32, cu: f64, cv: f64, reach: f64) -> u32 {
 /// at least 0. The colour box admits the LED's glow and a soft rim down to a coverage
 /// below ½, so on a webcam the hits end a pixel or two beyond the edge all around; the
 /// outside test measures from there. A polygon's corners stick out of that median too.
-fn outline_offset(l: &Labeller, ci: u32, cu: f64, cv: f64, r: f64) -> f64 {
-    let mut d: Vec<f64> = Vec::with_capacity(64);
+/// `d` is scratch space.
+fn outline_offset(l: &Labeller, ci: u32, (cu, cv, r): (f64, f64, f64), d: &mut Vec<f64>) -> f64 {
+    d.clear();
     for run in comp_runs(l, ci) {
         let dy = run.y as f64 - cv;
         for x in [run.x0, run.x1] {
@@ -766,6 +767,7 @@ pub struct MarkerDetector {
     alternates: Vec<Blob2>,
     rects: Vec<Rect>,
     hist: Vec<i64>,
+    offsets: Vec<f64>,
     soft: SoftScratch,
     rec: RecoveryScratch,
 }
@@ -845,6 +847,7 @@ impl MarkerDetector {
             alternates: Vec::with_capacity(MAX_ALTERNATES * n),
             rects: Vec::with_capacity(n + 1),
             hist: Vec::with_capacity(3 * win),
+            offsets: Vec::with_capacity(4 * win),
             soft,
             rec: RecoveryScratch::default(),
         })
@@ -1449,7 +1452,7 @@ impl MarkerDetector {
             }
             // An occluder only removes pixels: hits well outside the circle mean the blob
             // is no circle at all (a diamond, a rectangle whose sides were fitted).
-            let glow = outline_offset(lab, ci32, fit.cu, fit.cv, fit.r);
+            let glow = outline_offset(lab, ci32, (fit.cu, fit.cv, fit.r), &mut self.offsets);
             let outside = hits_outside(
                 lab,
                 ci32,
@@ -1590,7 +1593,12 @@ impl MarkerDetector {
                         b.center_px.y,
                         b.radius_px,
                         cfg.fit_outside_margin_px
-                            + outline_offset(lab, ci32, b.center_px.x, b.center_px.y, b.radius_px),
+                            + outline_offset(
+                                lab,
+                                ci32,
+                                (b.center_px.x, b.center_px.y, b.radius_px),
+                                &mut self.offsets,
+                            ),
                     ),
                     None => (u, v, area_r, cfg.outside_margin_px),
                 };
