@@ -424,3 +424,85 @@ pub struct NavEstimate {
     /// Yaw in the world frame, rad.
     pub yaw_rad: f64,
 }
+
+// ---------------------------------------------------------------------------------------
+// Frame sources (the pipeline seam)
+// ---------------------------------------------------------------------------------------
+
+/// How a frame's pixels arrived from the camera, kept beside the decoded [`Frame`] so a
+/// recording can store exactly what was captured.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum RawEncoding {
+    /// Nothing beyond the decoded frame (renders, PNG folders, raw YUYV capture).
+    #[default]
+    None,
+    /// The compressed JPEG bytes as the camera sent them (MJPEG; may lack Huffman tables).
+    Mjpeg(Vec<u8>),
+    /// The bytes of the PNG file the frame was read from.
+    Png(Vec<u8>),
+}
+
+/// One camera's slot of a [`FrameSet`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameSlot {
+    /// The decoded frame, with its own capture time (`frame.t_ns`) and sequence number;
+    /// `None` when this camera gave no frame for this set (dropped, late, unplugged).
+    pub frame: Option<Frame>,
+    /// The bytes as captured, when the source has them (for recordings).
+    pub raw: RawEncoding,
+    /// When the frame became available to Kestrel (after transfer and decode), on the same
+    /// clock as `frame.t_ns`; `None` when the source cannot say (files).
+    pub t_available_ns: Option<TimeNs>,
+    /// Frames this camera dropped since the previous set (from sequence-number gaps).
+    pub dropped_before: u64,
+}
+
+/// One frame set: a slot per rig camera, in the rig's order. Webcams are not synchronised:
+/// every slot carries its own capture time. Sources fill a set that the caller reuses
+/// (buffers inside `Some(frame)` may be overwritten in place).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameSet {
+    /// Index of this set in the source, from 0.
+    pub index: u64,
+    /// One slot per camera.
+    pub slots: Vec<FrameSlot>,
+}
+
+impl FrameSet {
+    /// An empty set for `cameras` cameras.
+    pub fn new(cameras: usize) -> Self {
+        FrameSet {
+            index: 0,
+            slots: vec![FrameSlot::default(); cameras],
+        }
+    }
+
+    /// The set's reference capture time: the earliest capture time of its frames, or
+    /// `None` when no camera gave a frame.
+    pub fn t_capture_ns(&self) -> Option<TimeNs> {
+        self.slots
+            .iter()
+            .filter_map(|s| s.frame.as_ref().map(|f| f.t_ns))
+            .min()
+    }
+
+    /// Largest difference between the capture times of the frames of this set.
+    pub fn skew_ns(&self) -> TimeNs {
+        let times = self.slots.iter().filter_map(|s| s.frame.as_ref().map(|f| f.t_ns));
+        let (lo, hi) = times.fold((TimeNs::MAX, 0), |(lo, hi), t| (lo.min(t), hi.max(t)));
+        hi.saturating_sub(lo.min(hi))
+    }
+}
+
+/// A source of frame sets: frame folders, recordings, live cameras or the simulator's
+/// rendered cameras. The same ground-station code runs on all of them.
+pub trait FrameSource {
+    /// The source's error type.
+    type Error: std::error::Error + Send + Sync + 'static;
+    /// Number of cameras (slots in each set).
+    fn camera_count(&self) -> usize;
+    /// Fills `set` with the next frame set. Returns `Ok(false)` at the end of the source
+    /// (the set's contents are then unspecified). A camera with no frame gets
+    /// `frame: None`; only a failure of the source as a whole is an `Err`.
+    fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, Self::Error>;
+}
