@@ -196,6 +196,28 @@ pub fn parse_rig(text: &str, file: &str) -> Result<Rig, ConfigError> {
                 c.height,
             ));
         }
+        // Images beyond this are no camera's: every buffer the tracker allocates per
+        // camera is sized from width and height, so absurd values must stop here.
+        const MAX_SIDE_PX: u32 = 16_384;
+        const MAX_PIXELS: u64 = 100_000_000;
+        for (key, v) in [("width", c.width), ("height", c.height)] {
+            if v > MAX_SIDE_PX {
+                return Err(invalid(
+                    file,
+                    at(key),
+                    &format!("at most {MAX_SIDE_PX} pixels"),
+                    v,
+                ));
+            }
+        }
+        if u64::from(c.width) * u64::from(c.height) > MAX_PIXELS {
+            return Err(invalid(
+                file,
+                at("width"),
+                "width × height at most 100 megapixels",
+                format_args!("{} × {}", c.width, c.height),
+            ));
+        }
         for (key, v) in [("fx", c.fx), ("fy", c.fy)] {
             finite(file, at(key), v)?;
             if v <= 0.0 {
@@ -203,6 +225,27 @@ pub fn parse_rig(text: &str, file: &str) -> Result<Rig, ConfigError> {
                     file,
                     at(key),
                     "a positive focal length in pixels",
+                    v,
+                ));
+            }
+        }
+        // The focal length against the image: fx = width / (2 tan(hfov / 2)). Between
+        // 0.05 and 1000 image widths is a field of view from about 169° down to 0.06°,
+        // wider than any lens the pinhole-plus-distortion model can describe and
+        // narrower than any telephoto. Outside that the value is a typo (pixels vs mm,
+        // a stray exponent) and would make every size derived from it absurd.
+        for (key, v, size) in [("fx", c.fx, c.width), ("fy", c.fy, c.height)] {
+            let (lo, hi) = (0.05 * size as f64, 1000.0 * size as f64);
+            if !(lo..=hi).contains(&v) {
+                return Err(invalid(
+                    file,
+                    at(key),
+                    &format!(
+                        "a focal length in pixels between {lo} and {hi} for an image {} px {} \
+                         (0.05 to 1000 times it)",
+                        size,
+                        if key == "fx" { "wide" } else { "high" }
+                    ),
                     v,
                 ));
             }
@@ -358,6 +401,44 @@ pub fn parse_body(text: &str, file: &str) -> Result<Body, ConfigError> {
                     format_args!("{:.4} m between their centres", d),
                 ));
             }
+        }
+    }
+    // Markers on one line leave the rotation about that line undetermined. The line
+    // through the two markers farthest apart; the body needs a marker off it by at least
+    // half a marker diameter (the same scale as the coincidence check above: a centre is
+    // measured far better than that, so the roll about the line stays observable).
+    if markers.len() >= 3 {
+        let mut far = (0, 1, 0.0);
+        for i in 0..markers.len() {
+            for j in 0..i {
+                let d = (markers[i].position_in_body_m - markers[j].position_in_body_m).norm();
+                if d > far.2 {
+                    far = (i, j, d);
+                }
+            }
+        }
+        let (a, b) = (
+            markers[far.0].position_in_body_m,
+            markers[far.1].position_in_body_m,
+        );
+        let dir = (b - a) / far.2.max(f64::MIN_POSITIVE);
+        let off_line = |p: &nalgebra::Vector3<f64>| (p - a).cross(&dir).norm();
+        let max_off = markers
+            .iter()
+            .map(|m| off_line(&m.position_in_body_m))
+            .fold(0.0, f64::max);
+        let diameter = markers.iter().map(|m| m.diameter_m).fold(0.0, f64::max);
+        if max_off < 0.5 * diameter {
+            return Err(invalid(
+                file,
+                "marker[*].position".to_string(),
+                "markers that are not all on one line (the rotation about that line would be \
+                 undetermined)",
+                format_args!(
+                    "every marker within {:.4} m of the line through {:?} and {:?}",
+                    max_off, markers[far.0].name, markers[far.1].name
+                ),
+            ));
         }
     }
     Ok(Body {

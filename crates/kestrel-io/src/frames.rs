@@ -68,6 +68,34 @@ impl FrameFolder {
                     ),
                 });
             }
+            if idx.is_empty() {
+                return Err(IoError::Format {
+                    path: sub,
+                    message: "no frames: expected images named 000000.png, 000001.png, …"
+                        .to_string(),
+                });
+            }
+            // A rig whose image size differs from the frames is an error up front, not a
+            // reason on every frame (the first frame's header is enough: all frames of a
+            // camera are checked again as they are loaded).
+            let first = sub.join("000000.png");
+            if let Ok((w, h)) = image::ImageReader::open(&first)
+                .and_then(|r| r.with_guessed_format())
+                .map_err(|e| e.to_string())
+                .and_then(|r| r.into_dimensions().map_err(|e| e.to_string()))
+            {
+                let (rw, rh) = (cam.intrinsics.width, cam.intrinsics.height);
+                if (w, h) != (rw, rh) {
+                    return Err(IoError::Format {
+                        path: first,
+                        message: format!(
+                            "image is {w}x{h} but the rig says camera {:?} is {rw}x{rh} \
+                             (wrong rig for these frames?)",
+                            cam.name
+                        ),
+                    });
+                }
+            }
             counts.push(idx.len());
         }
         let frame_count = counts.first().copied().unwrap_or(0);
@@ -168,7 +196,7 @@ fn read_timestamps(path: &Path, frame_count: usize) -> Result<Vec<TimeNs>, IoErr
         }
         None => return Err(fmt(0, "empty file; expected the header `frame,t_s`".into())),
     }
-    let mut t = vec![None; frame_count];
+    let mut t: Vec<Option<(TimeNs, usize)>> = vec![None; frame_count];
     for (n, line) in lines {
         let mut parts = line.split(',');
         let (Some(f), Some(ts), None) = (parts.next(), parts.next(), parts.next()) else {
@@ -194,17 +222,36 @@ fn read_timestamps(path: &Path, frame_count: usize) -> Result<Vec<TimeNs>, IoErr
                 format!("frame {f} does not exist (the folder has {frame_count} frames)"),
             ));
         }
-        t[f] = Some(ns_from_s(ts));
+        if t[f].is_some() {
+            return Err(fmt(n, format!("frame {f} is listed twice")));
+        }
+        t[f] = Some((ns_from_s(ts), n));
     }
-    t.into_iter()
-        .enumerate()
-        .map(|(i, x)| {
-            x.ok_or_else(|| IoError::Format {
+    let mut out: Vec<TimeNs> = Vec::with_capacity(frame_count);
+    for (i, x) in t.into_iter().enumerate() {
+        let Some((t_ns, line)) = x else {
+            return Err(IoError::Format {
                 path: path.to_path_buf(),
                 message: format!("no time for frame {i}"),
-            })
-        })
-        .collect()
+            });
+        };
+        if let Some(&prev) = out.last()
+            && t_ns <= prev
+        {
+            return Err(fmt(
+                line,
+                format!(
+                    "frame {i} is at {:.9} s, not after frame {} ({:.9} s): capture times must \
+                     increase with the frame index",
+                    t_ns as f64 * 1e-9,
+                    i - 1,
+                    prev as f64 * 1e-9
+                ),
+            ));
+        }
+        out.push(t_ns);
+    }
+    Ok(out)
 }
 
 /// Decodes a PNG file into an RGB8 (or Gray8) frame. A corrupt or truncated file is an

@@ -87,8 +87,15 @@ pub fn write_atomic(path: &Path, text: &[u8]) -> Result<(), IoError> {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(fs_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(fs_err(path))
+    // Errors name the user's path, not the temporary file beside it.
+    if let Err(e) = std::fs::write(&tmp, text) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fs_err(path)(e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        fs_err(path)(e)
+    })
 }
 
 #[cfg(test)]

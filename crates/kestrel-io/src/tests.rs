@@ -107,6 +107,13 @@ fn timestamps_csv_is_read_and_checked() {
         ),
         ("t,frame\n", "expected the header `frame,t_s`"),
         ("frame,t_s\n0,0.5\n1,0.6\n7,0.7\n", "frame 7 does not exist"),
+        // Issue 13: out-of-order and repeated rows were accepted.
+        (
+            "frame,t_s\n0,0.5\n1,0.7\n2,0.6\n",
+            "line 4: frame 2 is at 0.600000000 s, not after frame 1",
+        ),
+        ("frame,t_s\n0,0.5\n1,0.5\n2,0.6\n", "not after frame 0"),
+        ("frame,t_s\n0,0.5\n1,0.6\n1,0.6\n2,0.7\n", "line 4: frame 1 is listed twice"),
     ] {
         std::fs::write(d.join("timestamps.csv"), text).unwrap();
         let e = FrameFolder::open(&d, &rig(), 30.0).unwrap_err().to_string();
@@ -188,4 +195,34 @@ fn atomic_write_leaves_no_temp_file() {
     write_atomic(&d.join("x.txt"), b"hello").unwrap();
     assert_eq!(std::fs::read(d.join("x.txt")).unwrap(), b"hello");
     assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+    // A target that cannot be written (here: a folder in its place) is named in the
+    // error, not the temporary file (issue 13), and no temporary file is left behind.
+    std::fs::create_dir_all(d.join("rig.toml")).unwrap();
+    let e = write_atomic(&d.join("rig.toml"), b"x").unwrap_err().to_string();
+    assert!(e.contains("rig.toml") && !e.contains(".rig.toml.tmp"), "{e}");
+    assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
+}
+
+#[test]
+fn empty_camera_folders_and_wrong_sizes_are_errors_up_front() {
+    // Given a camera folder with no frames, when the folder is opened, then it is an
+    // error naming that folder (it gave an empty output before).
+    let d = tmp("empty");
+    std::fs::create_dir_all(d.join("a")).unwrap();
+    let e = FrameFolder::open(&d, &rig(), 30.0).unwrap_err().to_string();
+    assert!(e.contains("no frames") && e.contains('a'), "{e}");
+    // Given frames of another size than the rig's camera, when opened, then the error
+    // names the first frame and both sizes (it was a per-frame reason before).
+    let d = tmp("size");
+    let big = Frame {
+        width: 6,
+        height: 2,
+        ..frame(PixelFormat::Rgb8, vec![0; 36])
+    };
+    write_png(&d.join("a/000000.png"), &big).unwrap();
+    let e = FrameFolder::open(&d, &rig(), 30.0).unwrap_err().to_string();
+    assert!(
+        e.contains("000000.png") && e.contains("6x2") && e.contains("4x2"),
+        "{e}"
+    );
 }

@@ -819,7 +819,10 @@ impl MarkerDetector {
         let max_r = classes
             .iter()
             .map(|c| c.max_radius_px * (1.0 + config.radius_tolerance) + config.radius_slack_px)
-            .fold(0.0, f64::max);
+            .fold(0.0, f64::max)
+            // No ball can show a radius larger than half the image's diagonal: every
+            // buffer sized by the radius is bounded by the image, whatever the config.
+            .min(0.5 * (width as f64).hypot(height as f64));
         let win = (2.0 * (max_r + config.soft_pad_px + 4.0)).ceil() as usize;
         let mut soft = SoftScratch::new();
         soft.reserve(win);

@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
     /// Simulated seconds per run (default: the scenario's duration).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     seconds: Option<f64>,
     /// Gains: auto (paper gains for vision-only, tuned for the IMU-fused estimators),
     /// paper or tuned.

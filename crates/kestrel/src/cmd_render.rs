@@ -13,7 +13,7 @@ use nalgebra::Isometry3;
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Arguments of `kestrel render`.
@@ -33,10 +33,10 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Frame rate: frame i is captured at i / fps seconds.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub fps: f64,
     /// Seed for noise and clutter (same seed → identical frames).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true, value_parser = crate::numeric::seed)]
     pub seed: u64,
     /// Camera model: `webcam` (glow, saturation, Bayer, vignetting, MJPEG) or `ideal`
     /// (exact anti-aliased spheres with Gaussian noise); the flags below adjust it.
@@ -44,17 +44,17 @@ pub struct Args {
     pub camera_model: CameraPreset,
     /// Gaussian read noise, DN (default: the model's; the webcam's is on the linear raw
     /// scale); shot noise is added on top unless --no-noise.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::non_negative)]
     pub noise_dn: Option<f64>,
     /// Webcam: MJPEG quality 1..=100, 0 = uncompressed (default: the model's, 80).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::jpeg_quality)]
     pub jpeg_quality: Option<u8>,
     /// Webcam: LED halo flux as a fraction of the disc's (default: the model's, 0.25).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::non_negative)]
     pub glow: Option<f64>,
     /// Webcam: exposure × analogue gain relative to the body's colours (default 1.5;
     /// 3 gives white LED cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub exposure_gain: Option<f64>,
     /// Webcam: no Bayer mosaic / demosaicing.
     #[arg(long)]
@@ -63,24 +63,104 @@ pub struct Args {
     #[arg(long)]
     pub no_noise: bool,
     /// Gaussian lens blur σ, pixels (default: the model's: ideal 0, webcam 0.5).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::non_negative)]
     pub blur_px: Option<f64>,
     /// Number of similar-coloured distractors (posters, lamps, specks) in the background.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true, value_parser = crate::numeric::count)]
     pub clutter: usize,
     /// Do not draw the vehicle's booms, motors and hub (no self-occlusion).
     #[arg(long)]
     pub no_vehicle: bool,
     /// Motion blur: sub-exposure samples, poses interpolated towards the neighbouring
     /// frames (1 = none; default: the model's: ideal 1, webcam 3).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::count_at_least_one)]
     pub motion_blur_samples: Option<u32>,
     /// Exposure time, seconds (only matters with motion blur; default 0.01).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub exposure_s: Option<f64>,
+    /// Replace the frames of an earlier render in `--out` (only files a render writes are
+    /// removed; anything else there is an error).
+    #[arg(long)]
+    pub force: bool,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Makes `out` ready for a render: created when missing; an empty folder is used as it
+/// is; a non-empty one is refused unless `force`, which removes what an earlier render
+/// wrote there (camera sub-folders of PNGs, `truth.jsonl`, `timestamps.csv`) and refuses
+/// to touch anything else.
+fn prepare_out(out: &Path, camera_names: &[String], force: bool) -> anyhow::Result<()> {
+    if !out.exists() {
+        return std::fs::create_dir_all(out)
+            .with_context(|| format!("{}: cannot create", out.display()));
+    }
+    anyhow::ensure!(
+        out.is_dir(),
+        "--out {}: exists and is not a folder",
+        out.display()
+    );
+    let read = |d: &Path| -> anyhow::Result<Vec<PathBuf>> {
+        let mut v = Vec::new();
+        for e in std::fs::read_dir(d).with_context(|| format!("{}: cannot read", d.display()))? {
+            v.push(
+                e.with_context(|| format!("{}: cannot read", d.display()))?
+                    .path(),
+            );
+        }
+        v.sort();
+        Ok(v)
+    };
+    let entries = read(out)?;
+    if entries.is_empty() {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        force,
+        "--out {}: the folder is not empty (an earlier render? its old frames would mix with \
+         the new ones); choose an empty folder or pass --force to replace that render",
+        out.display()
+    );
+    // Check everything first, delete only when all of it is a render's output.
+    let mut files = Vec::new();
+    let mut dirs = Vec::new();
+    for e in &entries {
+        let name = e
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if e.is_dir() && camera_names.contains(&name) {
+            for f in read(e)? {
+                let png = f.extension().is_some_and(|x| x == "png");
+                anyhow::ensure!(
+                    png && f.is_file(),
+                    "--out {} --force: {} is not a rendered frame; not removing it \
+                     (choose another folder)",
+                    out.display(),
+                    f.display()
+                );
+                files.push(f);
+            }
+            dirs.push(e.clone());
+        } else if e.is_file() && (name == "truth.jsonl" || name == "timestamps.csv") {
+            files.push(e.clone());
+        } else {
+            anyhow::bail!(
+                "--out {} --force: {} was not written by a render of this rig; not removing \
+                 it (choose another folder)",
+                out.display(),
+                e.display()
+            );
+        }
+    }
+    for f in files {
+        std::fs::remove_file(&f).with_context(|| format!("{}: cannot remove", f.display()))?;
+    }
+    for d in dirs {
+        std::fs::remove_dir(&d).with_context(|| format!("{}: cannot remove", d.display()))?;
+    }
+    Ok(())
 }
 
 /// Pose at `offset_s` from frame `i`, interpolated along the list (clamped at its ends).
@@ -109,9 +189,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--fps {}: expected a positive frame rate",
         args.fps
     );
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create", args.out.display()))?;
-
     let colours: Vec<[u8; 3]> = body.markers.iter().map(|m| m.rgb).collect();
     let mut renderers = Vec::new();
     for (i, cam) in rig.cameras.iter().enumerate() {
@@ -179,6 +256,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("camera {:?}", cam.name))?;
         renderers.push((r, offsets, Rng::derive(args.seed, i as u64)));
     }
+    // Everything is checked: only now touch the output folder.
+    let names: Vec<String> = rig.cameras.iter().map(|c| c.name.clone()).collect();
+    prepare_out(&args.out, &names, args.force)?;
 
     let mut truth_out = std::io::BufWriter::new(
         std::fs::File::create(args.out.join("truth.jsonl"))

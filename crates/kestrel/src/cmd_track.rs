@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Frame rate used for frame times when the folder has no timestamps.csv.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub fps: f64,
     /// Report poses relative to camera 0 or to the world frame (the vehicle's start pose:
     /// the rig's stored origin, else the first valid pose).
@@ -35,7 +35,7 @@ pub struct Args {
     pub frame_of_reference: Reference,
     /// Largest reprojection residual a correct marker correspondence may have, pixels
     /// (raise it for a rig whose calibration is rough).
-    #[arg(long, default_value_t = kestrel_geometry::TriangulationConfig::default().max_residual_px)]
+    #[arg(long, default_value_t = kestrel_geometry::TriangulationConfig::default().max_residual_px, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub max_residual_px: f64,
     /// Print the summary as one JSON document on stdout.
     #[arg(long)]
@@ -85,20 +85,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut found = vec![vec![0usize; marker_names.len()]; cam_names.len()];
     let mut recovered = vec![0usize; cam_names.len()];
     let start = Instant::now();
+    // Frames where at least one camera's image could be read; the first read error.
+    let mut frames_read = 0usize;
+    let mut first_image_error: Option<String> = None;
 
     for index in 0..folder.frame_count {
         let t_ns = folder.t_ns[index];
         let t0 = Instant::now();
         let mut frames: Vec<Option<Frame>> = Vec::with_capacity(cam_names.len());
         let mut image_errors: Vec<String> = Vec::new();
+        // The cause of each unusable image without its path, for the summary.
+        let mut image_reasons: Vec<String> = Vec::new();
         for (cam, spec) in rig.cameras.iter().enumerate() {
             match folder.load(cam, index, spec.intrinsics.width, spec.intrinsics.height) {
                 Ok(f) => frames.push(Some(f)),
                 Err(e) => {
+                    image_reasons.push(format!(
+                        "camera {:?}: {}",
+                        cam_names[cam],
+                        image_error_kind(&e)
+                    ));
                     image_errors.push(e.to_string());
                     frames.push(None);
                 }
             }
+        }
+        if frames.iter().any(Option::is_some) {
+            frames_read += 1;
+        } else if first_image_error.is_none() {
+            first_image_error = image_errors.first().cloned();
         }
         timer.add("load", t0.elapsed());
         let views: Vec<Option<ImageView<'_>>> =
@@ -148,6 +163,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     }
                 }
                 Err(e) if frames[cam].is_some() => {
+                    image_reasons.push(format!("camera {:?}: {e}", cam_names[cam]));
                     image_errors.push(format!("camera {:?}: {e}", cam_names[cam]))
                 }
                 Err(_) => {}
@@ -227,7 +243,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 if !image_errors.is_empty() {
                     reason = format!("{}; {reason}", image_errors.join("; "));
                 }
-                *reasons.entry(why.to_string()).or_default() += 1;
+                // An unusable image is the cause, not the missing markers it implies.
+                let key = if image_reasons.is_empty() {
+                    why.to_string()
+                } else {
+                    image_reasons.join("; ")
+                };
+                *reasons.entry(key).or_default() += 1;
                 line.reason = Some(reason);
             }
         }
@@ -270,6 +292,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "recovered_blobs": cam_names.iter().zip(&recovered).map(|(n, r)| (n.clone(), *r)).collect::<BTreeMap<_, _>>(),
         "stage_ms": timer.summary_json(),
         "full_frame_retries": full_searches,
+        "frames_read": frames_read,
         "wall_s": wall_s,
         "out": args.out.display().to_string(),
     });
@@ -301,5 +324,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         eprintln!("{}", timer.table());
     }
+    if frames_read == 0 {
+        return Err(crate::report::Exit {
+            code: crate::report::exit::NO_FRAME_READ,
+            message: format!(
+                "none of the {} frame(s) in {} could be read (first error: {}); {} lists every frame",
+                folder.frame_count,
+                args.frames.display(),
+                first_image_error.as_deref().unwrap_or("unknown"),
+                args.out.display()
+            ),
+        }
+        .into());
+    }
     Ok(())
+}
+
+/// What was wrong with an image, without its path (the path differs on every frame; the
+/// summary counts causes).
+fn image_error_kind(e: &kestrel_io::IoError) -> String {
+    match e {
+        kestrel_io::IoError::Fs { source, .. } => format!("cannot read the image file ({source})"),
+        kestrel_io::IoError::Missing { what, .. } => format!("missing {what}"),
+        kestrel_io::IoError::Format { message, .. } => message.clone(),
+        other => other.to_string(),
+    }
 }

@@ -9,6 +9,7 @@ mod cmd_detect;
 mod cmd_render;
 mod cmd_sim;
 mod cmd_track;
+mod numeric;
 mod report;
 
 use clap::{Parser, Subcommand};
@@ -55,8 +56,46 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            eprintln!("error: {}", error_text(&e));
+            match e.downcast_ref::<report::Exit>() {
+                Some(exit) => std::process::ExitCode::from(exit.code),
+                None => std::process::ExitCode::FAILURE,
+            }
         }
+    }
+}
+
+/// The error and its causes on one line, each cause once: library errors often show their
+/// source in their own message too ("x: No such file (os error 2)"), and anyhow's `{:#}`
+/// would repeat it.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if text.contains(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn each_cause_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file (os error 2)");
+        let e = anyhow::Error::new(kestrel_io::IoError::Fs {
+            path: "rig.toml".into(),
+            source: io,
+        })
+        .context("reading the rig");
+        assert_eq!(
+            super::error_text(&e),
+            "reading the rig: rig.toml: No such file (os error 2)"
+        );
     }
 }

@@ -96,3 +96,27 @@ pub fn progress(done: usize, total: usize, start: Instant, what: &str) {
         );
     }
 }
+
+/// Exit codes beyond 0 (success), 1 (an error) and 2 (bad arguments, from the parser):
+/// README's "Exit codes" lists them.
+pub mod exit {
+    /// `track`: not one frame of the folder could be read.
+    pub const NO_FRAME_READ: u8 = 3;
+}
+
+/// An error that ends the process with a particular exit code.
+#[derive(Debug)]
+pub struct Exit {
+    /// The process exit code.
+    pub code: u8,
+    /// What happened.
+    pub message: String,
+}
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Exit {}

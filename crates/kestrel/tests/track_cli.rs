@@ -146,6 +146,21 @@ fn corrupt_truncated_and_wrongly_sized_frames_are_invalid_with_a_reason() {
     let out = dir.join("poses.jsonl");
     let o = track(&frames, &out, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The summary counts the image errors as their own causes (issue 13: they were
+    // all "only 0 marker(s) triangulated (none)").
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let reasons = summary["invalid_reasons"].as_object().unwrap();
+    let keys: Vec<&String> = reasons.keys().collect();
+    assert!(
+        keys.iter()
+            .any(|k| k.contains("camera \"left\"") && k.contains("not a readable PNG")),
+        "{keys:?}"
+    );
+    assert!(keys.iter().any(|k| k.contains("320x240")), "{keys:?}");
+    assert!(
+        !keys.iter().any(|k| k.contains("marker(s) triangulated")),
+        "{keys:?}"
+    );
     let p = lines(&out);
     assert_eq!(p.len(), 6, "every frame still has a line");
     let reason = |i: usize| p[i]["reason"].as_str().unwrap_or("").to_string();
@@ -236,4 +251,64 @@ fn too_few_markers_is_invalid_with_the_reason() {
             "{p}"
         );
     }
+}
+
+#[test]
+fn no_readable_frame_exits_with_code_3() {
+    // Given a folder where every image is unreadable, when tracked, then every frame has
+    // a line with the reason and the run exits with the documented code 3 (it exited 0).
+    let dir = tmp("unreadable");
+    let frames = render(&dir, 2);
+    for cam in ["left", "right"] {
+        for i in 0..2 {
+            std::fs::write(frames.join(format!("{cam}/{i:06}.png")), b"").unwrap();
+        }
+    }
+    let out = dir.join("p.jsonl");
+    let o = track(&frames, &out, &[]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("none of the 2 frame(s)") && e.contains("000000.png"),
+        "{e}"
+    );
+    assert_eq!(lines(&out).len(), 2);
+}
+
+#[test]
+fn a_rig_of_another_image_size_is_an_error_up_front() {
+    // Given frames rendered at 640x480 and a rig that says 320x240, when tracked, then
+    // it fails before tracking, naming both sizes (it was a reason on every frame).
+    let dir = tmp("rigsize");
+    let frames = render(&dir, 1);
+    let text = std::fs::read_to_string(root().join("configs/paper_rig.toml")).unwrap();
+    let rig = dir.join("rig.toml");
+    std::fs::write(
+        &rig,
+        text.replace("width = 640", "width = 320")
+            .replace("height = 480", "height = 240"),
+    )
+    .unwrap();
+    let o = kestrel(&[
+        "track",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&root().join("configs/quad.toml")),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("p.jsonl")),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("640x480") && e.contains("320x240") && e.contains("wrong rig"),
+        "{e}"
+    );
 }

@@ -1,0 +1,161 @@
+//! Issue 13, a newcomer's first hour: options that accept what they say, output folders
+//! that are not silently mixed, validation before work. One regression test per finding.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+#[path = "support/cli.rs"]
+mod cli;
+use cli::{kestrel, root, s};
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn negative_and_non_finite_numbers_reach_the_real_check() {
+    // Given a numeric option with a negative, zero or non-finite value, when parsed, then
+    // the message says what the option expects (it said "unexpected argument '-5'", and
+    // `nan` switched checks off) and the exit code is the parser's 2.
+    let rig = root().join("configs/paper_rig.toml");
+    let body = root().join("configs/quad.toml");
+    let poses = root().join("configs/example_poses.json");
+    let dir = cli::tmp_dir("first-hour", "numbers");
+    let track = |flag: &str, value: &str| {
+        kestrel(&[
+            "track",
+            "--rig",
+            s(&rig),
+            "--body",
+            s(&body),
+            "--frames",
+            s(&dir),
+            "--out",
+            s(&dir.join("p.jsonl")),
+            flag,
+            value,
+        ])
+    };
+    for (flag, value, expect) in [
+        ("--fps", "-5", "expected a positive number, got -5"),
+        ("--fps", "0", "expected a positive number, got 0"),
+        ("--fps", "nan", "not a finite number"),
+        ("--max-residual-px", "-1", "expected a positive number"),
+        ("--max-residual-px", "inf", "not a finite number"),
+    ] {
+        let o = track(flag, value);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(expect),
+            "{flag} {value}: {}",
+            stderr(&o)
+        );
+        assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+    }
+    let out = dir.join("never");
+    for (flag, value) in [
+        ("--noise-dn", "nan"),
+        ("--noise-dn", "-1"),
+        ("--glow", "-0.5"),
+        ("--exposure-gain", "0"),
+        ("--jpeg-quality", "101"),
+        ("--motion-blur-samples", "0"),
+        ("--seed", "-1"),
+        ("--clutter", "-3"),
+    ] {
+        let o = kestrel(&[
+            "render",
+            "--rig",
+            s(&rig),
+            "--body",
+            s(&body),
+            "--poses",
+            s(&poses),
+            "--out",
+            s(&out),
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+        // Validation comes first: no empty output folder is left behind.
+        assert!(!out.exists(), "{flag} {value} created {}", out.display());
+    }
+}
+
+#[test]
+fn demo_validates_its_arguments_before_flying() {
+    // Given `demo --seconds 0|nan|-1`, then it fails at once with the real message and
+    // flies nothing (it reported all 9 runs as done before the error).
+    for value in ["0", "nan", "-1"] {
+        let dir = cli::tmp_dir("first-hour", &format!("demo{value}"));
+        let o = kestrel(&["demo", "--seconds", value, "--out", s(&dir)]);
+        assert_eq!(o.status.code(), Some(2), "{value}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--seconds"), "{}", stderr(&o));
+        assert!(!stderr(&o).contains("hover/"), "it flew: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn render_refuses_a_non_empty_folder_unless_forced() {
+    // Given a folder holding an earlier render of 3 frames, when 2 frames are rendered
+    // into it, then it is refused; with --force the old frames are replaced, and `track`
+    // sees exactly the new 2 (the old frames stayed and `track` failed with "no time for
+    // frame 2").
+    let rig = root().join("configs/paper_rig.toml");
+    let body = root().join("configs/quad.toml");
+    let dir = cli::tmp_dir("first-hour", "render-force");
+    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let render = |n: usize, extra: &[&str]| {
+        let poses = dir.join(format!("poses{n}.json"));
+        std::fs::write(&poses, serde_json::to_string(&list[..n]).unwrap()).unwrap();
+        let frames = dir.join("frames");
+        let mut args = vec![
+            "render",
+            "--rig",
+            s(&rig),
+            "--body",
+            s(&body),
+            "--poses",
+            s(&poses),
+            "--out",
+            s(&frames),
+            "--camera-model",
+            "ideal",
+        ];
+        args.extend_from_slice(extra);
+        kestrel(&args)
+    };
+    assert!(render(3, &[]).status.success());
+    let o = render(2, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("not empty") && stderr(&o).contains("--force"),
+        "{}",
+        stderr(&o)
+    );
+    let o = render(2, &["--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let frames = dir.join("frames");
+    assert_eq!(std::fs::read_dir(frames.join("left")).unwrap().count(), 2);
+    let o = kestrel(&[
+        "track",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("p.jsonl")),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["frames"], 2);
+    // --force never deletes what a render did not write.
+    std::fs::write(frames.join("notes.txt"), "mine").unwrap();
+    let o = render(2, &["--force"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("notes.txt"), "{}", stderr(&o));
+    assert!(frames.join("notes.txt").exists());
+}
