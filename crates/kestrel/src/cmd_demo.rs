@@ -14,8 +14,26 @@ use kestrel_sim::scenario::Scenario;
 use kestrel_types::FlightController;
 use std::path::{Path, PathBuf};
 
+/// What the columns of the demo's table mean (also in README.md and `demo --help`).
+pub const COLUMNS: &str = "\
+Table columns (one row per scenario × estimator; all from the TRUE vehicle position):
+  rms_xy_cm   hover: RMS horizontal distance from the setpoint over 30 s after settling, cm
+  rms_z_cm    hover: RMS height error, cm
+  p2p_xy_cm   hover: peak-to-peak horizontal error, the larger of the x and y ranges, cm
+              (the paper's 'wobble')
+  dist_max    disturbance: largest horizontal distance from the setpoint after a push, cm
+  recov_s     disturbance: seconds from the push until within 5 cm horizontally, held
+              for 1 s (the slowest push)
+  traj_cm     trajectory: RMS 3-D distance from the moving setpoint, cm
+  yaw_deg     trajectory: RMS yaw error, degrees
+  delay_est   vision delay the estimator estimated from the data, ms
+  delay_ts    mean capture-to-arrival delay from the message timestamps, ms
+Marks: n/a = does not apply to this scenario or estimator; never = the vehicle did not
+recover within the run.";
+
 /// Arguments of `kestrel demo`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = COLUMNS)]
 pub struct Args {
     /// Scenario: hover, disturbance, trajectory or all.
     #[arg(long, default_value = "all")]
@@ -66,6 +84,9 @@ struct RunMetrics {
     hover_p2p_xy_m: Option<f64>,
     disturbance_max_m: Option<f64>,
     disturbance_recovery_s: Option<f64>,
+    /// Disturbance runs: whether the vehicle recovered after every push (`None` for other
+    /// scenarios), so a missing `disturbance_recovery_s` is not ambiguous.
+    disturbance_recovered: Option<bool>,
     trajectory_rms_m: Option<f64>,
     yaw_rms_deg: Option<f64>,
     vision_delay_est_ms: Option<f64>,
@@ -191,6 +212,7 @@ fn fly(scenario_name: &str, estimator: &str, args: &Args, out: &Path) -> anyhow:
         hover_p2p_xy_m: None,
         disturbance_max_m: None,
         disturbance_recovery_s: None,
+        disturbance_recovered: None,
         trajectory_rms_m: None,
         yaw_rms_deg: None,
         vision_delay_est_ms: est_delay,
@@ -225,6 +247,7 @@ fn fly(scenario_name: &str, estimator: &str, args: &Args, out: &Path) -> anyhow:
                 }
             }
             m.disturbance_max_m = max_m;
+            m.disturbance_recovered = rec_s.map(|r| r.is_some());
             m.disturbance_recovery_s = rec_s.flatten();
         }
         _ => {
@@ -238,8 +261,9 @@ fn fly(scenario_name: &str, estimator: &str, args: &Args, out: &Path) -> anyhow:
     })
 }
 
+/// A figure, or `n/a` where it does not apply (see [`COLUMNS`]).
 fn fmt_opt(v: Option<f64>, scale: f64, digits: usize) -> String {
-    v.map_or("-".to_string(), |x| format!("{:.*}", digits, x * scale))
+    v.map_or("n/a".to_string(), |x| format!("{:.*}", digits, x * scale))
 }
 
 /// Runs `kestrel demo`.
@@ -314,14 +338,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             fmt_opt(m.hover_rms_z_m, 100.0, 2),
             fmt_opt(m.hover_p2p_xy_m, 100.0, 2),
             fmt_opt(m.disturbance_max_m, 100.0, 1),
-            fmt_opt(m.disturbance_recovery_s, 1.0, 2),
+            match m.disturbance_recovered {
+                Some(false) => "never".to_string(),
+                _ => fmt_opt(m.disturbance_recovery_s, 1.0, 2),
+            },
             fmt_opt(m.trajectory_rms_m, 100.0, 2),
             fmt_opt(m.yaw_rms_deg, 1.0, 2),
             fmt_opt(m.vision_delay_est_ms, 1.0, 1),
             fmt_opt(m.timestamp_delay_ms, 1.0, 1),
         );
     }
-    eprintln!("(dist_max in cm; delays in ms: estimated from data / mean from timestamps)");
+    eprintln!("{COLUMNS}");
 
     for s in &scenarios {
         let series: Vec<(&str, &[TrackSample])> = runs
@@ -410,21 +437,38 @@ mod plot {
                 continue;
             }
             let pad = ((hi - lo) * 0.1).max(if axis < 3 { 0.02 } else { 1.0 });
+            // The legend sits in the top panel, in headroom kept free of data.
+            let legend_room = if axis == 0 && text {
+                0.6 * (hi - lo + 2.0 * pad)
+            } else {
+                0.0
+            };
+            let last = axis == panels.len() - 1;
             let mut b = ChartBuilder::on(area);
             b.margin(8);
             if text {
-                b.x_label_area_size(25).y_label_area_size(60);
+                // Only the bottom panel carries the time label, with room below its ticks.
+                b.x_label_area_size(if last { 45 } else { 25 })
+                    .y_label_area_size(60);
                 if axis == 0 {
-                    b.caption(format!("kestrel demo: {scenario}"), ("sans-serif", 20));
+                    b.caption(
+                        format!(
+                            "kestrel demo: {scenario} — the vehicle's true position (from the \
+                             simulator) against the setpoint"
+                        ),
+                        ("sans-serif", 18),
+                    );
                 }
             }
-            let mut chart = b.build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
+            let mut chart =
+                b.build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad + legend_room))?;
             if text {
-                chart
-                    .configure_mesh()
-                    .y_desc(names[axis])
-                    .x_desc("t [s]")
-                    .draw()?;
+                let mut mesh = chart.configure_mesh();
+                mesh.y_desc(names[axis]);
+                if last {
+                    mesh.x_desc("t [s]");
+                }
+                mesh.draw()?;
             }
             if let Some((_, ss)) = series.first() {
                 let sp = chart.draw_series(LineSeries::new(
@@ -443,13 +487,14 @@ mod plot {
                     c,
                 ))?;
                 if text {
-                    line.label(*name)
+                    line.label(format!("{name}: true position"))
                         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
                 }
             }
-            if text {
+            if text && axis == 0 {
                 chart
                     .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
                     .background_style(WHITE.mix(0.8))
                     .border_style(BLACK)
                     .draw()?;

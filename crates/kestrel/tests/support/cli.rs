@@ -30,3 +30,22 @@ pub fn tmp_dir(prefix: &str, name: &str) -> PathBuf {
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
+
+/// `../shared/data/<name>` beside the workspace, or `None` with a visible notice when it
+/// is absent — unless `KESTREL_REQUIRE_SHARED=1` (CI), where its absence fails the test.
+pub fn shared_data(name: &str) -> Option<PathBuf> {
+    let d = root().join("../shared/data").join(name);
+    if d.is_dir() {
+        return Some(d);
+    }
+    assert!(
+        std::env::var("KESTREL_REQUIRE_SHARED").as_deref() != Ok("1"),
+        "KESTREL_REQUIRE_SHARED=1 but {} is missing",
+        d.display()
+    );
+    eprintln!(
+        "SKIPPED: {} is missing (set KESTREL_REQUIRE_SHARED=1 to fail)",
+        d.display()
+    );
+    None
+}
