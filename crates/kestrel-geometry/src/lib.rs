@@ -60,7 +60,7 @@ pub use camera::{
 };
 pub use error::{DropReason, GeometryError};
 pub use se3::{
-    WorldOrigin, hat, pose_error, rotation_angle_rad, se3_exp, se3_log, so3_exp, so3_log, vee,
+    MeanPose, hat, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log, so3_exp, so3_log, vee,
     world_from_body,
 };
 pub use triangulate::{

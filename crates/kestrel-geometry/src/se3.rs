@@ -145,32 +145,44 @@ pub fn world_from_body(
     ref_from_world.inv_mul(ref_from_body)
 }
 
-/// The world origin of a tracking run (paper eqs. 15–16): either stored (e.g. in the rig
-/// file) or latched from the first valid pose, the vehicle at its start position.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct WorldOrigin {
-    ref_from_world: Option<Isometry3<f64>>,
+/// The mean of a set of poses and how far they stray from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanPose {
+    /// Mean translation; chordal mean rotation (sign-aligned quaternion sum, normalised).
+    pub mean: Isometry3<f64>,
+    /// Largest distance of a pose's translation from the mean, metres.
+    pub max_offset_m: f64,
+    /// Largest rotation angle between a pose and the mean, radians.
+    pub max_angle_rad: f64,
 }
 
-impl WorldOrigin {
-    /// An origin, fixed now if `stored` is given, else latched by the first pose.
-    pub fn new(stored_ref_from_world: Option<Isometry3<f64>>) -> Self {
-        WorldOrigin {
-            ref_from_world: stored_ref_from_world,
-        }
+/// The mean pose of `poses` (`None` for an empty list). The chordal mean is the rotation
+/// closest to all of them in the Frobenius sense; for the small spreads it is used on
+/// (repeated measurements of one pose) it equals the geodesic mean to second order.
+pub fn mean_pose(poses: &[Isometry3<f64>]) -> Option<MeanPose> {
+    let first = poses.first()?;
+    let q0 = first.rotation.into_inner().coords;
+    let mut qs = nalgebra::Vector4::zeros();
+    let mut t = Vector3::zeros();
+    for p in poses {
+        let q = p.rotation.into_inner().coords;
+        qs += if q.dot(&q0) < 0.0 { -q } else { q };
+        t += p.translation.vector;
     }
-
-    /// The origin, once known.
-    pub fn ref_from_world(&self) -> Option<Isometry3<f64>> {
-        self.ref_from_world
+    let mean = Isometry3::from_parts(
+        Translation3::from(t / poses.len() as f64),
+        UnitQuaternion::from_quaternion(Quaternion::from(qs)),
+    );
+    let (mut max_offset_m, mut max_angle_rad) = (0.0f64, 0.0f64);
+    for p in poses {
+        max_offset_m = max_offset_m.max((p.translation.vector - mean.translation.vector).norm());
+        max_angle_rad = max_angle_rad.max(rotation_angle_rad(&p.rotation, &mean.rotation));
     }
-
-    /// `world_from_body` for a valid pose; the first call latches the origin when none was
-    /// stored (that pose then maps to the identity).
-    pub fn world_from_body(&mut self, ref_from_body: &Isometry3<f64>) -> Isometry3<f64> {
-        let origin = *self.ref_from_world.get_or_insert(*ref_from_body);
-        world_from_body(&origin, ref_from_body)
-    }
+    Some(MeanPose {
+        mean,
+        max_offset_m,
+        max_angle_rad,
+    })
 }
 
 #[cfg(test)]
@@ -270,28 +282,35 @@ mod tests {
     }
 
     #[test]
-    fn world_origin_latches_the_first_pose() {
-        let mut rng = Rng::new(51);
-        let start = random_isometry(&mut rng, 3.0);
-        let later = random_isometry(&mut rng, 3.0);
-        let mut origin = WorldOrigin::new(None);
-        assert!(origin.ref_from_world().is_none());
-        let w0 = origin.world_from_body(&start);
-        assert!(se3_log(&w0).norm() < 1e-12);
-        let w1 = origin.world_from_body(&later);
-        assert!(
-            (start * w1)
-                .to_homogeneous()
-                .relative_eq(&later.to_homogeneous(), 1e-12, 1e-12)
-        );
-        // A stored origin is used as is.
-        let mut stored = WorldOrigin::new(Some(later));
-        let w = stored.world_from_body(&start);
-        assert!(
-            (later * w)
-                .to_homogeneous()
-                .relative_eq(&start.to_homogeneous(), 1e-12, 1e-12)
-        );
+    fn mean_pose_of_symmetric_offsets_is_the_centre() {
+        // Poses at ±d along each axis and rotated ±a about each axis around a random
+        // centre: by symmetry the mean is the centre, the largest offset d and the
+        // largest angle a (quaternion signs flipped at random must not matter).
+        let mut rng = Rng::new(52);
+        let centre = random_isometry(&mut rng, 3.0);
+        let (d, a) = (0.01, 0.02);
+        let mut poses = Vec::new();
+        for axis in [Vector3::x_axis(), Vector3::y_axis(), Vector3::z_axis()] {
+            for s in [-1.0, 1.0] {
+                let dq = UnitQuaternion::from_axis_angle(&axis, s * a);
+                let q = centre.rotation * dq;
+                let q = if rng.uniform() < 0.5 {
+                    UnitQuaternion::new_unchecked(-q.into_inner())
+                } else {
+                    q
+                };
+                poses.push(Isometry3::from_parts(
+                    Translation3::from(centre.translation.vector + axis.into_inner() * s * d),
+                    q,
+                ));
+            }
+        }
+        let m = mean_pose(&poses).unwrap();
+        let (dt, dr) = pose_error(&m.mean, &centre);
+        assert!(dt < 1e-12 && dr < 1e-12, "{dt} {dr}");
+        assert!((m.max_offset_m - d).abs() < 1e-12);
+        assert!((m.max_angle_rad - a).abs() < 1e-9);
+        assert!(mean_pose(&[]).is_none());
     }
 
     #[test]

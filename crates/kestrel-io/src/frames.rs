@@ -2,7 +2,9 @@
 //! PNG, optional `DIR/timestamps.csv` with header `frame,t_s` (otherwise t = index / fps).
 
 use crate::{IoError, fs_err};
-use kestrel_types::{Frame, PixelFormat, Rig, TimeNs, ns_from_s};
+use kestrel_types::{
+    Frame, FrameSet, FrameSlot, FrameSource, PixelFormat, RawEncoding, Rig, TimeNs, ns_from_s,
+};
 use std::path::{Path, PathBuf};
 
 /// An opened frame folder: which files exist, how many frames, and their times.
@@ -158,8 +160,22 @@ impl FrameFolder {
         width: u32,
         height: u32,
     ) -> Result<Frame, IoError> {
+        self.load_with_bytes(camera, index, width, height, false)
+            .map(|(f, _)| f)
+    }
+
+    /// [`FrameFolder::load`], also returning the file's bytes when `keep_bytes`.
+    pub fn load_with_bytes(
+        &self,
+        camera: usize,
+        index: usize,
+        width: u32,
+        height: u32,
+        keep_bytes: bool,
+    ) -> Result<(Frame, Option<Vec<u8>>), IoError> {
         let path = self.path(camera, index);
-        let mut frame = load_png(&path)?;
+        let bytes = std::fs::read(&path).map_err(fs_err(&path))?;
+        let mut frame = decode_png(&path, &bytes)?;
         if frame.width != width || frame.height != height {
             return Err(IoError::Format {
                 path,
@@ -172,7 +188,7 @@ impl FrameFolder {
         frame.camera = camera;
         frame.seq = index as u64;
         frame.t_ns = self.t_ns.get(index).copied().unwrap_or(0);
-        Ok(frame)
+        Ok((frame, keep_bytes.then_some(bytes)))
     }
 }
 
@@ -258,8 +274,13 @@ fn read_timestamps(path: &Path, frame_count: usize) -> Result<Vec<TimeNs>, IoErr
 /// error naming the file.
 pub fn load_png(path: &Path) -> Result<Frame, IoError> {
     let bytes = std::fs::read(path).map_err(fs_err(path))?;
+    decode_png(path, &bytes)
+}
+
+/// Decodes PNG bytes read from `path` (named in errors) into an RGB8 or Gray8 frame.
+pub fn decode_png(path: &Path, bytes: &[u8]) -> Result<Frame, IoError> {
     let img =
-        image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|e| {
+        image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
             IoError::Format {
                 path: path.to_path_buf(),
                 message: format!("not a readable PNG: {e}"),
@@ -321,4 +342,95 @@ pub fn write_png(path: &Path, frame: &Frame) -> Result<(), IoError> {
     );
     image::ImageEncoder::write_image(enc, &data, frame.width, frame.height, color)
         .map_err(|e| bad(&format!("PNG encoding failed: {e}")))
+}
+
+/// A frame folder as a [`FrameSource`]: one set per frame index, each camera's PNG decoded
+/// (an unreadable or wrongly sized file gives that camera no frame, with the reason in
+/// [`FrameSource::missing_reason`]); optionally the PNG bytes in `slot.raw` for
+/// recordings.
+pub struct FolderSource {
+    folder: FrameFolder,
+    sizes: Vec<(u32, u32)>,
+    next: usize,
+    errors: Vec<Option<IoError>>,
+    keep_png: bool,
+}
+
+impl FolderSource {
+    /// A source over an opened folder for `rig`'s cameras.
+    pub fn new(folder: FrameFolder, rig: &Rig) -> Self {
+        let sizes = rig
+            .cameras
+            .iter()
+            .map(|c| (c.intrinsics.width, c.intrinsics.height))
+            .collect::<Vec<_>>();
+        let errors = (0..sizes.len()).map(|_| None).collect();
+        FolderSource {
+            folder,
+            sizes,
+            next: 0,
+            errors,
+            keep_png: false,
+        }
+    }
+
+    /// Also hand out each file's bytes (`RawEncoding::Png`), for recordings.
+    pub fn keep_png_bytes(mut self, keep: bool) -> Self {
+        self.keep_png = keep;
+        self
+    }
+
+    /// The folder.
+    pub fn folder(&self) -> &FrameFolder {
+        &self.folder
+    }
+
+    /// The load error of `camera` in the last set, typed.
+    pub fn error(&self, camera: usize) -> Option<&IoError> {
+        self.errors.get(camera).and_then(Option::as_ref)
+    }
+}
+
+impl FrameSource for FolderSource {
+    type Error = IoError;
+
+    fn camera_count(&self) -> usize {
+        self.sizes.len()
+    }
+
+    fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, IoError> {
+        let index = self.next;
+        if index >= self.folder.frame_count {
+            return Ok(false);
+        }
+        self.next += 1;
+        set.index = index as u64;
+        set.slots
+            .resize_with(self.sizes.len(), FrameSlot::default);
+        for (cam, slot) in set.slots.iter_mut().enumerate() {
+            let (w, h) = self.sizes[cam];
+            slot.t_available_ns = None;
+            slot.dropped_before = 0;
+            slot.raw = RawEncoding::None;
+            match self.folder.load_with_bytes(cam, index, w, h, self.keep_png) {
+                Ok((frame, bytes)) => {
+                    slot.frame = Some(frame);
+                    if let Some(b) = bytes {
+                        slot.raw = RawEncoding::Png(b);
+                    }
+                    self.errors[cam] = None;
+                }
+                Err(e) => {
+                    slot.frame = None;
+                    self.errors[cam] = Some(e);
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn missing_reason(&self, camera: usize) -> Option<&(dyn std::error::Error + 'static)> {
+        self.error(camera)
+            .map(|e| e as &(dyn std::error::Error + 'static))
+    }
 }

@@ -20,21 +20,27 @@ pub struct MarkerLine {
     pub rejected: Option<String>,
 }
 
-/// One line of `poses.jsonl` (format in `shared/design.md`).
+/// One line of `poses.jsonl`, the one layout every command writes (`track`, `replay`,
+/// `sim`, `demo`; format in `docs/formats.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseLine {
-    /// Frame index.
+    /// Frame (set) index in its source.
     pub frame: usize,
-    /// Capture time, seconds.
+    /// Capture time of the frame set, nanoseconds on the source's clock (with
+    /// unsynchronised cameras: the earliest frame of the set).
+    #[serde(default)]
+    pub t_ns: u64,
+    /// The same capture time in seconds, for people.
     pub t_s: f64,
     /// Whether a pose was found.
     pub valid: bool,
     /// `"camera"` (camera 0) or `"world"` (start pose, paper eqs. 15–16).
     pub frame_of_reference: String,
-    /// `ref_from_body` translation, metres.
+    /// Translation of the pose in the line's frame of reference (`ref_from_body` for
+    /// `"camera"`, `world_from_body` for `"world"`), metres.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub position_m: Option<[f64; 3]>,
-    /// `ref_from_body` rotation, rows.
+    /// Rotation of the same pose, rows.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub rotation: Option<[[f64; 3]; 3]>,
     /// ZYX yaw, pitch, roll of `rotation`, degrees.
@@ -52,12 +58,30 @@ pub struct PoseLine {
     /// Why the frame is invalid.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub reason: Option<String>,
+    /// When the ground station sent the pose to the vehicle, ns (closed-loop runs).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub t_sent_ns: Option<u64>,
+    /// The true pose at the capture time in the line's frame of reference, when known
+    /// (simulator runs): translation, metres.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub true_position_m: Option<[f64; 3]>,
+    /// The true pose's rotation, rows.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub true_rotation: Option<[[f64; 3]; 3]>,
 }
 
 impl PoseLine {
-    /// The pose as an isometry, when valid.
-    pub fn ref_from_body(&self) -> Option<Isometry3<f64>> {
+    /// The pose in the line's frame of reference (`frame_of_reference` from body), when
+    /// valid.
+    pub fn pose(&self) -> Option<Isometry3<f64>> {
         Some(isometry_from_rows(self.rotation?, self.position_m?))
+    }
+
+    /// The pose as `ref_from_body`: only for lines in the camera frame of reference.
+    pub fn ref_from_body(&self) -> Option<Isometry3<f64>> {
+        (self.frame_of_reference == "camera")
+            .then(|| self.pose())
+            .flatten()
     }
 }
 

@@ -11,7 +11,7 @@ pub mod jsonl;
 
 use std::path::{Path, PathBuf};
 
-pub use frames::{FrameFolder, load_png, write_png};
+pub use frames::{FolderSource, FrameFolder, decode_png, load_png, write_png};
 pub use image_file::{MAX_IMAGE_PIXELS, load_image, write_png_atomic};
 pub use jsonl::{
     MarkerLine, PoseLine, PoseListEntry, TruthLine, TruthMarker, isometry_from_rows, read_jsonl,

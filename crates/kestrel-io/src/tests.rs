@@ -169,6 +169,7 @@ fn pose_lists_reject_bad_rotations() {
 fn pose_lines_round_trip() {
     let line = PoseLine {
         frame: 3,
+        t_ns: 100_000_000,
         t_s: 0.1,
         valid: false,
         frame_of_reference: "camera".into(),
@@ -179,6 +180,9 @@ fn pose_lines_round_trip() {
         markers: Default::default(),
         residual_m: None,
         reason: Some("only 2 marker(s)".into()),
+        t_sent_ns: None,
+        true_position_m: None,
+        true_rotation: None,
     };
     let text = to_line(&line);
     assert!(

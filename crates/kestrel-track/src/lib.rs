@@ -6,6 +6,13 @@
 //! [`Tracker::solve_pose`]) so a caller can time each; [`Tracker::process`] runs all
 //! three. Nothing here reads files or the clock: frames arrive with their capture time.
 
+pub mod station;
+
+pub use station::{
+    GroundStation, NoClock, SetpointSchedule, StageClock, StageTimes, StationConfig,
+    StationOutput,
+};
+
 use kestrel_geometry::{Camera, GeometryError, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};
 use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search, VisionError};
@@ -44,6 +51,18 @@ pub enum TrackError {
         /// What the detector said.
         source: VisionError,
     },
+}
+
+/// Why a camera contributed no detections to a frame (the frame goes on without it).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CameraMiss {
+    /// The camera gave no image for this frame (unreadable file, dropped frame, late or
+    /// unplugged camera).
+    #[error("no image")]
+    NoImage,
+    /// The detector refused the image (wrong size or format for this camera).
+    #[error(transparent)]
+    Detection(#[from] VisionError),
 }
 
 /// Why a frame has no pose (it is still reported, with this reason).
@@ -145,7 +164,7 @@ pub struct TrackOutput {
     /// Capture time.
     pub t_ns: TimeNs,
     /// Per camera: the detections, or why the camera's image could not be used.
-    pub detections: Vec<Result<Detections, String>>,
+    pub detections: Vec<Result<Detections, CameraMiss>>,
     /// Triangulated markers (those the pose used, when there is a pose).
     pub markers: Vec<Marker3>,
     /// Per entry of `markers`: the `(camera, blob)` pairs it was triangulated from.
@@ -368,7 +387,7 @@ impl Tracker {
         &mut self,
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
-    ) -> Result<Vec<Result<Detections, String>>, TrackError> {
+    ) -> Result<Vec<Result<Detections, CameraMiss>>, TrackError> {
         let prediction = self.predict(t_ns);
         self.run_detectors(t_ns, images, prediction)
     }
@@ -380,7 +399,7 @@ impl Tracker {
         &mut self,
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
-    ) -> Result<Vec<Result<Detections, String>>, TrackError> {
+    ) -> Result<Vec<Result<Detections, CameraMiss>>, TrackError> {
         self.run_detectors(t_ns, images, None)
     }
 
@@ -389,7 +408,7 @@ impl Tracker {
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
         prediction: Option<Isometry3<f64>>,
-    ) -> Result<Vec<Result<Detections, String>>, TrackError> {
+    ) -> Result<Vec<Result<Detections, CameraMiss>>, TrackError> {
         if images.len() != self.detectors.len() {
             return Err(TrackError::ImageCount {
                 expected: self.detectors.len(),
@@ -407,7 +426,7 @@ impl Tracker {
             out.push(match img {
                 None => {
                     det.reset();
-                    Err("no image".to_string())
+                    Err(CameraMiss::NoImage)
                 }
                 Some(img) => det
                     .process_with(img, t_ns, &self.plan, false)
@@ -417,7 +436,7 @@ impl Tracker {
                     })
                     .map_err(|e| {
                         det.reset();
-                        e.to_string()
+                        CameraMiss::Detection(e)
                     }),
             });
         }
@@ -432,7 +451,7 @@ impl Tracker {
     /// lookalikes) are tried, and the most-viewed, lowest-residual consistent combination
     /// wins. Other consistent combinations are kept as alternates for the pose stage,
     /// which can tell a lookalike on the epipolar line by the body's geometry.
-    pub fn triangulate(&self, detections: &[Result<Detections, String>]) -> Triangulation {
+    pub fn triangulate(&self, detections: &[Result<Detections, CameraMiss>]) -> Triangulation {
         let mut tri = Triangulation::default();
         let exhaustive = TriangulationConfig {
             drop_inconsistent: false,
@@ -836,7 +855,7 @@ impl Tracker {
         &mut self,
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
-        detections: &mut [Result<Detections, String>],
+        detections: &mut [Result<Detections, CameraMiss>],
         tri: &mut Triangulation,
         pose: &mut Result<BodyPose, InvalidPose>,
     ) -> bool {

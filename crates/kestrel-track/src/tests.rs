@@ -59,7 +59,7 @@ fn exact_detections(
     rig: &Rig,
     body: &Body,
     pose: &Isometry3<f64>,
-) -> Vec<Result<Detections, String>> {
+) -> Vec<Result<Detections, CameraMiss>> {
     rig.cameras
         .iter()
         .enumerate()
@@ -158,7 +158,7 @@ fn a_marker_seen_by_one_camera_is_reported() {
     let t = tracker();
     let mut dets = exact_detections(&rig, &body, &pose);
     dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
-    dets[0] = Err("no image".into());
+    dets[0] = Err(CameraMiss::NoImage);
     let tri = t.triangulate(&dets);
     assert!(tri.markers.is_empty());
     assert_eq!(tri.rejected.len(), 3);

@@ -505,4 +505,10 @@ pub trait FrameSource {
     /// (the set's contents are then unspecified). A camera with no frame gets
     /// `frame: None`; only a failure of the source as a whole is an `Err`.
     fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, Self::Error>;
+    /// Why `camera` has no frame in the set filled last (an unreadable file, a dropped
+    /// frame), when the source can say.
+    fn missing_reason(&self, camera: usize) -> Option<&(dyn std::error::Error + 'static)> {
+        let _ = camera;
+        None
+    }
 }

@@ -1,0 +1,327 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! The loop on an in-memory source: discs drawn where the paper rig projects the body's
+//! markers (an independent oracle: the projection, not the tracker), a missing camera,
+//! the stop flag, a source of the wrong size.
+
+use super::*;
+use kestrel_geometry::Camera;
+use kestrel_io::PoseLine;
+use kestrel_track::{FrameOfReference, NoClock, StationConfig};
+use kestrel_types::{Body, Frame, FrameSlot, PixelFormat, Rig, TimeNs};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn rig_body() -> (Rig, Body) {
+    let rig = std::fs::read_to_string(root().join("configs/paper_rig.toml")).unwrap();
+    let body = std::fs::read_to_string(root().join("configs/quad.toml")).unwrap();
+    (
+        kestrel_config::parse_rig(&rig, "paper_rig.toml").unwrap(),
+        kestrel_config::parse_body(&body, "quad.toml").unwrap(),
+    )
+}
+
+/// A pose 2.7 m in front of camera 0, tilted so that no marker hides another.
+fn pose(i: usize) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(0.02 * i as f64, 0.3, 2.7),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -1.4)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 + 0.05 * i as f64),
+    )
+}
+
+/// A frame of camera `cam` with each marker drawn as a flat disc of its colour, radius
+/// `f·R/depth` at its projection.
+fn draw(rig: &Rig, body: &Body, cam: usize, ref_from_body: &Isometry3<f64>, t_ns: TimeNs) -> Frame {
+    let spec = &rig.cameras[cam];
+    let camera = Camera::from_spec(spec);
+    let (w, h) = (
+        spec.intrinsics.width as usize,
+        spec.intrinsics.height as usize,
+    );
+    let mut data = vec![12u8; w * h * 3];
+    for m in &body.markers {
+        let p_ref = ref_from_body * Point3::from(m.position_in_body_m);
+        let depth = (spec.cam_from_ref * p_ref).z;
+        let Some(px) = camera.project(&p_ref) else {
+            continue;
+        };
+        let r = spec.intrinsics.fx * m.diameter_m * 0.5 / depth;
+        for v in 0..h {
+            for u in 0..w {
+                let (du, dv) = (u as f64 - px.x, v as f64 - px.y);
+                if du * du + dv * dv <= r * r {
+                    data[(v * w + u) * 3..][..3].copy_from_slice(&m.rgb);
+                }
+            }
+        }
+    }
+    Frame {
+        camera: cam,
+        seq: 0,
+        t_ns,
+        width: w as u32,
+        height: h as u32,
+        format: PixelFormat::Rgb8,
+        data,
+    }
+}
+
+/// Frame sets from memory; `None` entries are missing frames.
+struct VecSource {
+    sets: Vec<Vec<Option<Frame>>>,
+    next: usize,
+}
+
+impl FrameSource for VecSource {
+    type Error = std::io::Error;
+    fn camera_count(&self) -> usize {
+        self.sets.first().map_or(2, Vec::len)
+    }
+    fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, std::io::Error> {
+        let Some(frames) = self.sets.get(self.next) else {
+            return Ok(false);
+        };
+        set.index = self.next as u64;
+        set.slots = frames
+            .iter()
+            .map(|f| FrameSlot {
+                frame: f.clone(),
+                ..FrameSlot::default()
+            })
+            .collect();
+        self.next += 1;
+        Ok(true)
+    }
+}
+
+fn source(n: usize, rig: &Rig, body: &Body) -> VecSource {
+    let sets = (0..n)
+        .map(|i| {
+            let t = i as u64 * 33_333_333;
+            (0..2)
+                .map(|c| Some(draw(rig, body, c, &pose(i), t)))
+                .collect()
+        })
+        .collect();
+    VecSource { sets, next: 0 }
+}
+
+fn lines(bytes: &[u8]) -> Vec<PoseLine> {
+    String::from_utf8(bytes.to_vec())
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn every_set_gives_a_line_and_the_poses_match_the_drawn_ones() {
+    // Given five frame sets drawn from known poses, when run through the loop, then each
+    // gives a poses.jsonl line with its capture time, valid, within 5 mm of the drawn pose
+    // (flat hard-edged discs: centres within ≈0.1 px → ≈1 mm at 2.7 m; 5 mm leaves room
+    // for the 4-marker fit), and the summary counts five valid sets.
+    let (rig, body) = rig_body();
+    let mut src = source(5, &rig, &body);
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let builder = PoseLineBuilder::new(
+        station.tracker().camera_names(),
+        station.tracker().marker_names(),
+        FrameOfReference::Camera,
+    );
+    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let stop = AtomicBool::new(false);
+    let mut seen = 0;
+    let summary = run(
+        &mut src,
+        &mut station,
+        &mut [&mut sink],
+        &mut NoClock,
+        &stop,
+        &mut |n| seen = n,
+    )
+    .unwrap();
+    assert_eq!((summary.sets, summary.valid, seen), (5, 5, 5));
+    let ls = lines(&sink.into_inner());
+    assert_eq!(ls.len(), 5);
+    for (i, l) in ls.iter().enumerate() {
+        assert!(l.valid, "{i}: {:?}", l.reason);
+        assert_eq!(l.t_ns, i as u64 * 33_333_333);
+        let err_m = (l.pose().unwrap().translation.vector - pose(i).translation.vector).norm();
+        assert!(err_m < 0.005, "set {i}: {err_m} m");
+    }
+    assert!(
+        summary.to_json()["latency_ms"].is_null(),
+        "NoClock measures nothing"
+    );
+}
+
+#[test]
+fn a_missing_camera_is_named_as_the_cause() {
+    // Given a set where the right camera gave no frame, then that set is invalid with
+    // the camera named in the line and counted under that cause, and the loop goes on.
+    let (rig, body) = rig_body();
+    let mut src = source(3, &rig, &body);
+    src.sets[1][1] = None;
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let builder = PoseLineBuilder::new(
+        station.tracker().camera_names(),
+        station.tracker().marker_names(),
+        FrameOfReference::Camera,
+    );
+    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let stop = AtomicBool::new(false);
+    let summary = run(
+        &mut src,
+        &mut station,
+        &mut [&mut sink],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(summary.valid, 2);
+    assert_eq!(summary.frames_missing, vec![0, 1]);
+    let key = summary.invalid_reasons.keys().next().unwrap();
+    assert!(
+        key.contains("\"right\"") && key.contains("no frame"),
+        "{key}"
+    );
+    let ls = lines(&sink.into_inner());
+    assert!(
+        ls[1].reason.as_ref().unwrap().contains("camera \"right\""),
+        "{:?}",
+        ls[1].reason
+    );
+    assert!(ls[2].valid);
+}
+
+#[test]
+fn the_stop_flag_ends_the_run_with_the_sinks_finished() {
+    struct Counting(usize, bool);
+    impl Sink for Counting {
+        fn on_set(
+            &mut self,
+            _: &FrameSet,
+            _: &StationOutput,
+            _: &SetContext<'_>,
+        ) -> Result<(), PipelineError> {
+            self.0 += 1;
+            Ok(())
+        }
+        fn finish(&mut self) -> Result<(), PipelineError> {
+            self.1 = true;
+            Ok(())
+        }
+    }
+    let (rig, body) = rig_body();
+    let mut src = source(6, &rig, &body);
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let mut sink = Counting(0, false);
+    let stop = AtomicBool::new(false);
+    // Ctrl-C arrives during the third set.
+    let summary = run(
+        &mut src,
+        &mut station,
+        &mut [&mut sink],
+        &mut NoClock,
+        &stop,
+        &mut |n| {
+            if n == 3 {
+                stop.store(true, Ordering::Relaxed);
+            }
+        },
+    )
+    .unwrap();
+    assert_eq!((summary.sets, sink.0, sink.1), (3, 3, true));
+}
+
+#[test]
+fn a_source_with_another_camera_count_is_refused() {
+    let (rig, body) = rig_body();
+    let mut src = VecSource {
+        sets: vec![vec![None, None, None]],
+        next: 0,
+    };
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let stop = AtomicBool::new(false);
+    let e = run(
+        &mut src,
+        &mut station,
+        &mut [],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("3 camera(s), the rig 2"), "{e}");
+}
+
+#[test]
+fn latency_percentiles_use_the_nearest_rank() {
+    let ns: Vec<u64> = (1..=100).map(|i| i * 1_000_000).collect();
+    let l = LatencyStats::from_ns(&ns).unwrap();
+    assert_eq!((l.median_ms, l.p99_ms, l.max_ms), (50.0, 99.0, 100.0));
+    assert!(LatencyStats::from_ns(&[]).is_none());
+}
+
+fn origin_of(src: &mut VecSource, limit_m: f64) -> Result<nalgebra::Isometry3<f64>, OriginError> {
+    let (rig, body) = rig_body();
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let mut poses = PoseCollector::default();
+    let stop = AtomicBool::new(false);
+    let summary = run(
+        src,
+        &mut station,
+        &mut [&mut poses],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap();
+    estimate_origin(&poses.ref_from_body, &summary, limit_m).map(|m| m.mean)
+}
+
+#[test]
+fn the_origin_is_the_standing_pose_and_moving_or_unreadable_runs_are_refused_with_the_cause() {
+    let (rig, body) = rig_body();
+    // Given four sets of one pose, the origin is that pose (5 mm: as above).
+    let still: Vec<Vec<Option<Frame>>> = (0..4)
+        .map(|i| {
+            (0..2)
+                .map(|c| Some(draw(&rig, &body, c, &pose(0), i * 33_000_000)))
+                .collect()
+        })
+        .collect();
+    let o = origin_of(
+        &mut VecSource {
+            sets: still,
+            next: 0,
+        },
+        0.02,
+    )
+    .unwrap();
+    assert!((o.translation.vector - pose(0).translation.vector).norm() < 0.005);
+    // Given poses 2 cm apart per set (6 cm over four), the spread is refused, naming the
+    // rig as a possible cause too (issue 13: the hint blamed visibility).
+    let e = origin_of(&mut source(4, &rig, &body), 0.02)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("the vehicle moved") && e.contains("rig's calibration"),
+        "{e}"
+    );
+    // Given no frame at all, the hint says no image could be read.
+    let none = VecSource {
+        sets: vec![vec![None, None]; 3],
+        next: 0,
+    };
+    let mut none = none;
+    let e = origin_of(&mut none, 0.02).unwrap_err().to_string();
+    assert!(
+        e.contains("no image could be read") && e.contains("no valid pose in 3"),
+        "{e}"
+    );
+}

@@ -1,0 +1,240 @@
+//! The ground station: the tracker, the world frame and the setpoint schedule, run once per
+//! frame set, whatever the source (frame folder, recording, live cameras, the simulator's
+//! rendered cameras). copper-rs is the model: sources and sinks change, this does not.
+//!
+//! Per frame set: the predicted search; a full-frame search when the prediction gave no
+//! pose; the refine pass where the pose puts markers it did not use; the pose in the
+//! chosen frame of reference; the message for the vehicle. Stage times come from an
+//! injected [`StageClock`] (the binary passes a wall clock; the simulator and the tests
+//! pass [`NoClock`]): nothing here reads the clock itself.
+
+use crate::{
+    CameraMiss, FrameOfReference, InvalidPose, TrackError, Tracker, TrackerConfig, Triangulation,
+    WorldFrame,
+};
+use kestrel_types::{
+    Body, BodyPose, Detections, FrameSet, ImageView, LinkMessage, Rig, Setpoint, TimeNs,
+};
+use nalgebra::Isometry3;
+
+/// A source of timestamps for stage timings, nanoseconds on any monotonic clock.
+pub trait StageClock {
+    /// Now, or `None` when this clock does not measure (then no stage times are kept).
+    fn now_ns(&mut self) -> Option<u64>;
+}
+
+/// A clock that does not measure: stage times stay `None`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoClock;
+
+impl StageClock for NoClock {
+    fn now_ns(&mut self) -> Option<u64> {
+        None
+    }
+}
+
+/// Nanoseconds spent in each stage of one frame set (all passes together).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Detection (predicted search, full retry and refine pass).
+    pub detect_ns: u64,
+    /// Triangulation.
+    pub triangulate_ns: u64,
+    /// Pose.
+    pub pose_ns: u64,
+}
+
+/// Where the setpoints for the vehicle come from.
+pub trait SetpointSchedule {
+    /// The setpoint in force at `t_ns` (world frame).
+    fn setpoint_at(&self, t_ns: TimeNs) -> Setpoint;
+}
+
+/// A constant setpoint (hold a position).
+impl SetpointSchedule for Setpoint {
+    fn setpoint_at(&self, _t_ns: TimeNs) -> Setpoint {
+        *self
+    }
+}
+
+/// Ground-station settings.
+#[derive(Debug, Clone)]
+pub struct StationConfig {
+    /// The tracker's settings.
+    pub tracker: TrackerConfig,
+    /// Frame poses are reported in.
+    pub frame_of_reference: FrameOfReference,
+}
+
+impl Default for StationConfig {
+    fn default() -> Self {
+        StationConfig {
+            tracker: TrackerConfig::default(),
+            frame_of_reference: FrameOfReference::Camera,
+        }
+    }
+}
+
+/// What the ground station made of one frame set.
+#[derive(Debug, Clone)]
+pub struct StationOutput {
+    /// Index of the frame set in its source.
+    pub index: u64,
+    /// The set's capture time: the earliest capture time of its frames (`None`: no camera
+    /// gave a frame). The pose is stamped with it.
+    pub t_capture_ns: Option<TimeNs>,
+    /// Per camera: the detections, or why there are none.
+    pub detections: Vec<Result<Detections, CameraMiss>>,
+    /// Triangulated markers, their pixels and the rejected ones.
+    pub triangulation: Triangulation,
+    /// The pose in the reference frame (camera 0), or why there is none.
+    pub pose: Result<BodyPose, InvalidPose>,
+    /// The pose in the chosen frame of reference (`ref_from_body` for the camera frame,
+    /// `world_from_body` for the world frame), when there is a pose.
+    pub pose_in_frame: Option<Isometry3<f64>>,
+    /// The pose in the world frame (what the vehicle is sent), whatever frame the
+    /// station reports in, when there is a pose.
+    pub world_from_body: Option<Isometry3<f64>>,
+    /// Whether the prediction gave no pose and the set was searched again in full.
+    pub full_search_retry: bool,
+    /// Stage times, when the clock measures.
+    pub stage_times: Option<StageTimes>,
+}
+
+impl StationOutput {
+    /// Whether at least one camera gave an image.
+    pub fn any_image(&self) -> bool {
+        self.detections
+            .iter()
+            .any(|d| !matches!(d, Err(CameraMiss::NoImage)))
+    }
+}
+
+/// The ground station. Build once with [`GroundStation::new`], then
+/// [`GroundStation::process`] every frame set.
+pub struct GroundStation {
+    tracker: Tracker,
+    world: WorldFrame,
+    /// The world frame for the vehicle (latches the first pose when no origin is stored).
+    vehicle_world: WorldFrame,
+    schedule: Option<Box<dyn SetpointSchedule + Send>>,
+}
+
+impl GroundStation {
+    /// A station for `rig` and `body`; in the world frame of reference the origin is the
+    /// rig's stored one, else the first valid pose.
+    pub fn new(rig: &Rig, body: &Body, config: StationConfig) -> Result<Self, TrackError> {
+        let tracker = Tracker::new(rig, body, config.tracker)?;
+        Ok(GroundStation {
+            tracker,
+            world: WorldFrame::new(config.frame_of_reference, rig.ref_from_world),
+            vehicle_world: WorldFrame::new(FrameOfReference::World, rig.ref_from_world),
+            schedule: None,
+        })
+    }
+
+    /// Sends setpoints from `schedule` with every message for the vehicle.
+    pub fn with_schedule(mut self, schedule: Box<dyn SetpointSchedule + Send>) -> Self {
+        self.schedule = Some(schedule);
+        self
+    }
+
+    /// The tracker (camera and marker names, prediction state).
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// The world frame converter (its origin once known).
+    pub fn world(&self) -> &WorldFrame {
+        &self.world
+    }
+
+    /// Forgets the tracking history (after a gap in the source, a replay from the start).
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
+    /// Runs the tracker on one frame set. `None` slots (no frame from that camera) are
+    /// reported as [`CameraMiss::NoImage`]; a set with the wrong number of slots is an
+    /// error.
+    pub fn process(
+        &mut self,
+        set: &FrameSet,
+        clock: &mut dyn StageClock,
+    ) -> Result<StationOutput, TrackError> {
+        let views: Vec<Option<ImageView<'_>>> = set
+            .slots
+            .iter()
+            .map(|s| s.frame.as_ref().map(|f| f.view()))
+            .collect();
+        let t_capture_ns = set.t_capture_ns();
+        let t_ns = t_capture_ns.unwrap_or(0);
+        let mut times = StageTimes::default();
+        let mut measured = true;
+        let mut lap = |clock: &mut dyn StageClock, since: Option<u64>, into: &mut u64| {
+            match (since, clock.now_ns()) {
+                (Some(a), Some(b)) => *into += b.saturating_sub(a),
+                _ => measured = false,
+            }
+        };
+
+        let t0 = clock.now_ns();
+        let mut detections = self.tracker.detect(t_ns, &views)?;
+        lap(clock, t0, &mut times.detect_ns);
+        let t1 = clock.now_ns();
+        let mut tri = self.tracker.triangulate(&detections);
+        lap(clock, t1, &mut times.triangulate_ns);
+        let t2 = clock.now_ns();
+        let mut pose = self.tracker.solve_pose(t_ns, &mut tri);
+        lap(clock, t2, &mut times.pose_ns);
+        let mut full_search_retry = false;
+        if pose.is_err() && self.tracker.used_prediction() {
+            // The prediction found no pose: search this set again in full.
+            full_search_retry = true;
+            let t0 = clock.now_ns();
+            detections = self.tracker.detect_full(t_ns, &views)?;
+            lap(clock, t0, &mut times.detect_ns);
+            let t1 = clock.now_ns();
+            tri = self.tracker.triangulate(&detections);
+            lap(clock, t1, &mut times.triangulate_ns);
+            let t2 = clock.now_ns();
+            pose = self.tracker.solve_pose(t_ns, &mut tri);
+            lap(clock, t2, &mut times.pose_ns);
+        }
+        // A pose from a full search: look again where it puts the markers it did not use.
+        let t3 = clock.now_ns();
+        self.tracker
+            .refine_with_pose(t_ns, &views, &mut detections, &mut tri, &mut pose);
+        lap(clock, t3, &mut times.detect_ns);
+        let pose_in_frame = pose.as_ref().ok().map(|p| self.world.convert(&p.ref_from_body));
+        let world_from_body = pose
+            .as_ref()
+            .ok()
+            .map(|p| self.vehicle_world.convert(&p.ref_from_body));
+        Ok(StationOutput {
+            index: set.index,
+            t_capture_ns,
+            detections,
+            triangulation: tri,
+            pose,
+            pose_in_frame,
+            world_from_body,
+            full_search_retry,
+            stage_times: measured.then_some(times),
+        })
+    }
+
+    /// The message for the vehicle from one output, sent at `t_sent_ns`: the pose in the
+    /// world frame (whatever frame the station reports in) and the setpoint in force.
+    /// `None` without a schedule or for a set with no frame at all.
+    pub fn link_message(&self, out: &StationOutput, t_sent_ns: TimeNs) -> Option<LinkMessage> {
+        let schedule = self.schedule.as_ref()?;
+        let t_capture_ns = out.t_capture_ns?;
+        Some(LinkMessage {
+            t_capture_ns,
+            t_sent_ns,
+            world_from_body: out.world_from_body,
+            setpoint: schedule.setpoint_at(t_capture_ns),
+        })
+    }
+}
