@@ -24,6 +24,20 @@ pub struct Gains {
     pub setpoint_feedforward: bool,
 }
 
+/// Largest z I-term of every gain set, m/s²: the z integral carries the thrust the
+/// battery sag takes away (paper §V-A: "an I-term is needed to keep the height constant
+/// at changing battery voltages"). A command buys (V/V_ref)² of its nominal thrust, so a
+/// 3S pack sagging from 12 V to 10 V, empty under load, needs (12/10)² − 1 = 44 % more,
+/// g · 0.44 = 4.3 m/s²; 5 m/s² covers it with margin (or a 10 % payload on top of a
+/// 10.5 V battery: (1.1 · 1.306 − 1) g = 4.3 m/s²). The former 3 m/s² ran out at
+/// 10.5 V, and the vehicle then sank.
+pub const Z_I_LIMIT_M_S2: f64 = 5.0;
+
+/// Largest z output of every gain set, m/s²: the I-term's range plus 1 m/s² of authority
+/// for the P and D terms. Thrust then stays within `VehicleParams::for_mass`'s 2 × hover:
+/// (1 + 6/9.81) = 1.61 × hover.
+pub const Z_OUT_LIMIT_M_S2: f64 = 6.0;
+
 fn axis(kp: f64, ki: f64, kd: f64, i_limit: f64, out_limit: f64) -> PidGains {
     PidGains {
         kp,
@@ -41,7 +55,7 @@ impl Gains {
         Self {
             x: axis(3.0, 0.3, 2.5, 1.0, 3.5),
             y: axis(3.0, 0.3, 2.5, 1.0, 3.5),
-            z: axis(3.0, 1.0, 2.5, 3.0, 4.0),
+            z: axis(3.0, 1.0, 2.5, Z_I_LIMIT_M_S2, Z_OUT_LIMIT_M_S2),
             yaw: axis(1.0, 0.1, 0.0, 0.3, 1.5),
             setpoint_feedforward: false,
         }
@@ -53,7 +67,7 @@ impl Gains {
         Self {
             x: axis(4.0, 0.5, 3.0, 1.0, 3.5),
             y: axis(4.0, 0.5, 3.0, 1.0, 3.5),
-            z: axis(4.0, 1.5, 3.0, 3.0, 4.0),
+            z: axis(4.0, 1.5, 3.0, Z_I_LIMIT_M_S2, Z_OUT_LIMIT_M_S2),
             yaw: axis(1.5, 0.2, 0.0, 0.3, 1.5),
             setpoint_feedforward: true,
         }
@@ -67,7 +81,7 @@ impl Gains {
         Self {
             x: axis(24.0, 6.0, 9.0, 1.5, 3.5),
             y: axis(24.0, 6.0, 9.0, 1.5, 3.5),
-            z: axis(10.0, 4.0, 6.0, 3.0, 4.0),
+            z: axis(10.0, 4.0, 6.0, Z_I_LIMIT_M_S2, Z_OUT_LIMIT_M_S2),
             yaw: axis(2.0, 0.3, 0.0, 0.3, 1.5),
             setpoint_feedforward: true,
         }

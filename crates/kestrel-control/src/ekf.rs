@@ -2,9 +2,10 @@
 //! vision pose at its capture time (ring buffer of past states and inputs, re-propagation
 //! to now), with χ² innovation gating and a vision-delay estimate.
 //!
-//! State (10): position `p` (world, m), velocity `v` (world, m/s), yaw offset `δψ` (rad,
-//! world yaw = IMU integrated yaw + δψ), and an acceleration bias `b` (m/s²) in the
-//! yaw-free frame 0̄. Model: `a_world = Rz(ψ_imu + δψ)·(a_0̄ − b)` with
+//! State (10), in named blocks ([`idx`], PX4 EKF2's `IdxDof` slices): position `p`
+//! ([`idx::POS`], world, m), velocity `v` ([`idx::VEL`], world, m/s), yaw offset `δψ`
+//! ([`idx::YAW_OFFSET`], rad, world yaw = IMU integrated yaw + δψ), and an acceleration
+//! bias `b` ([`idx::ACCEL_BIAS`], m/s²) in the yaw-free frame 0̄. Model: `a_world = Rz(ψ_imu + δψ)·(a_0̄ − b)` with
 //! `a_0̄ = R_0̄B·f_B + g·e_z`. Because `b` lives in the level frame, it absorbs both the
 //! accelerometer bias and the roll/pitch-estimate bias of the low-level processor (a tilt
 //! error δθ appears as a horizontal acceleration g·δθ) — the design notes name the latter
@@ -23,12 +24,86 @@ use kestrel_types::{
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use std::collections::VecDeque;
 
+/// A named block of the state vector: where it starts, and (in the type) how many
+/// elements it has — PX4 EKF2's `IdxDof` (`State::vel`, `State::pos`, …). The same block
+/// indexes the covariance's rows and columns ([`cov_block`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IdxDof<const DOF: usize> {
+    /// Index of the block's first element.
+    pub idx: usize,
+}
+
+impl<const DOF: usize> IdxDof<DOF> {
+    /// Number of elements (degrees of freedom) of the block.
+    pub const DOF: usize = DOF;
+
+    /// The block's values in `x`.
+    pub fn get(self, x: &State) -> SVector<f64, DOF> {
+        x.fixed_rows::<DOF>(self.idx).into_owned()
+    }
+
+    /// Writes the block's values into `x`.
+    pub fn set(self, x: &mut State, value: &SVector<f64, DOF>) {
+        x.fixed_rows_mut::<DOF>(self.idx).copy_from(value);
+    }
+
+    /// The block's indices into the state (and the covariance's rows or columns).
+    pub fn indices(self) -> std::ops::Range<usize> {
+        self.idx..self.idx + DOF
+    }
+}
+
+impl IdxDof<1> {
+    /// The value of a one-element block.
+    pub fn scalar(self, x: &State) -> f64 {
+        x[self.idx]
+    }
+
+    /// Writes a one-element block.
+    pub fn set_scalar(self, x: &mut State, value: f64) {
+        x[self.idx] = value;
+    }
+}
+
+/// The state's blocks, in order (they tile `0..N`).
+pub mod idx {
+    use super::IdxDof;
+    /// Position, world frame, m.
+    pub const POS: IdxDof<3> = IdxDof { idx: 0 };
+    /// Velocity, world frame, m/s.
+    pub const VEL: IdxDof<3> = IdxDof { idx: 3 };
+    /// Yaw offset δψ, rad: world yaw = the IMU's integrated yaw + δψ.
+    pub const YAW_OFFSET: IdxDof<1> = IdxDof { idx: 6 };
+    /// Acceleration bias in the yaw-free frame 0̄, m/s².
+    pub const ACCEL_BIAS: IdxDof<3> = IdxDof { idx: 7 };
+}
+
 /// Number of states.
-pub const N: usize = 10;
+pub const N: usize = idx::ACCEL_BIAS.idx + 3;
 /// State vector.
 pub type State = SVector<f64, N>;
 /// State covariance.
 pub type Cov = SMatrix<f64, N, N>;
+
+/// The covariance block of `rows` × `cols` (e.g. `cov_block(&p, idx::POS, idx::VEL)`).
+pub fn cov_block<const R: usize, const C: usize>(
+    p: &Cov,
+    rows: IdxDof<R>,
+    cols: IdxDof<C>,
+) -> SMatrix<f64, R, C> {
+    p.fixed_view::<R, C>(rows.idx, cols.idx).into_owned()
+}
+
+/// Writes the covariance (or Jacobian) block of `rows` × `cols`.
+fn set_block<const R: usize, const C: usize>(
+    m: &mut Cov,
+    rows: IdxDof<R>,
+    cols: IdxDof<C>,
+    value: &SMatrix<f64, R, C>,
+) {
+    m.fixed_view_mut::<R, C>(rows.idx, cols.idx)
+        .copy_from(value);
+}
 
 /// Which capture time the EKF uses for a vision pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,7 +259,7 @@ impl DelayedEkf {
         self.initialised
     }
 
-    /// The current state `[p, v, δψ, b]`.
+    /// The current state `[p, v, δψ, b]` (blocks: [`idx`]).
     pub fn state(&self) -> Option<State> {
         self.buf.back().filter(|_| self.initialised).map(|s| s.x)
     }
@@ -201,7 +276,8 @@ impl DelayedEkf {
 
     /// World yaw estimate = IMU yaw + δψ, rad.
     pub fn yaw_rad(&self) -> Option<f64> {
-        self.state().map(|x| wrap_angle(self.imu_yaw_rad() + x[6]))
+        self.state()
+            .map(|x| wrap_angle(self.imu_yaw_rad() + idx::YAW_OFFSET.scalar(&x)))
     }
 
     /// Counts of accepted, rejected (gated) and out-of-window vision poses.
@@ -232,45 +308,45 @@ impl DelayedEkf {
         imu_yaw: f64,
         dt: f64,
     ) -> (State, Cov) {
-        let yaw = imu_yaw + x[6];
+        use idx::{ACCEL_BIAS, POS, VEL, YAW_OFFSET};
+        let yaw = imu_yaw + YAW_OFFSET.scalar(x);
         let r = rot_z(yaw);
-        let b = Vector3::new(x[7], x[8], x[9]);
+        let b = ACCEL_BIAS.get(x);
         let a_corr = a_level - b;
         let a_w = r * a_corr;
         let mut xn = *x;
-        let v = Vector3::new(x[3], x[4], x[5]);
-        let pn = Vector3::new(x[0], x[1], x[2]) + v * dt + 0.5 * a_w * dt * dt;
+        let v = VEL.get(x);
+        let pn = POS.get(x) + v * dt + 0.5 * a_w * dt * dt;
         let vn = v + a_w * dt;
         let decay = (-dt / self.cfg.bias_tau_s).exp();
-        xn.fixed_rows_mut::<3>(0).copy_from(&pn);
-        xn.fixed_rows_mut::<3>(3).copy_from(&vn);
-        xn.fixed_rows_mut::<3>(7).copy_from(&(b * decay));
+        POS.set(&mut xn, &pn);
+        VEL.set(&mut xn, &vn);
+        ACCEL_BIAS.set(&mut xn, &(b * decay));
+        // Jacobian of the transition.
         let mut f = Cov::identity();
-        f.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(Matrix3::identity() * dt));
+        set_block(&mut f, POS, VEL, &(Matrix3::identity() * dt));
         let dv_dyaw = dyaw_matrix(yaw) * a_corr * dt;
-        f.fixed_view_mut::<3, 1>(3, 6).copy_from(&dv_dyaw);
-        f.fixed_view_mut::<3, 1>(0, 6)
-            .copy_from(&(dv_dyaw * (0.5 * dt)));
-        f.fixed_view_mut::<3, 3>(3, 7).copy_from(&(-r * dt));
-        f.fixed_view_mut::<3, 3>(0, 7)
-            .copy_from(&(-r * (0.5 * dt * dt)));
-        for i in 7..10 {
+        set_block(&mut f, VEL, YAW_OFFSET, &dv_dyaw);
+        set_block(&mut f, POS, YAW_OFFSET, &(dv_dyaw * (0.5 * dt)));
+        set_block(&mut f, VEL, ACCEL_BIAS, &(-r * dt));
+        set_block(&mut f, POS, ACCEL_BIAS, &(-r * (0.5 * dt * dt)));
+        for i in ACCEL_BIAS.indices() {
             f[(i, i)] = decay;
         }
         let qa = self.cfg.accel_noise_m_s2_sqrt_hz.powi(2) * dt;
         let qb = 2.0 * self.cfg.bias_sigma_m_s2.powi(2) / self.cfg.bias_tau_s * dt;
         let qy = self.cfg.yaw_walk_rad_sqrt_s.powi(2) * dt;
         let mut pn_cov = f * p * f.transpose();
-        for i in 0..3 {
+        for k in 0..3 {
             // white acceleration: velocity gets qa, position qa·dt²/3, cross qa·dt/2
-            pn_cov[(i, i)] += qa * dt * dt / 3.0;
-            pn_cov[(i, i + 3)] += qa * dt / 2.0;
-            pn_cov[(i + 3, i)] += qa * dt / 2.0;
-            pn_cov[(i + 3, i + 3)] += qa;
-            pn_cov[(i + 7, i + 7)] += qb;
+            let (ip, iv, ib) = (POS.idx + k, VEL.idx + k, ACCEL_BIAS.idx + k);
+            pn_cov[(ip, ip)] += qa * dt * dt / 3.0;
+            pn_cov[(ip, iv)] += qa * dt / 2.0;
+            pn_cov[(iv, ip)] += qa * dt / 2.0;
+            pn_cov[(iv, iv)] += qa;
+            pn_cov[(ib, ib)] += qb;
         }
-        pn_cov[(6, 6)] += qy;
+        pn_cov[(YAW_OFFSET.idx, YAW_OFFSET.idx)] += qy;
         (xn, pn_cov)
     }
 
@@ -287,7 +363,7 @@ impl DelayedEkf {
             None => (State::zeros(), Cov::identity(), 0.0),
         };
         if let Some(xs) = self.initialised.then_some(&x) {
-            let a_w = rot_z(imu_yaw_rad + xs[6]) * a_level;
+            let a_w = rot_z(imu_yaw_rad + idx::YAW_OFFSET.scalar(xs)) * a_level;
             self.delay.push_imu(t_ns, &a_w);
         }
         self.buf.push_back(Slot {
@@ -304,16 +380,21 @@ impl DelayedEkf {
     }
 
     fn init_state(&self, pos: &Vector3<f64>, yaw_off: f64) -> (State, Cov) {
+        use idx::{ACCEL_BIAS, POS, VEL, YAW_OFFSET};
         let mut x = State::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(pos);
-        x[6] = yaw_off;
+        POS.set(&mut x, pos);
+        YAW_OFFSET.set_scalar(&mut x, yaw_off);
         let mut p = Cov::zeros();
-        for i in 0..3 {
-            p[(i, i)] = self.cfg.vision_pos_sigma_m.powi(2);
-            p[(i + 3, i + 3)] = self.cfg.init_velocity_sigma_m_s.powi(2);
-            p[(i + 7, i + 7)] = self.cfg.bias_sigma_m_s2.powi(2);
+        for (block, sigma) in [
+            (POS, self.cfg.vision_pos_sigma_m),
+            (VEL, self.cfg.init_velocity_sigma_m_s),
+            (ACCEL_BIAS, self.cfg.bias_sigma_m_s2),
+        ] {
+            for i in block.indices() {
+                p[(i, i)] = sigma.powi(2);
+            }
         }
-        p[(6, 6)] = self.cfg.vision_yaw_sigma_rad.powi(2);
+        p[(YAW_OFFSET.idx, YAW_OFFSET.idx)] = self.cfg.vision_yaw_sigma_rad.powi(2);
         (x, p)
     }
 
@@ -369,17 +450,20 @@ impl DelayedEkf {
             self.delay.break_sequence();
             return Fusion::Initialised;
         }
+        use idx::{POS, YAW_OFFSET};
         let (x, p) = (self.buf[k].x, self.buf[k].p);
+        // Measurement: rows 0..3 the position, row 3 the world yaw.
         let mut h = SMatrix::<f64, 4, N>::zeros();
-        for i in 0..3 {
-            h[(i, i)] = 1.0;
+        for (row, i) in POS.indices().enumerate() {
+            h[(row, i)] = 1.0;
         }
-        h[(3, 6)] = 1.0;
+        h[(3, YAW_OFFSET.idx)] = 1.0;
+        let dp = position_m - POS.get(&x);
         let y = nalgebra::Vector4::new(
-            position_m.x - x[0],
-            position_m.y - x[1],
-            position_m.z - x[2],
-            wrap_angle(yaw_rad - imu_yaw_k - x[6]),
+            dp.x,
+            dp.y,
+            dp.z,
+            wrap_angle(yaw_rad - imu_yaw_k - YAW_OFFSET.scalar(&x)),
         );
         let sp = self.cfg.vision_pos_sigma_m.powi(2);
         let r = nalgebra::Matrix4::from_diagonal(&nalgebra::Vector4::new(
@@ -403,7 +487,8 @@ impl DelayedEkf {
         self.rejects_in_row = 0;
         let kg = p * h.transpose() * s_inv;
         let mut xn = x + kg * y;
-        xn[6] = wrap_angle(xn[6]);
+        let yaw_offset = wrap_angle(YAW_OFFSET.scalar(&xn));
+        YAW_OFFSET.set_scalar(&mut xn, yaw_offset);
         let ikh = Cov::identity() - kg * h;
         let pn = ikh * p * ikh.transpose() + kg * r * kg.transpose();
         self.buf[k].x = xn;
@@ -511,15 +596,15 @@ impl FlightController for EkfController {
         );
         self.ekf.predict(t, a_level, input.attitude.yaw_rad);
         let x = self.ekf.state();
-        if self.failsafe.update(t, x.map(|x| x[5])) == FlightMode::Failsafe {
+        if self.failsafe.update(t, x.map(|x| idx::VEL.get(&x).z)) == FlightMode::Failsafe {
             let hover = self.ctl.hover_thrust_estimate_n();
-            let az = a_level.z - x.map_or(0.0, |x| x[9]);
+            let az = a_level.z - x.map_or(0.0, |x| idx::ACCEL_BIAS.get(&x).z);
             return self.failsafe.command(t, az, dt, hover, &self.ctl.params);
         }
         match (x, self.ekf.yaw_rad(), self.setpoint) {
             (Some(x), Some(yaw), Some(sp)) => {
-                let p = Vector3::new(x[0], x[1], x[2]);
-                let v = Vector3::new(x[3], x[4], x[5]);
+                let p = idx::POS.get(&x);
+                let v = idx::VEL.get(&x);
                 self.ctl.update(
                     t,
                     &crate::controller::ControlState {
@@ -540,9 +625,39 @@ impl FlightController for EkfController {
         let x = self.ekf.state()?;
         Some(NavEstimate {
             t_ns: self.last_t_ns.unwrap_or(0),
-            position_m: Vector3::new(x[0], x[1], x[2]),
-            velocity_m_s: Vector3::new(x[3], x[4], x[5]),
+            position_m: idx::POS.get(&x),
+            velocity_m_s: idx::VEL.get(&x),
             yaw_rad: self.ekf.yaw_rad()?,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    #[test]
+    fn state_blocks_tile_the_state_in_order() {
+        // Given the named blocks, then they cover 0..N once each, in the documented order
+        // [p, v, δψ, b], and a block writes exactly its own elements.
+        let blocks = [
+            idx::POS.indices(),
+            idx::VEL.indices(),
+            idx::YAW_OFFSET.indices(),
+            idx::ACCEL_BIAS.indices(),
+        ];
+        let flat: Vec<usize> = blocks.iter().cloned().flatten().collect();
+        assert_eq!(flat, (0..N).collect::<Vec<_>>());
+        let mut x = State::zeros();
+        idx::VEL.set(&mut x, &Vector3::new(1.0, 2.0, 3.0));
+        idx::YAW_OFFSET.set_scalar(&mut x, 4.0);
+        assert_eq!(
+            x.as_slice(),
+            &[0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 0.0]
+        );
+        let mut p = Cov::zeros();
+        p[(3, 7)] = 5.0;
+        assert_eq!(cov_block(&p, idx::VEL, idx::ACCEL_BIAS)[(0, 0)], 5.0);
     }
 }

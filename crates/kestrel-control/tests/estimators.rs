@@ -1,6 +1,7 @@
 //! Given/when/then tests of the delayed-fusion EKF with the simulator's IMU model.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
+use kestrel_control::ekf::{cov_block, idx};
 use kestrel_control::{DelayedEkf, EkfConfig, Fusion};
 use kestrel_sim::imu::{Imu, ImuConfig, SensorNoise};
 use kestrel_types::TimeNs;
@@ -100,9 +101,13 @@ fn accelerometer_bias_converges() {
     let x = f.ekf.state().unwrap();
     let p = f.ekf.covariance().unwrap();
     let truth_b = f.imu.accel_bias();
+    let (b, p_b) = (
+        idx::ACCEL_BIAS.get(&x),
+        cov_block(&p, idx::ACCEL_BIAS, idx::ACCEL_BIAS),
+    );
     for i in 0..3 {
-        let sigma = p[(7 + i, 7 + i)].sqrt();
-        let err = x[7 + i] - truth_b[i];
+        let sigma = p_b[(i, i)].sqrt();
+        let err = b[i] - truth_b[i];
         assert!(sigma < 0.01, "axis {i}: sigma {sigma}");
         assert!(
             err.abs() < 4.0 * sigma,

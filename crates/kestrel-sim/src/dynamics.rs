@@ -1,6 +1,7 @@
 //! Vehicle dynamics: a 6-DOF rigid body (world z down), four fixed-pitch rotors in "+"
-//! configuration, first-order motor lag, linear drag, a sagging battery and an optional
-//! payload, integrated with classic RK4 at a fixed step (1 kHz in the runner).
+//! configuration, first-order motor lag, linear drag, a sagging battery, an optional
+//! payload and ground contact with a flat floor, integrated with classic RK4 at a fixed
+//! step (1 kHz in the runner).
 //!
 //! # Numbers and where they come from (AscTec Hummingbird class)
 //!
@@ -16,6 +17,7 @@
 //! | linear drag | (0.15, 0.15, 0.10) N/(m/s) body x, y, z | rotor-drag order of magnitude for a 0.5 kg quad (≈ 0.3 s⁻¹ · m) |
 //! | rotational drag | 2e-4 N m/(rad/s) | small; keeps free spin bounded |
 //! | battery | 3S LiPo, 12.0 V at start, sagging 2 mV/s | AscTec 3S 2100 mAh; ≈ 1.2 V over a 10 min hover |
+//! | battery land level | 10.5 V (3.5 V a cell) | PX4's `BAT_V_EMPTY` default region; the run's low-battery failsafe |
 //!
 //! Hover rotor speed: √(m g / (4 k_f)) = √(0.5 · 9.80665 / (4 · 8.54858e-6)) ≈ 378.68 rad/s.
 //!
@@ -27,6 +29,21 @@
 //!
 //! Payload: a point mass at an offset in the body; it adds mass and inertia (parallel
 //! axis theorem); the centre-of-mass shift is neglected (documented approximation).
+//!
+//! Endurance: the battery model is linear (a LiPo's flat plateau) down to `min_v`, where it
+//! stays (the model does not drain further). At the default 2 mV/s the battery reaches the
+//! 3.5 V-a-cell land level after 750 s (12.5 min) and `min_v` (3.33 V a cell, empty
+//! under load) after 1000 s, in line with the Hummingbird's "up to 20 min" with a
+//! 2100 mAh 3S pack (23 Wh; momentum theory gives ≈ 20 W ideal rotor power for 4.9 N on
+//! four 8" rotors, ≈ 50 W electrical at a figure of merit of 0.5 and 80 % motor
+//! efficiency, so ≈ 20 min to empty). An hour's hover is beyond this airframe: the
+//! runner's low-battery failsafe lands the vehicle instead (`crate::runner`).
+//!
+//! Ground contact ([`Vehicle::rest_on_floor`]): the floor is the plane the vehicle's
+//! centre rests on when landed (the landing gear's height is folded into it). A vehicle
+//! pushed through it stops there (inelastic, no sliding), level, and stays while its
+//! thrust is below its weight; while resting, the accelerometer reads the floor's
+//! support (`−g` along body z).
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -263,6 +280,7 @@ pub struct Vehicle {
     inertia: Matrix3<f64>,
     inertia_inv: Matrix3<f64>,
     rotor_pos: [Vector3<f64>; 4],
+    on_floor: bool,
 }
 
 impl Vehicle {
@@ -277,7 +295,38 @@ impl Vehicle {
             inertia,
             inertia_inv,
             rotor_pos: rotor_positions_body(params.arm_m),
+            on_floor: false,
         }
+    }
+
+    /// Whether the vehicle rests on the floor (set by [`Vehicle::rest_on_floor`]).
+    pub fn on_floor(&self) -> bool {
+        self.on_floor
+    }
+
+    /// Ground contact with a flat floor at world `z = floor_z_m` (z down), applied after
+    /// each integration step. When the step carried the centre to or through the floor,
+    /// the vehicle stops on it: position on the floor, velocity and roll/pitch rates
+    /// zero, attitude levelled (heading kept) — an inelastic touch-down on landing gear,
+    /// without bouncing or sliding. Returns the world velocity it had just before (the
+    /// impact velocity; a resting vehicle reports the ≈ g·dt its weight gained in the
+    /// step), or `None` when the vehicle is above the floor (flying, or lifting off
+    /// because its thrust exceeds its weight).
+    pub fn rest_on_floor(&mut self, floor_z_m: f64) -> Option<Vector3<f64>> {
+        if self.state.position_m.z < floor_z_m {
+            self.on_floor = false;
+            return None;
+        }
+        let impact = self.state.velocity_m_s;
+        let s = &mut self.state;
+        s.position_m.z = floor_z_m;
+        s.velocity_m_s = Vector3::zeros();
+        let fwd = s.attitude * Vector3::x();
+        let yaw = fwd.y.atan2(fwd.x);
+        s.attitude = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+        s.rate_rad_s = Vector3::new(0.0, 0.0, s.rate_rad_s.z);
+        self.on_floor = true;
+        Some(impact)
     }
 
     /// Inertia tensor in use (with payload), kg m².
@@ -307,7 +356,12 @@ impl Vehicle {
 
     /// Specific force (what an ideal accelerometer at the centre measures), body frame,
     /// m/s², for the current state and inputs.
+    /// While the vehicle rests on the floor the floor carries what the thrust does not:
+    /// the reading is `−g` along body z (level).
     pub fn specific_force_body(&self, inp: &StepInputs) -> Vector3<f64> {
+        if self.on_floor {
+            return self.state.attitude.inverse() * Vector3::new(0.0, 0.0, -G_M_S2);
+        }
         self.force_body(&self.state, inp) / self.params.total_mass_kg()
     }
 
@@ -502,6 +556,38 @@ mod tests {
         assert!(v.state.rate_rad_s.x > 0.0);
         // Pitch only through the gyroscopic term ω × Iω (second order in the rates).
         assert!(v.state.rate_rad_s.y.abs() < 1e-3 * v.state.rate_rad_s.x);
+    }
+
+    #[test]
+    fn floor_holds_a_vehicle_below_hover_thrust_and_releases_it_above() {
+        // Given a vehicle resting on the floor at z = 1 m with rotors at 90 % of the
+        // hover speed (81 % of the weight), when stepped 100 ms, then it stays on the
+        // floor at rest and its accelerometer reads −g; when the rotors run 5 % above
+        // hover (thrust 1.1025 × weight), then it lifts off (rises above the floor).
+        let p = VehicleParams::default();
+        let w = p.hover_rotor_rad_s();
+        let mut s = VehicleState::at_rest(0.9 * w);
+        s.position_m.z = 1.0;
+        let mut v = Vehicle::new(p, s);
+        let low = StepInputs::rotors([0.9 * w; 4]);
+        for _ in 0..100 {
+            v.step(1e-3, &low);
+            assert!(v.rest_on_floor(1.0).is_some());
+        }
+        assert!(v.on_floor());
+        assert_eq!(v.state.position_m.z, 1.0);
+        assert_eq!(v.state.velocity_m_s, Vector3::zeros());
+        let f = v.specific_force_body(&low);
+        assert!(
+            (f - Vector3::new(0.0, 0.0, -G_M_S2)).norm() < 1e-12,
+            "{f:?}"
+        );
+        let high = StepInputs::rotors([1.05 * w; 4]);
+        let lifted = (0..100).any(|_| {
+            v.step(1e-3, &high);
+            v.rest_on_floor(1.0).is_none()
+        });
+        assert!(lifted && !v.on_floor() && v.state.position_m.z < 1.0);
     }
 
     #[test]

@@ -11,12 +11,15 @@
 //! in as TOML text and recordings go out as strings (the `kestrel sim` CLI writes them).
 //!
 //! Module map:
-//! - [`dynamics`]: rigid body, rotors, motor lag, drag, battery, payload (RK4 at 1 kHz).
+//! - [`dynamics`]: rigid body, rotors, motor lag, drag, battery, payload (RK4 at 1 kHz),
+//!   ground contact.
 //! - [`imu`]: gyro + accelerometer model (white noise, bias random walk, scale error).
 //! - [`lowlevel`]: the black box: attitude estimate + three PD loops + mixer at 1 kHz.
 //! - [`link`]: delay distributions (camera, link), packet loss.
 //! - [`scenario`]: TOML scenarios (rig, vehicle, disturbances, setpoints, table mode).
-//! - [`runner`]: the closed loop (`run`), the vision hook, scripted/test controllers.
+//! - [`runner`]: the closed loop (`run`), the vision hook, scripted/test controllers, the
+//!   ground station's low-battery landing, how a run ends (landed, crashed, left the
+//!   flight volume: [`recording::RunEnd`]).
 //! - [`recording`]: recording data types, JSON Lines writer and reader (the format).
 //! - [`render`]: the synthetic webcam (marker renderer); [`chessboard`]: calibration
 //!   targets.

@@ -9,7 +9,7 @@
 //!
 //! | file | one line per | keys |
 //! |---|---|---|
-//! | `meta.json` | (one object) | `format` (= "kestrel-sim-recording/1"), `scenario`, `seed`, `duration_s`, `fps`, `cameras`, `markers`, `true_ref_from_world` {`position_m`, `quaternion_wxyz`}, `summary` |
+//! | `meta.json` | (one object) | `format` (= "kestrel-sim-recording/1"), `scenario`, `seed`, `duration_s`, `fps`, `cameras`, `markers`, `true_ref_from_world` {`position_m`, `quaternion_wxyz`}, `summary` (with `end`: [`RunEnd`]) |
 //! | `truth.jsonl` | recorded 1 kHz tick | `t_ns`, `position_m`, `velocity_m_s`, `quaternion_wxyz` (world_from_body), `yaw_pitch_roll_rad`, `rate_rad_s` (body), `rotor_rad_s` [front, right, back, left], `battery_v`, `external_force_n` (world: pushes + gusts), `estimate_bias_rad` [roll, pitch] |
 //! | `imu.jsonl` | recorded tick | `t_ns`, `seq`, `gyro_rad_s`, `accel_m_s2`, `attitude_rad` [roll, pitch, yaw] (black-box estimate) |
 //! | `commands.jsonl` | recorded tick | `t_ns`, `roll_rad`, `pitch_rad`, `yaw_rate_rad_s`, `thrust_n` |
@@ -71,6 +71,42 @@ pub struct Summary {
     pub link_sent: u64,
     /// Link messages lost.
     pub link_lost: u64,
+    /// How the run ended (older recordings without it read as completed).
+    #[serde(default)]
+    pub end: RunEnd,
+}
+
+/// How a run ended (`summary.end` in `meta.json`, tagged by `kind`; times in seconds).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RunEnd {
+    /// It ran for the scenario's whole duration.
+    #[default]
+    Completed,
+    /// The vehicle touched down gently and rested on the floor: the run ends
+    /// (`battery_land_s`: when the low-battery failsafe began the landing, if it did).
+    Landed {
+        /// Time of the touch-down, s.
+        t_s: f64,
+        /// Touch-down speed, m/s (the hardest one, if it bounced or touched before).
+        touchdown_m_s: f64,
+        /// When the low-battery landing began, s.
+        battery_land_s: Option<f64>,
+    },
+    /// The vehicle hit the floor faster than the crash speed.
+    Crashed {
+        /// Time of the impact, s.
+        t_s: f64,
+        /// Impact speed, m/s.
+        impact_m_s: f64,
+    },
+    /// The vehicle left the scenario's flight volume (a fly-away).
+    LeftFlightVolume {
+        /// Time it crossed the boundary, s.
+        t_s: f64,
+        /// Its world position then, m.
+        position_m: [f64; 3],
+    },
 }
 
 /// One camera of the rig, as recorded.

@@ -8,11 +8,19 @@
 //!    attitude estimate; the controller's [`FlightController::step`] returns a command;
 //!    the black box turns it into rotor commands;
 //! 3. the vehicle is integrated over [t, t + 1 ms] (RK4) with pushes, gusts and wind;
+//!    the floor stops it ([`crate::dynamics::Vehicle::rest_on_floor`]), and the run ends
+//!    early (recorded in `summary.end`, [`RunEnd`]) when it crashes into the floor
+//!    (touch-down faster than `[flight_volume] crash_speed_m_s`), has landed (rested on
+//!    the floor for [`LANDED_REST_S`] after a gentle touch-down) or has left the flight
+//!    volume (a fly-away);
 //! 4. when a frame's exposure window has passed, every camera's frame is rendered from
 //!    the true poses over the exposure and the frame set goes through the [`Vision`]
 //!    pipeline (renderer + the real tracker); the result is converted to the world frame
 //!    as the ground station does (first valid pose or stored origin), and sent at
-//!    capture + camera delay + processing; the link delays it again (or loses it).
+//!    capture + camera delay + processing; the link delays it again (or loses it). The
+//!    setpoint it carries is the schedule's until the battery (the ground station reads
+//!    it as telemetry) falls to `[failsafe] battery_land_v`; from then the ground station
+//!    lands the vehicle: the setpoint descends at `land_speed_m_s` from where it was.
 //!
 //! In positioning-table mode the pose follows the programmed table path and only the
 //! cameras, tracker and recording run.
@@ -24,7 +32,7 @@ use crate::link::DelayLine;
 use crate::lowlevel::{LowLevel, wrap_pi};
 use crate::recording::{
     BlobRecord, CameraMeta, CommandRecord, DetectionRecord, EstimateRecord, FORMAT, ImuRecord,
-    LinkRecord, Meta, PoseJson, PoseRecord, Recording, Summary, TruthRecord,
+    LinkRecord, Meta, PoseJson, PoseRecord, Recording, RunEnd, Summary, TruthRecord,
 };
 use crate::render::{MarkerRenderer, RenderConfig, VehicleModel};
 use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
@@ -166,9 +174,29 @@ impl RenderTrackVision {
         config: &RenderConfig,
         rng: Rng,
     ) -> Result<Self, SimError> {
+        let configs = vec![config.clone(); rig.cameras.len()];
+        Self::with_configs(rig, calibrated, body, &configs, rng)
+    }
+
+    /// As [`RenderTrackVision::new`] with one render configuration per camera of `rig`
+    /// (e.g. clutter laid out over each camera's own image size).
+    pub fn with_configs(
+        rig: &Rig,
+        calibrated: &Rig,
+        body: &Body,
+        configs: &[RenderConfig],
+        rng: Rng,
+    ) -> Result<Self, SimError> {
+        if configs.len() != rig.cameras.len() {
+            return Err(SimError::Vision(format!(
+                "{} render configurations for {} cameras",
+                configs.len(),
+                rig.cameras.len()
+            )));
+        }
         let mut renderers = Vec::with_capacity(rig.cameras.len());
         let mut frames = Vec::with_capacity(rig.cameras.len());
-        for (i, cam) in rig.cameras.iter().enumerate() {
+        for (i, (cam, config)) in rig.cameras.iter().zip(configs).enumerate() {
             let cfg = RenderConfig {
                 camera_index: i,
                 ..config.clone()
@@ -198,8 +226,25 @@ impl RenderTrackVision {
         })
     }
 
-    /// The render configuration a scenario's `[camera]` section asks for.
+    /// The render configuration a scenario's `[camera]` section asks for, for camera 0
+    /// of its rig ([`RenderTrackVision::render_config_for`]).
     pub fn render_config(s: &Scenario) -> RenderConfig {
+        Self::render_config_for(s, &s.rig(), 0)
+    }
+
+    /// The render configurations of every camera of the scenario's rig.
+    pub fn render_configs(s: &Scenario) -> Vec<RenderConfig> {
+        let rig = s.rig();
+        (0..rig.cameras.len())
+            .map(|i| Self::render_config_for(s, &rig, i))
+            .collect()
+    }
+
+    /// The render configuration a scenario's `[camera]` section asks for, for camera
+    /// `camera` of `rig` (the scenario's): the clutter is laid out over that camera's
+    /// image (width × height), from the scenario's clutter stream, so cameras of one
+    /// size share one layout. No clutter for a camera index the rig does not have.
+    pub fn render_config_for(s: &Scenario, rig: &Rig, camera: usize) -> RenderConfig {
         let c = &s.camera;
         let mut cfg = RenderConfig {
             exposure_s: c.exposure_ms * 1e-3,
@@ -219,11 +264,14 @@ impl RenderTrackVision {
         if !c.occlusion {
             cfg.vehicle = VehicleModel::None;
         }
-        if c.clutter > 0 {
+        if c.clutter > 0
+            && let Some(cam) = rig.cameras.get(camera)
+        {
             let colours: Vec<[u8; 3]> = s.body().markers.iter().map(|m| m.rgb).collect();
             let mut rng = Rng::derive(s.seed, streams::CLUTTER);
+            let (w, h) = (cam.intrinsics.width, cam.intrinsics.height);
             cfg.distractors =
-                crate::render::Distractor::random_clutter(&mut rng, 640, 480, &colours, c.clutter);
+                crate::render::Distractor::random_clutter(&mut rng, w, h, &colours, c.clutter);
         }
         cfg
     }
@@ -332,6 +380,12 @@ impl FlightController for ScriptedController {
 /// the paper's controllers: PD on position with the velocity from successive link poses
 /// (at their capture times), the pose extrapolated to now, an integral on height
 /// (battery sag), small-angle inversion to roll/pitch/thrust, P on yaw.
+///
+/// Without a pose for longer than `vision_timeout_s` (the vehicle out of the cameras'
+/// view, tracking lost, link down) it stops extrapolating and descends: level, no yaw
+/// rate, the vertical velocity — seeded from the link velocity, then integrated from the
+/// IMU (leaky, τ = 2 s) — held at `descent_rate_m_s`, with the hover thrust it had
+/// learnt (nominal + height integral). Position control resumes with the next pose.
 #[derive(Debug, Clone)]
 pub struct LinkPdController {
     /// Position gain, 1/s².
@@ -340,39 +394,73 @@ pub struct LinkPdController {
     pub kd: f64,
     /// Height integral gain, 1/s³.
     pub ki_z: f64,
+    /// Largest magnitude of the height integral's contribution, m/s² (anti-windup).
+    pub i_limit_z_m_s2: f64,
     /// Yaw gain, 1/s.
     pub k_yaw: f64,
     /// Nominal mass used for the thrust, kg.
     pub mass_kg: f64,
+    /// Longest time without a pose before the failsafe descent, s.
+    pub vision_timeout_s: f64,
+    /// Failsafe descent rate, m/s (down).
+    pub descent_rate_m_s: f64,
+    /// Gain of the failsafe's vertical-velocity loop, (m/s²)/(m/s).
+    pub descent_gain_per_s: f64,
     last: Option<(TimeNs, Vector3<f64>)>,
+    last_pose_rx_ns: Option<TimeNs>,
     velocity: Vector3<f64>,
     yaw: f64,
     setpoint: Option<Setpoint>,
     integral_z: f64,
     last_step_ns: Option<TimeNs>,
+    failsafe_vz: Option<f64>,
 }
 
 impl LinkPdController {
     /// Gains that are stable with the paper's ≈ 120 ms delays: kp 2.5, kd 2.5, ki_z 0.8.
+    ///
+    /// The height integral may contribute up to 5 m/s²: the thrust a command buys falls
+    /// with (V/V_ref)², so the battery's whole range, 12 V down to its 10 V floor, needs
+    /// (12/10)² − 1 = 44 % more thrust, g · 0.44 = 4.3 m/s², plus a margin. (A limit of
+    /// 1.6 m/s² — ±2 m·s at this gain — was reached at 11.15 V after ≈ 425 s of the
+    /// shipped scenarios; from there the vehicle sank until the cameras lost it.)
+    /// Failsafe: 0.5 s timeout, 0.3 m/s descent, loop gain 2 s⁻¹, as the flight
+    /// controllers' `kestrel_control::FailsafeConfig` defaults.
     pub fn new(mass_kg: f64) -> Self {
         LinkPdController {
             kp: 2.5,
             kd: 2.5,
             ki_z: 0.8,
+            i_limit_z_m_s2: 5.0,
             k_yaw: 1.5,
             mass_kg,
+            vision_timeout_s: 0.5,
+            descent_rate_m_s: 0.3,
+            descent_gain_per_s: 2.0,
             last: None,
+            last_pose_rx_ns: None,
             velocity: Vector3::zeros(),
             yaw: 0.0,
             setpoint: None,
             integral_z: 0.0,
             last_step_ns: None,
+            failsafe_vz: None,
         }
+    }
+
+    /// Whether the vision-loss failsafe is flying (no pose for longer than the timeout).
+    pub fn in_failsafe(&self) -> bool {
+        self.failsafe_vz.is_some()
+    }
+
+    /// The height integral's contribution now, m/s² (z down: negative = more thrust).
+    pub fn integral_term_z_m_s2(&self) -> f64 {
+        self.ki_z * self.integral_z
     }
 }
 
 impl FlightController for LinkPdController {
-    fn on_link(&mut self, _now_ns: TimeNs, msg: &LinkMessage) {
+    fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
         self.setpoint = Some(msg.setpoint);
         if let Some(p) = &msg.world_from_body {
             let pos = p.translation.vector;
@@ -384,6 +472,7 @@ impl FlightController for LinkPdController {
                 self.velocity += 0.5 * (v - self.velocity);
             }
             self.last = Some((msg.t_capture_ns, pos));
+            self.last_pose_rx_ns = Some(now_ns);
             self.yaw = yaw_pitch_roll(p.rotation.to_rotation_matrix().matrix())[0];
         }
     }
@@ -396,20 +485,36 @@ impl FlightController for LinkPdController {
             .map(|t0| t.saturating_sub(t0) as f64 * 1e-9)
             .unwrap_or(0.0);
         self.last_step_ns = Some(t);
-        let hover = AttitudeCommand {
+        let level = |thrust_n: f64| AttitudeCommand {
             t_ns: t,
             roll_rad: 0.0,
             pitch_rad: 0.0,
             yaw_rate_rad_s: 0.0,
-            thrust_n: self.mass_kg * g,
+            thrust_n,
         };
-        let (Some(sp), Some((tc, p))) = (self.setpoint, self.last) else {
-            return hover;
+        let (Some(sp), Some((tc, p)), Some(rx)) = (self.setpoint, self.last, self.last_pose_rx_ns)
+        else {
+            return level(self.mass_kg * g);
         };
+        if t.saturating_sub(rx) as f64 * 1e-9 > self.vision_timeout_s {
+            // Vertical acceleration in the level frame from the IMU (z down):
+            // (Ry(pitch)·Rx(roll)·f)_z + g.
+            let (s_roll, c_roll) = input.attitude.roll_rad.sin_cos();
+            let (s_pitch, c_pitch) = input.attitude.pitch_rad.sin_cos();
+            let f = input.imu.accel_m_s2;
+            let a_z = -s_pitch * f.x + s_roll * c_pitch * f.y + c_roll * c_pitch * f.z + g;
+            let vz = self.failsafe_vz.get_or_insert(self.velocity.z);
+            *vz += (a_z - *vz / 2.0) * dt;
+            let a_cmd = self.descent_gain_per_s * (self.descent_rate_m_s - *vz)
+                + self.ki_z * self.integral_z;
+            return level((self.mass_kg * (g - a_cmd)).clamp(0.0, 3.0 * self.mass_kg * g));
+        }
+        self.failsafe_vz = None;
         let age = t.saturating_sub(tc) as f64 * 1e-9;
         let p_now = p + self.velocity * age;
         let e = sp.position_m - p_now;
-        self.integral_z = (self.integral_z + e.z * dt).clamp(-2.0, 2.0);
+        let i_max = self.i_limit_z_m_s2 / self.ki_z.abs().max(1e-12);
+        self.integral_z = (self.integral_z + e.z * dt).clamp(-i_max, i_max);
         let a = self.kp * e - self.kd * self.velocity
             + Vector3::new(0.0, 0.0, self.ki_z * self.integral_z);
         let (s, c) = self.yaw.sin_cos();
@@ -429,7 +534,7 @@ impl FlightController for LinkPdController {
     fn estimate(&self) -> Option<NavEstimate> {
         let (tc, p) = self.last?;
         let t = self.last_step_ns.unwrap_or(tc);
-        let age = t.saturating_sub(tc) as f64 * 1e-9;
+        let age = (t.saturating_sub(tc) as f64 * 1e-9).min(self.vision_timeout_s);
         Some(NavEstimate {
             t_ns: t,
             position_m: p + self.velocity * age,
@@ -531,7 +636,7 @@ pub fn run_with_vision(
     let rig = s.rig();
     let body = s.body();
     let true_ref_from_world = s.true_ref_from_world();
-    let mut ground = WorldFrame::new(FrameOfReference::World, rig.ref_from_world);
+    let mut world_frame = WorldFrame::new(FrameOfReference::World, rig.ref_from_world);
 
     let n_ticks = (s.duration_s * 1e3).round() as u64;
     let dt = TICK_NS as f64 * 1e-9;
@@ -639,6 +744,10 @@ pub fn run_with_vision(
     let mut next_capture_ns: TimeNs = frame_ns;
     let mut frame_seq: u64 = 0;
     let mut next_progress = 1.0;
+    let mut ground = GroundStation::default();
+    let mut contact = Contact::default();
+    let mut end = RunEnd::Completed;
+    let mut ticks_run = n_ticks;
 
     for k in 0..n_ticks {
         let t_ns = k * TICK_NS;
@@ -719,6 +828,11 @@ pub fn run_with_vision(
                 gust = gust * gust_a + n.component_mul(&gust_std) * gust_q;
             }
             history.push(t_ns + TICK_NS, pose_of(&vehicle));
+            if let Some(e) = contact.check(&mut vehicle, s, t_ns + TICK_NS, ground.land_from_s()) {
+                end = e;
+                ticks_run = k + 1;
+                break;
+            }
         } else {
             let p = table_pose(t_ns);
             if k % every == 0 {
@@ -791,7 +905,7 @@ pub fn run_with_vision(
             let (world_from_body, pose_rec) = match &out.pose {
                 Ok(bp) => {
                     summary.poses_valid += 1;
-                    let wb = ground.convert(&bp.ref_from_body);
+                    let wb = world_frame.convert(&bp.ref_from_body);
                     (
                         Some(wb),
                         PoseRecord {
@@ -826,7 +940,7 @@ pub fn run_with_vision(
             };
             rec.poses.push(pose_rec);
             if table.is_none() {
-                let setpoint = s.setpoint_at(sent as f64 * 1e-9);
+                let setpoint = ground.setpoint_at(s, sent as f64 * 1e-9);
                 let msg = LinkMessage {
                     t_capture_ns: tc,
                     t_sent_ns: sent,
@@ -851,9 +965,149 @@ pub fn run_with_vision(
             next_capture_ns += frame_ns;
         }
     }
-    summary.sim_seconds = n_ticks as f64 * dt;
+    summary.sim_seconds = ticks_run as f64 * dt;
+    summary.end = end;
     rec.meta.summary = summary;
     Ok(rec)
+}
+
+/// Distance below the floor the low-battery landing setpoint descends to, metres: the
+/// setpoint keeps moving down at the landing speed until the vehicle touches down,
+/// instead of slowing it as it nears the floor.
+const LAND_SETPOINT_BELOW_FLOOR_M: f64 = 0.3;
+
+/// How long the vehicle must rest on the floor after a gentle touch-down before the run
+/// ends as landed, seconds (a bounce or a touch-and-go lifts off within it).
+pub const LANDED_REST_S: f64 = 1.0;
+
+/// The ground station's side of the failsafe: it reads the battery voltage (telemetry)
+/// and, once it has fallen to `[failsafe] battery_land_v`, sends a landing setpoint
+/// instead of the schedule's.
+#[derive(Debug, Clone, Copy, Default)]
+struct GroundStation {
+    /// When the landing began (s) and the setpoint then.
+    land_from: Option<(f64, Setpoint)>,
+}
+
+impl GroundStation {
+    /// When the low-battery landing began, s.
+    fn land_from_s(&self) -> Option<f64> {
+        self.land_from.map(|(t, _)| t)
+    }
+
+    /// The setpoint sent at `t_s`: the schedule's, or after the low-battery failsafe the
+    /// landing setpoint — the schedule's position and heading when it engaged, descending
+    /// at the landing speed to [`LAND_SETPOINT_BELOW_FLOOR_M`] below the floor.
+    fn setpoint_at(&mut self, s: &Scenario, t_s: f64) -> Setpoint {
+        let f = &s.failsafe;
+        if self.land_from.is_none()
+            && f.battery_land_v > 0.0
+            && s.vehicle.battery.voltage_v(t_s) <= f.battery_land_v
+        {
+            self.land_from = Some((t_s, s.setpoint_at(t_s)));
+        }
+        match self.land_from {
+            None => s.setpoint_at(t_s),
+            Some((t0, sp0)) => {
+                let bottom = s.flight_volume.floor_m + LAND_SETPOINT_BELOW_FLOOR_M;
+                let z = (sp0.position_m.z + f.land_speed_m_s * (t_s - t0)).min(bottom);
+                Setpoint {
+                    position_m: Vector3::new(sp0.position_m.x, sp0.position_m.y, z),
+                    yaw_rad: sp0.yaw_rad,
+                }
+            }
+        }
+    }
+}
+
+/// Floor contact and the flight volume, checked after every integration step.
+#[derive(Debug, Clone, Copy, Default)]
+struct Contact {
+    /// Touch-down time (s) while the vehicle rests on the floor.
+    touchdown_s: Option<f64>,
+    /// The hardest touch-down so far (a bounce or an earlier touch counts), m/s.
+    hardest_m_s: f64,
+}
+
+impl Contact {
+    /// Applies the floor to `vehicle` at `t_ns` and returns how the run ends, if it does:
+    /// crashed (touch-down faster than the crash speed), landed (rested on the floor for
+    /// [`LANDED_REST_S`] after a gentle touch-down) or left the flight volume.
+    fn check(
+        &mut self,
+        vehicle: &mut Vehicle,
+        s: &Scenario,
+        t_ns: TimeNs,
+        battery_land_s: Option<f64>,
+    ) -> Option<RunEnd> {
+        let t_s = t_ns as f64 * 1e-9;
+        let fv = &s.flight_volume;
+        match vehicle.rest_on_floor(fv.floor_m) {
+            Some(impact) => match self.touchdown_s {
+                None => {
+                    let speed = impact.norm();
+                    if speed > fv.crash_speed_m_s {
+                        return Some(RunEnd::Crashed {
+                            t_s,
+                            impact_m_s: speed,
+                        });
+                    }
+                    self.touchdown_s = Some(t_s);
+                    self.hardest_m_s = self.hardest_m_s.max(speed);
+                }
+                Some(t0) if t_s - t0 >= LANDED_REST_S - 1e-9 => {
+                    return Some(RunEnd::Landed {
+                        t_s: t0,
+                        touchdown_m_s: self.hardest_m_s,
+                        battery_land_s,
+                    });
+                }
+                Some(_) => {}
+            },
+            None => self.touchdown_s = None,
+        }
+        let p = vehicle.state.position_m;
+        (!fv.contains(&p)).then_some(RunEnd::LeftFlightVolume {
+            t_s,
+            position_m: [p.x, p.y, p.z],
+        })
+    }
+}
+
+impl std::fmt::Display for RunEnd {
+    /// One sentence for people: how the run ended.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            RunEnd::Completed => write!(f, "the run completed"),
+            RunEnd::Landed {
+                t_s,
+                touchdown_m_s,
+                battery_land_s: Some(t_land),
+            } => write!(
+                f,
+                "the battery reached the land level at {t_land:.1} s and the low-battery \
+                 failsafe landed the vehicle at {t_s:.1} s (touch-down {touchdown_m_s:.2} m/s)"
+            ),
+            RunEnd::Landed {
+                t_s,
+                touchdown_m_s,
+                battery_land_s: None,
+            } => write!(
+                f,
+                "the vehicle landed at {t_s:.1} s (touch-down {touchdown_m_s:.2} m/s)"
+            ),
+            RunEnd::Crashed { t_s, impact_m_s } => write!(
+                f,
+                "the vehicle crashed into the floor at {t_s:.1} s ({impact_m_s:.2} m/s)"
+            ),
+            RunEnd::LeftFlightVolume { t_s, position_m: p } => write!(
+                f,
+                "the vehicle left the flight volume at {t_s:.1} s (at x {:.2}, y {:.2}, z {:.2} m \
+                 from the start, z down)",
+                p[0], p[1], p[2]
+            ),
+        }
+    }
 }
 
 /// Runs a scenario with a flight controller and the default vision pipeline.
@@ -869,11 +1123,11 @@ pub fn run(
 /// The default vision pipeline for a scenario: the marker renderer for every camera and
 /// the real tracker ([`RenderTrackVision`]).
 pub fn default_vision(scenario: &Scenario) -> Result<Box<dyn Vision>, SimError> {
-    Ok(Box::new(RenderTrackVision::new(
+    Ok(Box::new(RenderTrackVision::with_configs(
         &scenario.rig(),
         &scenario.calibrated_rig(),
         &scenario.body(),
-        &RenderTrackVision::render_config(scenario),
+        &RenderTrackVision::render_configs(scenario),
         Rng::derive(scenario.seed, streams::RENDER),
     )?))
 }

@@ -70,6 +70,16 @@
 //! position_m = [0.0, 0.0, 0.0]     # previous key instead (ramps, waypoints)
 //! yaw_deg = 0.0
 //!
+//! [flight_volume]                  # the room, metres from the start pose (world origin)
+//! floor_m = 1.0                    # floor below the start pose (ground contact)
+//! ceiling_m = 2.0                  # ceiling above the start pose
+//! radius_m = 3.0                   # horizontal distance from the start pose
+//! crash_speed_m_s = 1.0            # touching the floor faster than this is a crash
+//!
+//! [failsafe]                       # the ground station's low-battery landing
+//! battery_land_v = 10.5            # land when the battery falls to this (0 = never)
+//! land_speed_m_s = 0.3             # descent rate of the landing setpoint
+//!
 //! [controller]                     # for `kestrel sim` without a flight controller
 //! kind = "pd"                      # "pd" (link-pose PD test double) or "scripted"
 //! [[controller.command]]           # scripted: held from t_s on
@@ -311,6 +321,80 @@ impl Default for WindSection {
     }
 }
 
+/// The flight volume: the room the vehicle flies in, in metres from the start pose (the
+/// world origin; world z down). The run ends when the vehicle leaves it (a fly-away) or
+/// crashes into the floor, and when it has landed (see `crate::runner`).
+///
+/// Defaults: the paper's flight volume (§IV-B: 1.5–4 m from the cameras, up to 1.5 m
+/// high) seen from the default start 2.6 m in front of the rig reaches 1.4 m ahead, 1.1 m
+/// back and, at 4 m, ±2.3 m sideways (60° HFOV); a 3 m radius holds all of it with
+/// ≥ 0.7 m to spare, so a vehicle beyond it is no longer flying the scenario. The floor
+/// 1.0 m below the start puts the cameras (0.3 m above the start) at 1.3 m, a tripod's
+/// height; the ceiling 2 m above the start makes a 3 m room. At the start distance the
+/// cameras' view ends ≈ 0.86 m below the start (VGA, 46.8° vertical FOV), so the last
+/// ≈ 0.14 m of a landing happen out of view, as in a real lab.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlightVolumeSection {
+    /// Height of the start pose above the floor, metres: the floor is the plane
+    /// world z = `floor_m` (the vehicle's centre when landed).
+    pub floor_m: f64,
+    /// Distance from the start pose up to the ceiling, metres.
+    pub ceiling_m: f64,
+    /// Largest horizontal distance from the start pose, metres.
+    pub radius_m: f64,
+    /// Touch-down speed above which floor contact is a crash, m/s (landing gear: a
+    /// failsafe landing at 0.3 m/s stays well below, a free fall from 5 cm reaches 1 m/s).
+    pub crash_speed_m_s: f64,
+}
+
+impl Default for FlightVolumeSection {
+    fn default() -> Self {
+        FlightVolumeSection {
+            floor_m: 1.0,
+            ceiling_m: 2.0,
+            radius_m: 3.0,
+            crash_speed_m_s: 1.0,
+        }
+    }
+}
+
+impl FlightVolumeSection {
+    /// Whether a world position lies inside the flight volume (the floor counts as
+    /// inside: a landed vehicle has not left it).
+    pub fn contains(&self, position_m: &Vector3<f64>) -> bool {
+        position_m.xy().norm() <= self.radius_m
+            && position_m.z >= -self.ceiling_m
+            && position_m.z <= self.floor_m
+    }
+}
+
+/// The ground station's low-battery failsafe (PX4's low-battery "land" action): once the
+/// vehicle's battery (telemetry) falls to `battery_land_v`, the setpoint it sends stops
+/// following the schedule and descends from the setpoint of that moment at
+/// `land_speed_m_s` to below the floor; the vehicle lands and the run ends.
+///
+/// Default 10.5 V = 3.5 V a cell of the 3S pack, a common "land now" level for LiPos
+/// (PX4's default `BAT_V_EMPTY` is 3.6 V a cell; below ≈ 3.3 V a cell under load the
+/// voltage collapses); 0.3 m/s is the flight controllers' own failsafe descent rate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FailsafeSection {
+    /// Battery voltage at which the landing starts, volts (0 = never).
+    pub battery_land_v: f64,
+    /// Descent rate of the landing setpoint, m/s.
+    pub land_speed_m_s: f64,
+}
+
+impl Default for FailsafeSection {
+    fn default() -> Self {
+        FailsafeSection {
+            battery_land_v: 10.5,
+            land_speed_m_s: 0.3,
+        }
+    }
+}
+
 /// A push: a constant world-frame force for a while.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -501,6 +585,12 @@ pub struct Scenario {
     /// Setpoint schedule (empty: hold the origin).
     #[serde(default, rename = "setpoint")]
     pub setpoints: Vec<SetpointKey>,
+    /// The room: floor, ceiling, horizontal extent.
+    #[serde(default)]
+    pub flight_volume: FlightVolumeSection,
+    /// The ground station's low-battery landing.
+    #[serde(default)]
+    pub failsafe: FailsafeSection,
     /// Built-in controller for `kestrel sim`.
     #[serde(default)]
     pub controller: ControllerSection,
@@ -628,6 +718,42 @@ impl Scenario {
                 "table",
                 "expected distance_m, speed_m_s, step_m > 0 and dwell_s, travels ≥ 0",
             ));
+        }
+        let fv = &self.flight_volume;
+        for (name, v) in [
+            ("flight_volume.floor_m", fv.floor_m),
+            ("flight_volume.ceiling_m", fv.ceiling_m),
+            ("flight_volume.radius_m", fv.radius_m),
+            ("flight_volume.crash_speed_m_s", fv.crash_speed_m_s),
+            ("failsafe.land_speed_m_s", self.failsafe.land_speed_m_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(name, format!("expected a positive number, got {v}")));
+            }
+        }
+        if !(self.failsafe.battery_land_v.is_finite() && self.failsafe.battery_land_v >= 0.0) {
+            return Err(bad(
+                "failsafe.battery_land_v",
+                format!(
+                    "expected a voltage ≥ 0 (0 = never), got {}",
+                    self.failsafe.battery_land_v
+                ),
+            ));
+        }
+        if self.table.is_none() {
+            for (i, k) in self.setpoints.iter().enumerate() {
+                let p = Vector3::from(k.position_m);
+                if !fv.contains(&p) || p.z >= fv.floor_m {
+                    return Err(bad(
+                        &format!("setpoint[{i}].position_m"),
+                        format!(
+                            "{:?} lies outside the flight volume (within {} m of the start \
+                             horizontally, from {} m above it to above the floor {} m below it)",
+                            k.position_m, fv.radius_m, fv.ceiling_m, fv.floor_m
+                        ),
+                    ));
+                }
+            }
         }
         if self.recording.every_ticks == 0 {
             return Err(bad("recording.every_ticks", "expected ≥ 1"));

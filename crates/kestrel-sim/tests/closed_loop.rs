@@ -162,6 +162,11 @@ fn hover_with_rendered_and_tracked_frames_stays_near_the_setpoint() {
 
 #[test]
 fn delays_follow_the_configured_distributions() {
+    // Given the hover scenario's Table I delays (camera N(53.9, 7.8) ms clamped to
+    // [35, 75] per camera, processing N(1.5, 0.5) clamped to [0.5, 5], link N(27.55, 9.4)
+    // clamped to [5, 48]), when 30 s are flown (449 frame sets), then every delay lies
+    // inside its configured range and their means (and the link's spread) match the
+    // configuration, each bounded on both sides.
     let s = short("hover", 30.0);
     let mut c = LinkPdController::new(s.vehicle.mass_kg);
     let mut v = NoisyTruthVision {
@@ -170,23 +175,47 @@ fn delays_follow_the_configured_distributions() {
         rng: Rng::new(9),
     };
     let rec = run_with_vision(&s, &mut c, &mut v, &mut |_| {}).unwrap();
-    let cam = s.delays.camera;
-    let mut link_ms = Vec::new();
+    let (cam, proc) = (s.delays.camera, s.delays.processing);
+    // Capture → sent = the later camera's delay + processing. The FIFO orderings (per
+    // camera and for sending) never bind at 15 FPS: a frame's delivery can exceed the
+    // next one's only if the delays differ by more than the 66.7 ms frame interval, and
+    // their range is 75 − 35 = 40 ms. So the range is exactly [35 + 0.5, 75 + 5] ms.
+    let mut sent_ms = Vec::new();
     for p in &rec.poses {
         let d = (p.t_sent_ns - p.t_capture_ns) as f64 * 1e-6;
-        // capture → sent = max over cameras of camera delay + processing (FIFO may add).
-        assert!(d >= cam.min_ms + s.delays.processing.min_ms - 1e-6, "{d}");
+        assert!(d >= cam.min_ms + proc.min_ms - 1e-6, "{d}");
+        assert!(d <= cam.max_ms + proc.max_ms + 1e-6, "{d}");
+        sent_ms.push(d);
     }
+    // Mean of the later of two cameras: μ + σ/√π = 53.9 + 4.40 = 58.30 ms (the clamps sit
+    // at −2.4σ and +2.7σ and move it by < 0.1 ms), plus processing 1.5 ms: 59.80 ms. Its
+    // spread: σ·√(1 − 1/π) = 6.44 ms (with processing's 0.5: 6.46), so the mean of 449 is
+    // good to 0.30 ms; 5σ = 1.5 ms, + 0.1 ms for the clamps: within 1.6 ms.
+    let n = sent_ms.len() as f64;
+    assert_eq!(n, 449.0);
+    let mean_sent = sent_ms.iter().sum::<f64>() / n;
+    let expect_sent = cam.mean_ms + cam.std_ms / std::f64::consts::PI.sqrt() + proc.mean_ms;
+    assert!(
+        (mean_sent - expect_sent).abs() < 1.6,
+        "capture → sent mean {mean_sent} ms vs {expect_sent} ms"
+    );
+    let mut link_ms = Vec::new();
     for l in &rec.link {
         let a = l.t_arrival_ns.unwrap();
         link_ms.push((a - l.t_sent_ns) as f64 * 1e-6);
     }
     // One-way link: N(27.55, 9.4) clamped to [5, 48]; FIFO raises a delay only when the
     // previous one was ≥ 66 ms − ... larger, which the 48 ms clamp rules out at 15 FPS.
-    // n = 449: standard error of the mean 0.44 ms; the clamp shifts the mean < 0.5 ms.
-    let n = link_ms.len() as f64;
+    // n = 449: standard error of the mean 0.44 ms; the clamp shifts the mean < 0.5 ms;
+    // the sample std's standard error is σ/√(2n) = 0.31 ms (5σ = 1.6 ms) and the clamps
+    // (at −2.4σ and +2.2σ) shrink it by ≈ 0.4 ms: within 2 ms of 9.4.
     let mean = link_ms.iter().sum::<f64>() / n;
     assert!((mean - 27.55).abs() < 2.5, "{mean}");
+    let std = (link_ms.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    assert!(
+        (std - s.delays.link.std_ms).abs() < 2.0,
+        "link std {std} ms"
+    );
     assert!(link_ms.iter().all(|d| (5.0..=48.0).contains(d)));
 }
 
@@ -198,10 +227,12 @@ fn scripted_controller_free_falls_with_zero_thrust() {
     // spin down with τ = 20 ms, thrust ∝ ω² decays as e^{−2t/τ}: lost velocity g τ/2 =
     // 0.098 m/s, lost distance ≈ 0.098 · (1 − e^{−0.2})/0.2 = 0.089 m → z ≈ 4.504 m.
     // Tolerance 0.02 m (second-order terms of the lag estimate).
+    // The floor 10 m down instead of 1 m (the default room would stop the fall).
     let mut s = short("hover", 1.0);
     s.wind.gust_std_n = 0.0;
     s.lowlevel.bias_std_deg = 0.0;
     s.imu = kestrel_sim::imu::ImuConfig::ideal();
+    s.flight_volume.floor_m = 10.0;
     let mut c = ScriptedController::new(vec![(
         0,
         kestrel_types::AttitudeCommand {

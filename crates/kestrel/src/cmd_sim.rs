@@ -1,9 +1,15 @@
 //! `kestrel sim`: runs a simulator scenario (frames rendered and tracked for real) with
 //! the scenario's built-in controller and writes a recording folder (format: see
 //! `kestrel_sim::recording`).
+//!
+//! The run ends early when the vehicle lands (the low-battery failsafe, or a controller's
+//! own descent), crashes into the floor or leaves the scenario's flight volume
+//! (`[flight_volume]`, see `kestrel_sim::scenario::FlightVolumeSection`). The recording is
+//! written in every case; a crash or a fly-away then exits non-zero, a landing exits 0
+//! with a note of when and why the run ended.
 
 use anyhow::Context;
-use kestrel_sim::recording::Recording;
+use kestrel_sim::recording::{FILES, Recording, RunEnd};
 use kestrel_sim::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -14,7 +20,7 @@ pub struct Args {
     #[arg(long)]
     pub scenario: String,
     /// Override the scenario's duration, seconds.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub seconds: Option<f64>,
     /// Override the scenario's seed.
     #[arg(long)]
@@ -42,10 +48,57 @@ pub fn load_scenario(spec: &str) -> anyhow::Result<Scenario> {
     Ok(Scenario::builtin(spec)?)
 }
 
-/// Writes a recording's files into `dir` (created if needed).
-pub fn write_recording(rec: &Recording, dir: &Path) -> anyhow::Result<()> {
+/// Makes sure `dir` can take the recording before anything is simulated: it is created
+/// if needed (it must be a folder) and a probe file is written into it and removed.
+pub fn prepare_out_dir(dir: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        !dir.exists() || dir.is_dir(),
+        "--out {}: exists and is not a folder",
+        dir.display()
+    );
+    std::fs::create_dir_all(dir).with_context(|| format!("--out: creating {}", dir.display()))?;
+    let probe = dir.join(format!(".kestrel-sim-probe-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("--out {}: cannot write into it", dir.display()))?;
+    std::fs::remove_file(&probe)
+        .with_context(|| format!("--out {}: removing {}", dir.display(), probe.display()))?;
+    Ok(())
+}
+
+/// Writes a recording's files into `dir` (created if needed) one file at a time, giving each file's rows
+/// back as soon as they are written: the text of one file is held at a time instead of
+/// all of them next to all the rows (a long run's peak memory roughly halves).
+pub fn write_recording(mut rec: Recording, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for (name, text) in rec.to_files()? {
+    let empty = Recording {
+        meta: rec.meta.clone(),
+        truth: Vec::new(),
+        imu: Vec::new(),
+        commands: Vec::new(),
+        estimates: Vec::new(),
+        detections: Vec::new(),
+        poses: Vec::new(),
+        link: Vec::new(),
+    };
+    for (i, name) in FILES.iter().enumerate() {
+        let mut one = empty.clone();
+        match i {
+            1 => one.truth = std::mem::take(&mut rec.truth),
+            2 => one.imu = std::mem::take(&mut rec.imu),
+            3 => one.commands = std::mem::take(&mut rec.commands),
+            4 => one.estimates = std::mem::take(&mut rec.estimates),
+            5 => one.detections = std::mem::take(&mut rec.detections),
+            6 => one.poses = std::mem::take(&mut rec.poses),
+            7 => one.link = std::mem::take(&mut rec.link),
+            _ => {}
+        }
+        let text = one
+            .to_files()?
+            .into_iter()
+            .nth(i)
+            .map(|(_, t)| t)
+            .unwrap_or_default();
+        drop(one);
         let p = dir.join(name);
         std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
     }
@@ -70,6 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("sim-out").join(&scenario.name));
+    prepare_out_dir(&out)?;
     let mut controller = kestrel_sim::runner::builtin_controller(&scenario);
     let duration = scenario.duration_s;
     let start = std::time::Instant::now();
@@ -80,9 +134,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let rec = kestrel_sim::runner::run(&scenario, controller.as_mut(), &mut progress)?;
     let wall = start.elapsed().as_secs_f64();
-    eprintln!("\rsim {duration:6.1} / {duration:.1} s done in {wall:.2} s wall");
-    write_recording(&rec, &out)?;
     let s = rec.meta.summary;
+    eprintln!(
+        "\rsim {:6.1} / {duration:.1} s done in {wall:.2} s wall",
+        s.sim_seconds
+    );
+    write_recording(rec, &out)?;
     if args.json {
         let doc = serde_json::json!({
             "scenario": scenario.name,
@@ -94,6 +151,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "poses_valid": s.poses_valid,
             "link_sent": s.link_sent,
             "link_lost": s.link_lost,
+            "end": s.end,
             "recording": out.display().to_string(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -109,5 +167,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             out.display()
         );
     }
-    Ok(())
+    match s.end {
+        RunEnd::Completed => Ok(()),
+        RunEnd::Landed { .. } => {
+            eprintln!(
+                "{}: the run ended at {:.1} s of {duration:.1} s: {}",
+                scenario.name, s.sim_seconds, s.end
+            );
+            Ok(())
+        }
+        RunEnd::Crashed { .. } | RunEnd::LeftFlightVolume { .. } => anyhow::bail!(
+            "{}: {} (recording in {})",
+            scenario.name,
+            s.end,
+            out.display()
+        ),
+    }
 }

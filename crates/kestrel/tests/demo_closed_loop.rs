@@ -28,11 +28,40 @@ fn hover_rms_xy(ctl: &mut dyn FlightController, seconds: f64) -> f64 {
     hover_metrics(&samples, 5.0, seconds).unwrap().rms_xy_m
 }
 
+/// Upper bounds on the hover RMS from outside the code under test: the design notes'
+/// one-axis model with the paper's delays (`design.md`, "Simulator realism") and the
+/// paper. The hover scenario's disturbances (gusts 0.08 N, the drifting 0.7° attitude
+/// bias, Table I delays) lie inside that model's range.
+mod hover_bounds {
+    /// EKF on [p, v, accel bias], each frame fused at its capture time: 0.5 cm indoors,
+    /// 1.4 cm with strong (0.15 N) gusts — the strong-gust figure bounds our lighter gusts.
+    pub const EKF_RMS_XY_M: f64 = 0.014;
+    /// A well-tuned complementary filter + PID (the paper's §V-B): 1–5 cm.
+    pub const COMPLEMENTARY_RMS_XY_M: f64 = 0.05;
+    /// Vision-only PID with the paper's small gains: the paper's Fig. 9 wobble of
+    /// ≈ ±15 cm. An oscillation of amplitude A has an RMS ≤ A over any window, so 15 cm
+    /// bounds it as it is (the design notes' tuned vision-only figure, 2–8 cm, would be a
+    /// bound for the tuned gains only).
+    pub const VISION_ONLY_RMS_XY_M: f64 = 0.15;
+
+    /// The RMS figures above are long-run values; a window of `window_s` seconds of a
+    /// wobble driven by the drifting attitude bias (Gauss–Markov, τ = 10 s) holds about
+    /// `window_s / 2τ` independent stretches, so its mean square scatters by a relative
+    /// √(2τ / window_s). A long-run figure, one such σ up, bounds the window's RMS:
+    /// factor √(1 + √(2τ / window_s)) (1.47 for 15 s, 1.38 for 25 s).
+    pub fn window_factor(window_s: f64) -> f64 {
+        let tau_s = 10.0;
+        (1.0 + (2.0 * tau_s / window_s).sqrt()).sqrt()
+    }
+}
+
 #[test]
 fn hover_rms_orders_ekf_below_complementary_below_vision_only() {
     // Given the seeded hover scenario (paper delays, gusts, drifting attitude bias), when
     // each estimator flies it for 20 s with the demo's gains (the paper's for vision-only,
-    // tuned for the IMU-fused ones), then hover RMS orders EKF < complementary < vision-only.
+    // tuned for the IMU-fused ones), then hover RMS orders EKF < complementary < vision-only,
+    // and each stays below its bound from the design notes' model and the paper
+    // ([`hover_bounds`]), so the three cannot all get worse together.
     let s = Scenario::builtin("hover").unwrap();
     let vehicle = VehicleParams::for_mass(s.vehicle.total_mass_kg());
     let mut vo = VisionOnlyController::new(VisionOnlyConfig {
@@ -57,6 +86,17 @@ fn hover_rms_orders_ekf_below_complementary_below_vision_only() {
     eprintln!("hover rms xy: vision-only {r_vo:.4}, complementary {r_co:.4}, ekf {r_ek:.4}");
     assert!(r_ek < r_co, "ekf {r_ek} !< complementary {r_co}");
     assert!(r_co < r_vo, "complementary {r_co} !< vision-only {r_vo}");
+    // The window is [5, 20] s: 15 s.
+    let k = hover_bounds::window_factor(15.0);
+    assert!(r_ek < k * hover_bounds::EKF_RMS_XY_M, "ekf {r_ek}");
+    assert!(
+        r_co < k * hover_bounds::COMPLEMENTARY_RMS_XY_M,
+        "complementary {r_co}"
+    );
+    assert!(
+        r_vo < hover_bounds::VISION_ONLY_RMS_XY_M,
+        "vision-only {r_vo}"
+    );
 }
 
 #[test]
