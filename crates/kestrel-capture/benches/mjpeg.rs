@@ -2,9 +2,12 @@
 //! photo, quality 80, 4:2:2, Huffman tables stripped), and the ratio to OpenCV's
 //! `cv2.imdecode` on the same bytes, measured in the same run.
 //!
-//! `cargo bench -p kestrel-capture --bench mjpeg`. The OpenCV side runs
-//! `benches/opencv_imdecode.py` (python3 with opencv-python-headless); without it the
-//! ratio is skipped with a note.
+//! `cargo bench -p kestrel-capture --bench mjpeg`. The frames are made at start-up from
+//! `../shared/data/real-leds/desk.png` by `tests/support/encode_desk.py` (python3 with
+//! opencv-python-headless), as for the tests: without the shared folder or cv2 the cases
+//! are skipped with a `SKIPPED:` notice (a failure when `KESTREL_REQUIRE_SHARED=1` or
+//! `KESTREL_REQUIRE_OPENCV=1`). The OpenCV side of the ratio runs
+//! `benches/opencv_imdecode.py`; without it the ratio is skipped with a note.
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -15,8 +18,8 @@ use criterion::{Criterion, criterion_group};
 use kestrel_capture::{MjpegDecoder, MjpegOutput};
 use kestrel_types::{Frame, PixelFormat};
 
-const VGA: &[u8] = include_bytes!("../tests/data/desk_vga_422.jpg");
-const HD: &[u8] = include_bytes!("../tests/data/desk_720p_422.jpg");
+#[path = "../tests/support/mod.rs"]
+mod support;
 
 /// The stream without its DHT segments, as a UVC webcam sends it.
 fn strip_dht(jpeg: &[u8]) -> Vec<u8> {
@@ -49,8 +52,16 @@ fn frame() -> Frame {
     }
 }
 
-fn inputs() -> [(&'static str, Vec<u8>); 2] {
-    [("vga", strip_dht(VGA)), ("720p", strip_dht(HD))]
+/// The table-less VGA and 720p desk frames; none (after a notice) without OpenCV or the
+/// shared folder.
+fn inputs() -> Vec<(&'static str, Vec<u8>)> {
+    match support::desk_jpegs() {
+        Some(jpegs) => vec![
+            ("vga", strip_dht(&jpegs.vga)),
+            ("720p", strip_dht(&jpegs.hd)),
+        ],
+        None => Vec::new(),
+    }
 }
 
 fn bench_decode(c: &mut Criterion) {
@@ -87,12 +98,15 @@ fn summary_us(mut times_ns: Vec<u128>) -> (f64, f64) {
 fn compare_with_opencv() {
     const N: usize = 200;
     const ROUNDS: usize = 3;
+    let inputs = inputs();
+    if inputs.is_empty() {
+        return;
+    }
     let dir = std::env::temp_dir().join(format!("kestrel-mjpeg-bench-{}", std::process::id()));
     if std::fs::create_dir_all(&dir).is_err() {
         eprintln!("opencv comparison skipped: cannot create {}", dir.display());
         return;
     }
-    let inputs = inputs();
     let mut files: Vec<PathBuf> = Vec::new();
     for (name, jpeg) in &inputs {
         let path = dir.join(format!("{name}_no_dht.jpg"));

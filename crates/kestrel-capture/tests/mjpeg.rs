@@ -1,9 +1,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 //! MJPEG without Huffman tables, as UVC webcams send it: made here by stripping the DHT
-//! segments from JPEGs encoded with the standard tables (OpenCV's libjpeg-turbo for the
-//! committed fixture, the `image` crate's encoder at test time). With the standard tables
-//! put back, the pixels must equal the decode of the original exactly: the entropy-coded
-//! data is untouched, so any difference would be a wrong table.
+//! segments from JPEGs encoded with the standard tables (OpenCV's libjpeg-turbo on the real
+//! desk photo, the `image` crate's encoder on seeded pictures, both at test time). With the
+//! standard tables put back, the pixels must equal the decode of the original exactly: the
+//! entropy-coded data is untouched, so any difference would be a wrong table.
 
 use std::borrow::Cow;
 use std::sync::Arc;
@@ -16,9 +16,16 @@ use kestrel_capture::{
 use kestrel_types::rng::Rng;
 use kestrel_types::{Frame, FrameSet, FrameSource, PixelFormat, RawEncoding};
 
-/// `desk.png` from `shared/data/real-leds` (640×480), encoded by OpenCV 4 `imencode` at
-/// quality 80 with 4:2:2 chroma (the UVC layout) and standard tables.
-const DESK_VGA: &[u8] = include_bytes!("data/desk_vga_422.jpg");
+mod support;
+
+/// `desk.png` from `shared/data/real-leds` (640×480), encoded by OpenCV `imencode` at
+/// quality 80 with 4:2:2 chroma (the UVC layout) and standard tables, made once per run by
+/// `tests/support/encode_desk.py`; `None` (the test skips, with a notice) when the shared
+/// folder or python3 with cv2 is missing, a failure when `KESTREL_REQUIRE_SHARED=1` or
+/// `KESTREL_REQUIRE_OPENCV=1`.
+fn desk_vga() -> Option<&'static [u8]> {
+    support::desk_jpegs().map(|jpegs| jpegs.vga.as_slice())
+}
 
 /// The JPEG without its DHT segments (written independently of the crate's marker scan:
 /// segments are walked from SOI to SOS, and every `FF C4` one is left out).
@@ -101,11 +108,14 @@ fn encoded_by_image_crate(width: u32, height: u32, seed: u64) -> Vec<u8> {
 
 #[test]
 fn the_standard_tables_restore_an_opencv_jpeg_exactly() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     // Given OpenCV's JPEG and the same stream without Huffman tables.
-    let stripped = strip_dht(DESK_VGA);
-    assert!(has_dht(DESK_VGA));
+    let stripped = strip_dht(desk);
+    assert!(has_dht(desk));
     assert!(!has_dht(&stripped));
-    assert!(stripped.len() < DESK_VGA.len());
+    assert!(stripped.len() < desk.len());
     // (Without tables the decoder gives up: this is the case being fixed.)
     assert!(image::load_from_memory_with_format(&stripped, image::ImageFormat::Jpeg).is_err());
 
@@ -118,7 +128,7 @@ fn the_standard_tables_restore_an_opencv_jpeg_exactly() {
     decoder.decode_into(&stripped, &mut frame, "desk").unwrap();
 
     // Then both equal the decode of the original, pixel for pixel.
-    let original = reference_rgb(DESK_VGA);
+    let original = reference_rgb(desk);
     assert_eq!(reference_rgb(&restored), original);
     assert_eq!((frame.width, frame.height), (640, 480));
     assert_eq!(frame.format, PixelFormat::Rgb8);
@@ -141,12 +151,15 @@ fn the_standard_tables_restore_an_image_crate_jpeg_exactly() {
 
 #[test]
 fn a_jpeg_with_tables_is_left_as_it_is() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     assert!(matches!(
-        insert_default_huffman_tables(DESK_VGA),
-        Cow::Borrowed(b) if b == DESK_VGA
+        insert_default_huffman_tables(desk),
+        Cow::Borrowed(b) if b == desk
     ));
     // Inserting into the stripped stream gives the table segment just before SOS.
-    let stripped = strip_dht(DESK_VGA);
+    let stripped = strip_dht(desk);
     let restored = insert_default_huffman_tables(&stripped);
     let sos = stripped.windows(2).position(|w| w == [0xFF, 0xDA]).unwrap();
     assert_eq!(&restored[..sos], &stripped[..sos]);
@@ -162,11 +175,14 @@ fn a_jpeg_with_tables_is_left_as_it_is() {
 
 #[test]
 fn the_decoder_reuses_the_frame_buffer_across_sizes() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     let mut decoder = MjpegDecoder::default();
     let mut frame = empty_frame();
     let small = encoded_by_image_crate(32, 16, 5);
     decoder
-        .decode_into(&strip_dht(DESK_VGA), &mut frame, "vga")
+        .decode_into(&strip_dht(desk), &mut frame, "vga")
         .unwrap();
     let capacity = frame.data.capacity();
     decoder.decode_into(&small, &mut frame, "small").unwrap();
@@ -178,12 +194,15 @@ fn the_decoder_reuses_the_frame_buffer_across_sizes() {
 
 #[test]
 fn yuyv_output_keeps_the_jpegs_own_luma_and_pairs_its_chroma() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     // Reference: zune-jpeg's Y'CbCr output (no colour conversion) of the original, packed
     // here pixel pair by pixel pair (chroma: the rounded-up mean of the pair).
     let options = zune_jpeg::zune_core::options::DecoderOptions::default()
         .jpeg_set_out_colorspace(zune_jpeg::zune_core::colorspace::ColorSpace::YCbCr);
     let ycbcr = zune_jpeg::JpegDecoder::new_with_options(
-        zune_jpeg::zune_core::bytestream::ZCursor::new(DESK_VGA),
+        zune_jpeg::zune_core::bytestream::ZCursor::new(desk),
         options,
     )
     .decode()
@@ -200,7 +219,7 @@ fn yuyv_output_keeps_the_jpegs_own_luma_and_pairs_its_chroma() {
     let mut decoder = MjpegDecoder::new(MjpegOutput::Yuyv);
     let mut frame = empty_frame();
     decoder
-        .decode_into(&strip_dht(DESK_VGA), &mut frame, "desk")
+        .decode_into(&strip_dht(desk), &mut frame, "desk")
         .unwrap();
     assert_eq!(frame.format, PixelFormat::Yuyv);
     assert_eq!(frame.data.len(), 640 * 480 * 2);
@@ -219,12 +238,18 @@ fn garbage_is_a_decode_error_naming_the_frame() {
         )
         .unwrap_err();
     assert!(err.to_string().contains("/dev/video0 frame 7"), "{err}");
-    let truncated = &strip_dht(DESK_VGA)[..200];
+    let Some(desk) = desk_vga() else {
+        return;
+    };
+    let truncated = &strip_dht(desk)[..200];
     assert!(decoder.decode_into(truncated, &mut frame, "cut").is_err());
 }
 
 #[test]
 fn live_mjpeg_frames_are_decoded_and_their_bytes_kept_for_recording() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     // Given a fake MJPEG camera sending the table-less desk frame.
     let clock = ManualClock::new(0);
     let mode = Mode {
@@ -233,7 +258,7 @@ fn live_mjpeg_frames_are_decoded_and_their_bytes_kept_for_recording() {
         height: 480,
         interval: Interval::from_fps(30),
     };
-    let stripped: Arc<[u8]> = strip_dht(DESK_VGA).into();
+    let stripped: Arc<[u8]> = strip_dht(desk).into();
     let garbage: Arc<[u8]> = b"\xFF\xD8\xFF\xD9".to_vec().into();
     let mut cam = FakeCamera::new("mjpeg-cam", mode, clock.clone());
     cam.push_frame(0, 20_000_000, stripped.clone());
@@ -241,7 +266,7 @@ fn live_mjpeg_frames_are_decoded_and_their_bytes_kept_for_recording() {
     cam.push_frame(66_666_667, 20_000_000, stripped.clone());
     let mut source = LiveSource::new(vec![cam], clock, PairingConfig::default()).unwrap();
     let mut set = FrameSet::new(1);
-    let original = reference_rgb(DESK_VGA).into_raw();
+    let original = reference_rgb(desk).into_raw();
 
     // When the sets are read: decoded RGB, the camera's bytes in `raw`.
     assert!(source.next_set(&mut set).unwrap());
@@ -265,11 +290,14 @@ fn live_mjpeg_frames_are_decoded_and_their_bytes_kept_for_recording() {
 
 #[test]
 fn zero_padding_after_the_end_of_image_is_fine() {
+    let Some(desk) = desk_vga() else {
+        return;
+    };
     // Some cameras pad a frame after its EOI marker.
-    let mut padded = strip_dht(DESK_VGA);
+    let mut padded = strip_dht(desk);
     padded.extend_from_slice(&[0; 37]);
     let mut decoder = MjpegDecoder::default();
     let mut frame = empty_frame();
     decoder.decode_into(&padded, &mut frame, "padded").unwrap();
-    assert_eq!(frame.data, reference_rgb(DESK_VGA).into_raw());
+    assert_eq!(frame.data, reference_rgb(desk).into_raw());
 }

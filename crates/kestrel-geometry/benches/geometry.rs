@@ -48,11 +48,11 @@ fn bench(c: &mut Criterion) {
         [
             View {
                 camera: &s.cams[0],
-                pixel: s.pixels[m][0],
+                center_px: s.pixels[m][0],
             },
             View {
                 camera: &s.cams[1],
-                pixel: s.pixels[m][1],
+                center_px: s.pixels[m][1],
             },
         ]
     };

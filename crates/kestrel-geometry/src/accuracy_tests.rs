@@ -62,11 +62,11 @@ fn run(sigma_px: f64, arm_m: f64, n: usize, seed: u64) -> (f64, f64, usize) {
             let views = [
                 View {
                     camera: &cams[0],
-                    pixel: px[0].into(),
+                    center_px: px[0].into(),
                 },
                 View {
                     camera: &cams[1],
-                    pixel: px[1].into(),
+                    center_px: px[1].into(),
                 },
             ];
             measured[m] = triangulate(&views, &TriangulationConfig::default())

@@ -172,11 +172,6 @@ impl Camera {
         }
     }
 
-    /// Same as [`Camera::new`].
-    pub fn from_spec(spec: &CameraSpec) -> Camera {
-        Camera::new(spec)
-    }
-
     /// A camera from a rig entry, checking the intrinsics ([`validate_intrinsics`]).
     pub fn try_new(spec: &CameraSpec) -> Result<Camera, GeometryError> {
         validate_intrinsics(&spec.intrinsics)?;

@@ -31,7 +31,7 @@
 //! for p in &body {
 //!     let views: Vec<View> = cams
 //!         .iter()
-//!         .map(|c| View { camera: c, pixel: c.project(&(truth * p)).unwrap() })
+//!         .map(|c| View { camera: c, center_px: c.project(&(truth * p)).unwrap() })
 //!         .collect();
 //!     let t = triangulate(&views, &TriangulationConfig::default()).ok();
 //!     measured.push(t.map(|t| t.point_in_ref));

@@ -43,7 +43,7 @@ pub struct View<'a> {
     /// The camera.
     pub camera: &'a Camera,
     /// Distorted pixel `(u, v)` (a detected centre).
-    pub pixel: Point2<f64>,
+    pub center_px: Point2<f64>,
 }
 
 /// Triangulation settings.
@@ -165,7 +165,7 @@ pub fn triangulate_linear(views: &[View<'_>]) -> Result<Point3<f64>, GeometryErr
     let mut xys = Vec::with_capacity(views.len());
     for v in views {
         poses.push(v.camera.cam_from_ref);
-        xys.push(v.camera.undistort_pixel(v.pixel)?);
+        xys.push(v.camera.undistort_pixel(v.center_px)?);
     }
     triangulate_linear_normalized(&poses, &xys)
 }
@@ -177,7 +177,7 @@ fn reprojection_cost(views: &[View<'_>], idx: &[usize], p: &Point3<f64>) -> Opti
     let mut cost = 0.0;
     for &i in idx {
         let px = views[i].camera.project(p)?;
-        cost += (px - views[i].pixel).norm_squared();
+        cost += (px - views[i].center_px).norm_squared();
     }
     Some(cost)
 }
@@ -203,7 +203,7 @@ pub fn refine_point(
             let Some((px, j)) = views[i].camera.project_with_jacobian(&p) else {
                 return p;
             };
-            let r = px - views[i].pixel;
+            let r = px - views[i].center_px;
             h += j.transpose() * j;
             g += j.transpose() * r;
         }
@@ -301,7 +301,7 @@ fn solve_subset(
     for &i in idx {
         let depth = views[i].camera.depth_of(&point);
         match views[i].camera.project(&point) {
-            Some(px) if depth > MIN_DEPTH_M => residuals.push((px - views[i].pixel).norm()),
+            Some(px) if depth > MIN_DEPTH_M => residuals.push((px - views[i].center_px).norm()),
             _ => {
                 if behind.is_none() {
                     behind = Some((i, depth));
@@ -333,7 +333,7 @@ pub fn triangulate(
     let mut xy: Vec<Option<Point2<f64>>> = Vec::with_capacity(views.len());
     let mut first_undistort_error = None;
     for v in views {
-        match v.camera.undistort_pixel(v.pixel) {
+        match v.camera.undistort_pixel(v.center_px) {
             Ok(p) => xy.push(Some(p)),
             Err(e) => {
                 first_undistort_error.get_or_insert(e);
@@ -471,11 +471,11 @@ mod tests {
         let views = [
             View {
                 camera: &cams[0],
-                pixel: Point2::new(382.5, 265.0),
+                center_px: Point2::new(382.5, 265.0),
             },
             View {
                 camera: &cams[1],
-                pixel: Point2::new(257.5, 265.0),
+                center_px: Point2::new(257.5, 265.0),
             },
         ];
         let lin = triangulate_linear(&views).unwrap();
@@ -495,11 +495,11 @@ mod tests {
         let views = [
             View {
                 camera: &cams[0],
-                pixel: Point2::new(382.5, 265.0),
+                center_px: Point2::new(382.5, 265.0),
             },
             View {
                 camera: &cams[1],
-                pixel: Point2::new(257.5, 266.0),
+                center_px: Point2::new(257.5, 266.0),
             },
         ];
         let t = triangulate(&views, &TriangulationConfig::default()).unwrap();
@@ -515,11 +515,11 @@ mod tests {
         let views = [
             View {
                 camera: &cams[0],
-                pixel: Point2::new(320.0, 240.0),
+                center_px: Point2::new(320.0, 240.0),
             },
             View {
                 camera: &cams[1],
-                pixel: Point2::new(320.0, 240.0),
+                center_px: Point2::new(320.0, 240.0),
             },
         ];
         let e = triangulate(&views, &TriangulationConfig::default()).unwrap_err();
@@ -533,11 +533,11 @@ mod tests {
         let views = [
             View {
                 camera: &cams[0],
-                pixel: Point2::new(257.5, 240.0),
+                center_px: Point2::new(257.5, 240.0),
             },
             View {
                 camera: &cams[1],
-                pixel: Point2::new(382.5, 240.0),
+                center_px: Point2::new(382.5, 240.0),
             },
         ];
         let e = triangulate(&views, &TriangulationConfig::default()).unwrap_err();
@@ -549,7 +549,7 @@ mod tests {
         let cams = parallel_pair();
         let views = [View {
             camera: &cams[0],
-            pixel: Point2::new(300.0, 200.0),
+            center_px: Point2::new(300.0, 200.0),
         }];
         assert!(matches!(
             triangulate(&views, &TriangulationConfig::default()),
@@ -577,12 +577,12 @@ mod tests {
         let views = [
             View {
                 camera: &cams[0],
-                pixel: cams[0].project(&a).unwrap(),
+                center_px: cams[0].project(&a).unwrap(),
             },
             // Camera 1 reports marker B's pixel for marker A.
             View {
                 camera: &cams[1],
-                pixel: cams[1].project(&b).unwrap(),
+                center_px: cams[1].project(&b).unwrap(),
             },
         ];
         let e = triangulate(&views, &TriangulationConfig::default()).unwrap_err();
@@ -620,7 +620,7 @@ mod tests {
             let views: Vec<View> = (0..3)
                 .map(|i| View {
                     camera: &cams[i],
-                    pixel: cams[i].project(if i == bad { &b } else { &a }).unwrap(),
+                    center_px: cams[i].project(if i == bad { &b } else { &a }).unwrap(),
                 })
                 .collect();
             let t = triangulate(&views, &TriangulationConfig::default()).unwrap();
@@ -693,7 +693,7 @@ mod tests {
             }
             let views: Vec<View> = cams
                 .iter()
-                .map(|c| View { camera: c, pixel: c.project(&point).unwrap() })
+                .map(|c| View { camera: c, center_px: c.project(&point).unwrap() })
                 .collect();
             let t = triangulate(&views, &TriangulationConfig::default()).unwrap();
             prop_assert!((t.point_in_ref - point).norm() < 1e-9, "{}", (t.point_in_ref - point).norm());
@@ -720,7 +720,7 @@ mod tests {
                     let px = cam.project(&p).unwrap();
                     View {
                         camera: cam,
-                        pixel: px + Vector2::new(rng.gauss(0.0, 0.2), rng.gauss(0.0, 0.2)),
+                        center_px: px + Vector2::new(rng.gauss(0.0, 0.2), rng.gauss(0.0, 0.2)),
                     }
                 })
                 .collect();
@@ -754,7 +754,7 @@ mod drop_tests {
             .iter()
             .map(|c| View {
                 camera: c,
-                pixel: c.project(&p).unwrap(),
+                center_px: c.project(&p).unwrap(),
             })
             .collect();
         // A fourth camera centred at z = +5 m, facing +z: the point (z = 3 m) is behind it,
@@ -765,7 +765,7 @@ mod drop_tests {
         );
         views.push(View {
             camera: &behind,
-            pixel: Point2::new(400.0, 250.0),
+            center_px: Point2::new(400.0, 250.0),
         });
         let t = triangulate(&views, &TriangulationConfig::default()).unwrap();
         assert_eq!(t.views_used, vec![0, 1, 2]);
@@ -785,10 +785,10 @@ mod drop_tests {
             .iter()
             .map(|c| View {
                 camera: c,
-                pixel: c.project(&p).unwrap(),
+                center_px: c.project(&p).unwrap(),
             })
             .collect();
-        views[1].pixel = Point2::new(639.0, 479.0);
+        views[1].center_px = Point2::new(639.0, 479.0);
         let t = triangulate(&views, &TriangulationConfig::default()).unwrap();
         assert_eq!(t.views_used, vec![0, 2]);
         assert_eq!(t.dropped, vec![(1, DropReason::UndistortionFailed)]);

@@ -10,10 +10,12 @@
 
 mod origin;
 mod poses;
+mod record;
 mod summary;
 
 pub use origin::{OriginError, PoseCollector, estimate_origin};
 pub use poses::{PoseLineBuilder, PosesJsonl, set_true_pose};
+pub use record::{McapSink, pose_record};
 pub use summary::{LatencyStats, TrackSummary};
 
 use kestrel_track::{GroundStation, StageClock, StationOutput, TrackError, WorldFrame};

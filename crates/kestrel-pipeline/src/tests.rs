@@ -36,7 +36,7 @@ fn pose(i: usize) -> Isometry3<f64> {
 /// `f·R/depth` at its projection.
 fn draw(rig: &Rig, body: &Body, cam: usize, ref_from_body: &Isometry3<f64>, t_ns: TimeNs) -> Frame {
     let spec = &rig.cameras[cam];
-    let camera = Camera::from_spec(spec);
+    let camera = Camera::new(spec);
     let (w, h) = (
         spec.intrinsics.width as usize,
         spec.intrinsics.height as usize,
@@ -324,4 +324,93 @@ fn the_origin_is_the_standing_pose_and_moving_or_unreadable_runs_are_refused_wit
         e.contains("no image could be read") && e.contains("no valid pose in 3"),
         "{e}"
     );
+}
+
+/// YUYV bytes of an RGB frame (BT.601 full range; each pair's chroma from its mean).
+fn yuyv_of(f: &Frame) -> Vec<u8> {
+    f.data
+        .chunks_exact(6)
+        .flat_map(|p| {
+            let a = kestrel_types::yuv_from_rgb(p[0], p[1], p[2]);
+            let b = kestrel_types::yuv_from_rgb(p[3], p[4], p[5]);
+            let u = ((a[1] as u16 + b[1] as u16) / 2) as u8;
+            let v = ((a[2] as u16 + b[2] as u16) / 2) as u8;
+            [a[0], u, b[0], v]
+        })
+        .collect()
+}
+
+#[test]
+fn live_cameras_drive_the_same_loop_with_drops_and_an_unplug() {
+    // Given two fake V4L2 cameras (YUYV 640x480 at 30 fps, the right one 4 ms behind)
+    // sending frames drawn from known poses, the right one dropping frame 3 and unplugged
+    // at frame 7; when the live source runs through the loop; then sets 0..7 give lines,
+    // set 3 is invalid naming the right camera, the others are within 5 mm of the drawn
+    // poses, the drop is counted, and the unplug ends the run with an error naming the
+    // camera — after the poses sink was finished (the file holds every line).
+    use kestrel_capture::{
+        CaptureFormat, FakeCamera, Interval, LiveSource, ManualClock, Mode, PairingConfig,
+    };
+    use std::sync::Arc;
+    let (rig, body) = rig_body();
+    let mode = Mode {
+        format: CaptureFormat::Yuyv,
+        width: 640,
+        height: 480,
+        interval: Interval::from_fps(30),
+    };
+    let clock = ManualClock::new(0);
+    let t0 = 1_000_000_000;
+    let period = mode.interval.ns();
+    let mut cams = Vec::new();
+    for (c, name, offset) in [(0, "fake-left", 0), (1, "fake-right", 4_000_000)] {
+        let mut cam = FakeCamera::new(name, mode, clock.clone());
+        for i in 0..10 {
+            let t = t0 + i as u64 * period + offset;
+            let bytes: Arc<[u8]> = yuyv_of(&draw(&rig, &body, c, &pose(i), t)).into();
+            cam.push_frame(t, 8_000_000, bytes);
+        }
+        if c == 1 {
+            cam.drop_seq(3);
+            cam.unplug_at_seq(7);
+        }
+        cams.push(cam);
+    }
+    let mut src = LiveSource::new(cams, clock.clone(), PairingConfig::default()).unwrap();
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let builder = PoseLineBuilder::new(
+        station.tracker().camera_names(),
+        station.tracker().marker_names(),
+        FrameOfReference::Camera,
+    );
+    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let stop = AtomicBool::new(false);
+    let e = run(
+        &mut src,
+        &mut station,
+        &mut [&mut sink],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("fake-right"), "{e}");
+    let ls = lines(&sink.into_inner());
+    assert_eq!(ls.len(), 7, "sets 0..7 before the unplug");
+    for (i, l) in ls.iter().enumerate() {
+        if i == 3 {
+            assert!(!l.valid);
+            assert!(
+                l.reason.as_ref().unwrap().contains("camera \"right\""),
+                "{:?}",
+                l.reason
+            );
+            continue;
+        }
+        assert!(l.valid, "set {i}: {:?}", l.reason);
+        // The set's time is its earliest frame: the left camera's capture time.
+        assert_eq!(l.t_ns, t0 + i as u64 * period);
+        let err_m = (l.pose().unwrap().translation.vector - pose(i).translation.vector).norm();
+        assert!(err_m < 0.005, "set {i}: {err_m} m");
+    }
 }

@@ -584,7 +584,7 @@ impl Tracker {
             .iter()
             .map(|(cam, b)| View {
                 camera: &self.cameras[*cam],
-                pixel: b.center_px,
+                center_px: b.center_px,
             })
             .collect();
         let t = kestrel_geometry::triangulate(&v, config)?;
@@ -912,24 +912,76 @@ impl Tracker {
         t_ns: TimeNs,
         images: &[Option<ImageView<'_>>],
     ) -> Result<TrackOutput, TrackError> {
-        let mut detections = self.detect(t_ns, images)?;
-        let mut tri = self.triangulate(&detections);
-        let mut pose = self.solve_pose(t_ns, &mut tri);
-        if pose.is_err() && self.predicted {
-            detections = self.detect_full(t_ns, images)?;
-            tri = self.triangulate(&detections);
-            pose = self.solve_pose(t_ns, &mut tri);
-        }
-        self.refine_with_pose(t_ns, images, &mut detections, &mut tri, &mut pose);
-        Ok(TrackOutput {
-            t_ns,
-            detections,
-            markers: tri.markers,
-            used_blobs: tri.blobs,
-            rejected: tri.rejected,
-            pose,
-        })
+        self.process_timed(t_ns, images, &mut NoClock)
+            .map(|(out, _)| out)
     }
+
+    /// [`Tracker::process`] with stage times from `clock`: the predicted search; a full
+    /// search when the prediction gave no pose; the refine pass where the pose puts
+    /// markers it did not use. Also says whether the full search was needed.
+    pub fn process_timed(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+        clock: &mut dyn StageClock,
+    ) -> Result<(TrackOutput, TimedPass), TrackError> {
+        let mut pass = TimedPass::default();
+        let mut measured = true;
+        let mut lap = |clock: &mut dyn StageClock, since: Option<u64>, into: &mut u64| {
+            match (since, clock.now_ns()) {
+                (Some(a), Some(b)) => *into += b.saturating_sub(a),
+                _ => measured = false,
+            }
+        };
+        let mut times = StageTimes::default();
+        let t0 = clock.now_ns();
+        let mut detections = self.detect(t_ns, images)?;
+        lap(clock, t0, &mut times.detect_ns);
+        let t1 = clock.now_ns();
+        let mut tri = self.triangulate(&detections);
+        lap(clock, t1, &mut times.triangulate_ns);
+        let t2 = clock.now_ns();
+        let mut pose = self.solve_pose(t_ns, &mut tri);
+        lap(clock, t2, &mut times.pose_ns);
+        if pose.is_err() && self.predicted {
+            // The prediction found no pose: search this frame again in full.
+            pass.full_search_retry = true;
+            let t0 = clock.now_ns();
+            detections = self.detect_full(t_ns, images)?;
+            lap(clock, t0, &mut times.detect_ns);
+            let t1 = clock.now_ns();
+            tri = self.triangulate(&detections);
+            lap(clock, t1, &mut times.triangulate_ns);
+            let t2 = clock.now_ns();
+            pose = self.solve_pose(t_ns, &mut tri);
+            lap(clock, t2, &mut times.pose_ns);
+        }
+        // A pose from a full search: look again where it puts the markers it did not use.
+        let t3 = clock.now_ns();
+        self.refine_with_pose(t_ns, images, &mut detections, &mut tri, &mut pose);
+        lap(clock, t3, &mut times.detect_ns);
+        pass.stage_times = measured.then_some(times);
+        Ok((
+            TrackOutput {
+                t_ns,
+                detections,
+                markers: tri.markers,
+                used_blobs: tri.blobs,
+                rejected: tri.rejected,
+                pose,
+            },
+            pass,
+        ))
+    }
+}
+
+/// How [`Tracker::process_timed`] went.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TimedPass {
+    /// Whether the prediction gave no pose and the frame was searched again in full.
+    pub full_search_retry: bool,
+    /// Stage times, when the clock measures.
+    pub stage_times: Option<StageTimes>,
 }
 
 /// The blob of `marker` in one camera's detections, if any.

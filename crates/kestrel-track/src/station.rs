@@ -169,43 +169,15 @@ impl GroundStation {
             .collect();
         let t_capture_ns = set.t_capture_ns();
         let t_ns = t_capture_ns.unwrap_or(0);
-        let mut times = StageTimes::default();
-        let mut measured = true;
-        let mut lap = |clock: &mut dyn StageClock, since: Option<u64>, into: &mut u64| {
-            match (since, clock.now_ns()) {
-                (Some(a), Some(b)) => *into += b.saturating_sub(a),
-                _ => measured = false,
-            }
+        let (out, pass) = self.tracker.process_timed(t_ns, &views, clock)?;
+        let pose = out.pose;
+        let detections = out.detections;
+        let triangulation = Triangulation {
+            markers: out.markers,
+            blobs: out.used_blobs,
+            rejected: out.rejected,
+            ..Triangulation::default()
         };
-
-        let t0 = clock.now_ns();
-        let mut detections = self.tracker.detect(t_ns, &views)?;
-        lap(clock, t0, &mut times.detect_ns);
-        let t1 = clock.now_ns();
-        let mut tri = self.tracker.triangulate(&detections);
-        lap(clock, t1, &mut times.triangulate_ns);
-        let t2 = clock.now_ns();
-        let mut pose = self.tracker.solve_pose(t_ns, &mut tri);
-        lap(clock, t2, &mut times.pose_ns);
-        let mut full_search_retry = false;
-        if pose.is_err() && self.tracker.used_prediction() {
-            // The prediction found no pose: search this set again in full.
-            full_search_retry = true;
-            let t0 = clock.now_ns();
-            detections = self.tracker.detect_full(t_ns, &views)?;
-            lap(clock, t0, &mut times.detect_ns);
-            let t1 = clock.now_ns();
-            tri = self.tracker.triangulate(&detections);
-            lap(clock, t1, &mut times.triangulate_ns);
-            let t2 = clock.now_ns();
-            pose = self.tracker.solve_pose(t_ns, &mut tri);
-            lap(clock, t2, &mut times.pose_ns);
-        }
-        // A pose from a full search: look again where it puts the markers it did not use.
-        let t3 = clock.now_ns();
-        self.tracker
-            .refine_with_pose(t_ns, &views, &mut detections, &mut tri, &mut pose);
-        lap(clock, t3, &mut times.detect_ns);
         let pose_in_frame = pose.as_ref().ok().map(|p| self.world.convert(&p.ref_from_body));
         let world_from_body = pose
             .as_ref()
@@ -215,12 +187,12 @@ impl GroundStation {
             index: set.index,
             t_capture_ns,
             detections,
-            triangulation: tri,
+            triangulation,
             pose,
             pose_in_frame,
             world_from_body,
-            full_search_retry,
-            stage_times: measured.then_some(times),
+            full_search_retry: pass.full_search_retry,
+            stage_times: pass.stage_times,
         })
     }
 

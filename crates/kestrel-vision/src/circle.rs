@@ -3,7 +3,7 @@
 //! edge pixels on the occluder's boundary.
 
 use crate::cc::Run;
-use crate::refine::Src;
+use crate::refine::{Src, median};
 use nalgebra::{Matrix3, Vector3};
 
 /// Tuning of the circle fit (copied from the detector configuration).
@@ -496,13 +496,4 @@ fn geometric(pts: &[(f64, f64)], use_pt: &[bool], init: CircleFit) -> Option<Cir
         }
     }
     Some(c)
-}
-
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let k = v.len() / 2;
-    let (_, m, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
-    Some(*m)
 }

@@ -686,7 +686,9 @@ fn circle_kasa(pts: &[(f64, f64)], use_pt: &[bool], origin: (f64, f64)) -> Optio
     Some((origin.0 - 0.5 * d, origin.1 - 0.5 * e, r2.sqrt()))
 }
 
-fn median(v: &mut [f64]) -> Option<f64> {
+/// Upper median (the ⌊n/2⌋-th smallest value) of `v`, reordering it in place; `None` when
+/// it is empty. The one median of the crate (the circle fit uses it too).
+pub(crate) fn median(v: &mut [f64]) -> Option<f64> {
     if v.is_empty() {
         return None;
     }

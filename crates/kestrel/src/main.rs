@@ -6,7 +6,9 @@ mod cmd_calibrate;
 mod cmd_colours;
 mod cmd_demo;
 mod cmd_detect;
+mod cmd_live;
 mod cmd_render;
+mod cmd_replay;
 mod cmd_sim;
 mod cmd_track;
 mod numeric;
@@ -24,8 +26,17 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run the tracking pipeline over a frame folder and write poses.jsonl.
+    /// Run the tracking pipeline over a frame folder or live cameras and write
+    /// poses.jsonl (and optionally an MCAP recording).
     Track(cmd_track::Args),
+    /// Run the tracking pipeline again on a recording and check that it gives the
+    /// recorded poses bit for bit.
+    Replay(cmd_replay::Args),
+    /// List the V4L2 cameras with their modes and controls.
+    Cameras(cmd_live::CamerasArgs),
+    /// Save frame sets from the rig's live cameras into a frame folder (with --board,
+    /// only sets with the chessboard seen by every camera: calibration input).
+    Capture(cmd_live::CaptureArgs),
     /// Render a frame folder of the markers from a list of poses (the synthetic camera).
     Render(cmd_render::Args),
     /// Run a simulator scenario and write a recording.
@@ -46,6 +57,9 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Track(a) => cmd_track::run(a),
+        Command::Replay(a) => cmd_replay::run(a),
+        Command::Cameras(a) => cmd_live::run_cameras(a),
+        Command::Capture(a) => cmd_live::run_capture(a),
         Command::Render(a) => cmd_render::run(a),
         Command::Sim(a) => cmd_sim::run(a),
         Command::Demo(a) => cmd_demo::run(a),
@@ -85,6 +99,14 @@ fn error_text(e: &anyhow::Error) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_command_line_is_well_formed() {
+        // clap's own consistency checks (unique names, valid defaults, conflicts): a
+        // clash otherwise panics only when that subcommand is first used.
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+
     #[test]
     fn each_cause_is_printed_once() {
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file (os error 2)");

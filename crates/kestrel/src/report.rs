@@ -8,6 +8,13 @@ use std::time::Instant;
 /// it; an updating line on a terminal, plain lines otherwise.
 pub fn progress(done: usize, total: usize, start: Instant, what: &str) {
     let elapsed = start.elapsed().as_secs_f64();
+    if total == 0 {
+        // An open-ended run (a recording, live cameras): a line every 300 items.
+        if elapsed >= 1.0 && done.is_multiple_of(300) {
+            eprintln!("{done} {what} ({elapsed:.1} s)");
+        }
+        return;
+    }
     if total < 50 || elapsed < 1.0 {
         return;
     }

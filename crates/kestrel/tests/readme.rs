@@ -10,31 +10,32 @@ mod cli;
 
 use std::process::Command;
 
-/// The commands of the README's "Other things to do with it" block, continuation lines
-/// joined, comments dropped, `cargo run --release --` removed.
+/// The commands of the README's "Other things to do with it" section (every ```sh block
+/// up to the next `## ` heading), continuation lines joined, comments dropped,
+/// `cargo run --release --` removed. Lines for live cameras (`--features v4l2`) need
+/// hardware and are left out.
 fn readme_commands() -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(cli::root().join("README.md")).unwrap();
     let section = text
         .split("## Other things to do with it")
         .nth(1)
         .expect("README has an \"Other things to do with it\" section");
-    let block = section
-        .split("```sh")
-        .nth(1)
-        .and_then(|b| b.split("```").next())
-        .expect("a ```sh block in that section");
-    let joined = block.replace("\\\n", " ");
-    joined
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
-        .map(|l| {
+    let section = section.split("\n## ").next().unwrap_or(section);
+    let mut commands = Vec::new();
+    for block in section.split("```sh").skip(1) {
+        let block = block.split("```").next().expect("a closed ```sh block");
+        let joined = block.replace("\\\n", " ");
+        for l in joined.lines().map(str::trim) {
+            if l.is_empty() || l.starts_with('#') || l.contains("--features v4l2") {
+                continue;
+            }
             let rest = l
                 .strip_prefix("cargo run --release -- ")
                 .unwrap_or_else(|| panic!("README command is not `cargo run --release -- …`: {l}"));
-            rest.split_whitespace().map(str::to_string).collect()
-        })
-        .collect()
+            commands.push(rest.split_whitespace().map(str::to_string).collect());
+        }
+    }
+    commands
 }
 
 #[test]
@@ -79,6 +80,8 @@ fn readme_examples_run_as_written_in_order() {
         "out/detect.png",
         "out/quad_learned.toml",
         "out/hover/meta.json",
+        "out/run.mcap",
+        "out/replayed.jsonl",
     ] {
         assert!(repo.join(f).is_file(), "{f} missing");
     }
