@@ -90,6 +90,8 @@ struct RunMetrics {
     trajectory_rms_m: Option<f64>,
     yaw_rms_deg: Option<f64>,
     vision_delay_est_ms: Option<f64>,
+    /// How the run ended (completed, landed, crashed, left the flight volume).
+    end: kestrel_sim::recording::RunEnd,
     /// Mean capture-to-receipt delay from the message timestamps (extra key).
     #[serde(rename = "vision_delay_timestamps_ms")]
     timestamp_delay_ms: Option<f64>,
@@ -197,7 +199,24 @@ fn fly(scenario_name: &str, estimator: &str, args: &Args, out: &Path) -> anyhow:
             }
         })
         .collect();
-    let end = scenario.duration_s;
+    // Figures only over the flight proper: up to the low-battery landing, the touch-down,
+    // the crash or the fly-away that ended the run early.
+    use kestrel_sim::recording::RunEnd;
+    let run_end = rec.meta.summary.end;
+    let end = match run_end {
+        RunEnd::Completed => scenario.duration_s,
+        RunEnd::Landed {
+            battery_land_s: Some(b),
+            ..
+        } => b,
+        RunEnd::Landed { t_s, .. }
+        | RunEnd::Crashed { t_s, .. }
+        | RunEnd::LeftFlightVolume { t_s, .. } => t_s,
+    }
+    .min(scenario.duration_s);
+    if run_end != RunEnd::Completed {
+        eprintln!("  {label}: the run ended early: {run_end}; figures up to {end:.1} s");
+    }
     let settle = (end / 8.0).min(5.0);
     let (est_delay, ts_delay) = ctl.delays_ms();
     if let Ctl::Ekf(c) = &ctl {
@@ -216,6 +235,7 @@ fn fly(scenario_name: &str, estimator: &str, args: &Args, out: &Path) -> anyhow:
         trajectory_rms_m: None,
         yaw_rms_deg: None,
         vision_delay_est_ms: est_delay,
+        end: run_end,
         timestamp_delay_ms: ts_delay,
     };
     match scenario_name {

@@ -176,11 +176,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        RunEnd::Crashed { .. } | RunEnd::LeftFlightVolume { .. } => anyhow::bail!(
-            "{}: {} (recording in {})",
-            scenario.name,
-            s.end,
-            out.display()
-        ),
+        RunEnd::Crashed { .. } | RunEnd::LeftFlightVolume { .. } => Err(crate::report::Exit {
+            code: crate::report::exit::FLIGHT_ENDED,
+            message: format!(
+                "{}: {} (recording in {})",
+                scenario.name,
+                s.end,
+                out.display()
+            ),
+        }
+        .into()),
     }
 }

@@ -44,6 +44,8 @@ pub fn progress(done: usize, total: usize, start: Instant, what: &str) {
 pub mod exit {
     /// `track`: not one frame of the folder could be read.
     pub const NO_FRAME_READ: u8 = 3;
+    /// `sim`: the vehicle crashed or left the flight volume.
+    pub const FLIGHT_ENDED: u8 = 4;
 }
 
 /// An error that ends the process with a particular exit code.

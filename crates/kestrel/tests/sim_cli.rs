@@ -71,7 +71,7 @@ fn a_fly_away_ends_the_run_with_a_non_zero_exit() {
     let out = dir.join("rec");
     let o = kestrel(&["sim", "--scenario", s(&sc), "--out", s(&out), "--json"]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{err}");
+    assert_eq!(o.status.code(), Some(4), "{err}");
     assert!(err.contains("left the flight volume"), "{err}");
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["end"]["kind"], "left_flight_volume");
@@ -93,7 +93,7 @@ fn a_crash_into_the_floor_ends_the_run_with_a_non_zero_exit() {
     let out = dir.join("rec");
     let o = kestrel(&["sim", "--scenario", s(&sc), "--out", s(&out)]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{err}");
+    assert_eq!(o.status.code(), Some(4), "{err}");
     assert!(err.contains("crashed into the floor"), "{err}");
     assert_eq!(meta_end(&out)["kind"], "crashed");
 }
