@@ -36,11 +36,13 @@ use crate::recording::{
 };
 use crate::render::{MarkerRenderer, RenderConfig, VehicleModel};
 use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
-use kestrel_track::{FrameOfReference, Tracker, TrackerConfig, WorldFrame};
+use kestrel_track::{
+    FrameOfReference, GroundStation as TrackStation, NoClock, StationConfig, WorldFrame,
+};
 use kestrel_types::rng::Rng;
 use kestrel_types::{
-    AttitudeCommand, Body, BodyPose, Detections, FlightController, Frame, ImageView, LinkMessage,
-    NavEstimate, OnboardInput, PixelFormat, Rig, Setpoint, TimeNs, yaw_pitch_roll,
+    AttitudeCommand, Body, BodyPose, Detections, FlightController, Frame, FrameSet, FrameSlot,
+    LinkMessage, NavEstimate, OnboardInput, PixelFormat, Rig, Setpoint, TimeNs, yaw_pitch_roll,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
@@ -157,8 +159,9 @@ impl Vision for NoisyTruthVision {
 /// the tracker a pose.
 pub struct RenderTrackVision {
     renderers: Vec<MarkerRenderer>,
-    frames: Vec<Frame>,
-    tracker: Tracker,
+    /// The frame set the cameras render into (one slot per camera, always filled).
+    set: FrameSet,
+    station: TrackStation,
     rng: Rng,
 }
 
@@ -195,7 +198,7 @@ impl RenderTrackVision {
             )));
         }
         let mut renderers = Vec::with_capacity(rig.cameras.len());
-        let mut frames = Vec::with_capacity(rig.cameras.len());
+        let mut set = FrameSet::new(0);
         for (i, (cam, config)) in rig.cameras.iter().zip(configs).enumerate() {
             let cfg = RenderConfig {
                 camera_index: i,
@@ -205,23 +208,29 @@ impl RenderTrackVision {
             let r =
                 MarkerRenderer::new(cam, body, cfg).map_err(|e| SimError::Vision(e.to_string()))?;
             let (w, h) = (cam.intrinsics.width, cam.intrinsics.height);
-            frames.push(Frame {
-                camera: i,
-                seq: 0,
-                t_ns: 0,
-                width: w,
-                height: h,
-                format: fmt,
-                data: vec![0; fmt.row_bytes(w) * h as usize],
+            set.slots.push(FrameSlot {
+                frame: Some(Frame {
+                    camera: i,
+                    seq: 0,
+                    t_ns: 0,
+                    width: w,
+                    height: h,
+                    format: fmt,
+                    data: vec![0; fmt.row_bytes(w) * h as usize],
+                }),
+                ..FrameSlot::default()
             });
             renderers.push(r);
         }
-        let tracker = Tracker::new(calibrated, body, TrackerConfig::default())
+        // The ground station's tracking, as on live cameras and recordings (the runner
+        // converts to the world frame and schedules setpoints itself: it also knows the
+        // failsafe).
+        let station = TrackStation::new(calibrated, body, StationConfig::default())
             .map_err(|e| SimError::Vision(e.to_string()))?;
         Ok(RenderTrackVision {
             renderers,
-            frames,
-            tracker,
+            set,
+            station,
             rng,
         })
     }
@@ -284,20 +293,22 @@ impl Vision for RenderTrackVision {
         seq: u64,
         ref_from_body_over_exposure: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError> {
-        for (r, f) in self.renderers.iter_mut().zip(self.frames.iter_mut()) {
+        self.set.index = seq;
+        for (r, slot) in self.renderers.iter_mut().zip(self.set.slots.iter_mut()) {
+            let Some(f) = slot.frame.as_mut() else {
+                continue;
+            };
             f.t_ns = t_ns;
             f.seq = seq;
             r.render_into(ref_from_body_over_exposure, &mut self.rng, t_ns, seq, f)
                 .map_err(|e| SimError::Vision(e.to_string()))?;
         }
-        let views: Vec<Option<ImageView<'_>>> =
-            self.frames.iter().map(|f| Some(f.view())).collect();
         let out = self
-            .tracker
-            .process(t_ns, &views)
+            .station
+            .process(&self.set, &mut NoClock)
             .map_err(|e| SimError::Vision(e.to_string()))?;
         Ok(VisionOutput {
-            frames_rendered: self.frames.len() as u32,
+            frames_rendered: self.set.slots.len() as u32,
             detections: out
                 .detections
                 .into_iter()
@@ -744,7 +755,7 @@ pub fn run_with_vision(
     let mut next_capture_ns: TimeNs = frame_ns;
     let mut frame_seq: u64 = 0;
     let mut next_progress = 1.0;
-    let mut ground = GroundStation::default();
+    let mut ground = FailsafeSetpoints::default();
     let mut contact = Contact::default();
     let mut end = RunEnd::Completed;
     let mut ticks_run = n_ticks;
@@ -984,12 +995,12 @@ pub const LANDED_REST_S: f64 = 1.0;
 /// and, once it has fallen to `[failsafe] battery_land_v`, sends a landing setpoint
 /// instead of the schedule's.
 #[derive(Debug, Clone, Copy, Default)]
-struct GroundStation {
+struct FailsafeSetpoints {
     /// When the landing began (s) and the setpoint then.
     land_from: Option<(f64, Setpoint)>,
 }
 
-impl GroundStation {
+impl FailsafeSetpoints {
     /// When the low-battery landing began, s.
     fn land_from_s(&self) -> Option<f64> {
         self.land_from.map(|(t, _)| t)
