@@ -1,6 +1,8 @@
 //! Speed of the hot stages: chessboard detection on a 640×480 view and a 13-view
 //! intrinsic calibration, each beside a simple baseline measured in the same run
-//! (sub-pixel refinement of the 54 true corners; the 13 homographies alone).
+//! (sub-pixel refinement of the 54 true corners; the 13 homographies alone); detection
+//! on soft 1920×1080 and 3840×2160 views (multi-scale). The ratio to OpenCV on the
+//! same files is measured by `examples/speed_vs_opencv.rs`.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -8,7 +10,7 @@ use kestrel_calib::{
     BoardSize, DetectParams, GrayImage, LmParams, SubPixParams, calibrate_camera, corner_subpix,
     find_chessboard, homography, reproject,
 };
-use kestrel_sim::chessboard::{Chessboard, ChessboardRenderer, ViewSettings};
+use kestrel_sim::chessboard::{CaptureSettings, Chessboard, ChessboardRenderer, ViewSettings};
 use kestrel_types::Intrinsics;
 use kestrel_types::rng::Rng;
 use nalgebra::Point2;
@@ -88,5 +90,47 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+fn bench_large(c: &mut Criterion) {
+    let board = Chessboard {
+        inner_cols: 7,
+        inner_rows: 6,
+        square_m: 0.04,
+        margin_squares: 0.8,
+        dark: 30,
+        bright: 220,
+    };
+    for (w, h, f, blur, dist) in [
+        (1920u32, 1080u32, 1450.0, 1.2, (0.7, 1.2)),
+        (3840, 2160, 2900.0, 3.0, (0.9, 1.6)),
+    ] {
+        let cam = Intrinsics {
+            width: w,
+            height: h,
+            fx: f,
+            fy: f,
+            cx: w as f64 / 2.0,
+            cy: h as f64 / 2.0,
+            distortion: [-0.2, 0.05, 0.0, 0.0, 0.0],
+        };
+        let r = ChessboardRenderer::new(&cam);
+        let mut rng = Rng::new(5);
+        let pose = r.random_poses(&board, 1, dist, 0.02 * w as f64, &mut rng)[0];
+        let settings = CaptureSettings {
+            supersample: 1,
+            blur_px: blur,
+            ..CaptureSettings::default()
+        };
+        let px = r.render_capture(&[(board, pose)], &settings, &mut rng);
+        let img = GrayImage::from_gray8(w as usize, h as usize, &px).unwrap();
+        let size = BoardSize { cols: 7, rows: 6 };
+        c.bench_function(
+            &format!("find_chessboard {w}x{h} 7x6 (σ {blur} px)"),
+            |b| {
+                b.iter(|| find_chessboard(black_box(&img), size, &DetectParams::default()).unwrap())
+            },
+        );
+    }
+}
+
+criterion_group!(benches, bench, bench_large);
 criterion_main!(benches);

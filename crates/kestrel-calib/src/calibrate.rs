@@ -72,7 +72,34 @@ pub struct RigCalibration {
     pub per_view_rms_px: Vec<f64>,
     /// LM iterations used.
     pub iterations: usize,
+    /// Observations left out because the board pose they give disagrees with the
+    /// other views through the extrinsics (a different board, or the board's corners
+    /// numbered the other way round): see [`calibrate_rig`].
+    pub rejected: Vec<RejectedObservation>,
 }
+
+/// One (view, camera) observation that [`calibrate_rig`] left out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RejectedObservation {
+    /// Index into `observations`.
+    pub view: usize,
+    /// The camera whose corners disagree with camera 0's.
+    pub camera: usize,
+    /// RMS distance between its corners and the board as camera 0 saw it, carried over
+    /// by the consensus extrinsics, pixels.
+    pub transfer_rms_px: f64,
+}
+
+/// Largest transfer RMS (see [`RejectedObservation`]) of a view consistent with the
+/// others, as a fraction of the board's size in that camera's image (the RMS distance
+/// of its corners from their centroid). The transfer error of a consistent view comes
+/// from the two single-view pose estimates (homography starts, fixed intrinsics): on
+/// OpenCV's stereo samples it measured 0.13–1.5 % of that size through the winning
+/// proposal, and at most 2.9 % through any of the 13 proposals. A different board, or
+/// the same board numbered from the opposite corner, moves the corners by a sizeable
+/// part of the board (≥ 25 % for a board at another place or turned by 180°), so 10 %
+/// separates the two with a wide margin on each side.
+const MAX_TRANSFER_FRACTION: f64 = 0.10;
 
 // ---------------------------------------------------------------------------------------
 // Homographies, Zhang's closed form, planar pose
@@ -724,24 +751,100 @@ pub fn calibrate_rig(
         }
         cam_from_board.push(r);
     }
-    // Extrinsic start: rotation/translation averaged over the views shared with camera 0.
+    // Extrinsic start: rotation/translation averaged over the views shared with camera
+    // 0 that agree with each other. Each shared view proposes `cam_c_from_cam_0`; the
+    // proposal that carries the most other views' boards from camera 0 onto camera c's
+    // corners (transfer RMS within MAX_TRANSFER_FRACTION of the board's size) wins, and
+    // the views it does not carry are left out and reported.
+    let mut observations: Vec<Vec<Option<Vec<Point2<f64>>>>> = observations.to_vec();
+    let mut rejected = Vec::new();
     let mut extr = vec![Isometry3::identity(); nc];
     for (c, e) in extr.iter_mut().enumerate().skip(1) {
-        let rel: Vec<Isometry3<f64>> = cam_from_board
+        let shared: Vec<(usize, Isometry3<f64>, Isometry3<f64>)> = cam_from_board
             .iter()
-            .filter_map(|r| match (&r[0], &r[c]) {
-                (Some(p0), Some(pc)) => Some(pc * p0.inverse()),
+            .enumerate()
+            .filter_map(|(v, r)| match (&r[0], &r[c]) {
+                (Some(p0), Some(pc)) => Some((v, *p0, pc * p0.inverse())),
                 _ => None,
             })
             .collect();
-        if rel.is_empty() {
+        if shared.is_empty() {
             return Err(CalibError::TooFewViews { got: 0, need: 1 });
         }
-        *e = average_pose(&rel);
+        let transfer = |rel: &Isometry3<f64>, v: usize, p0: &Isometry3<f64>| -> (f64, f64) {
+            let Some(px) = observations[v][c].as_ref() else {
+                return (f64::INFINITY, 1.0);
+            };
+            let pred = reproject(&intrinsics[c], &(rel * p0), obj);
+            let n = px.len() as f64;
+            let rms = (pred
+                .iter()
+                .zip(px)
+                .map(|(a, b)| (a - b).norm_squared())
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            let (mx, my) = (
+                px.iter().map(|p| p.x).sum::<f64>() / n,
+                px.iter().map(|p| p.y).sum::<f64>() / n,
+            );
+            let size = (px
+                .iter()
+                .map(|p| (p.x - mx).powi(2) + (p.y - my).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            (rms, size)
+        };
+        let mut best: Option<(usize, f64, Vec<bool>, Vec<f64>)> = None;
+        for (_, _, rel) in &shared {
+            let mut inl = Vec::with_capacity(shared.len());
+            let mut errs = Vec::with_capacity(shared.len());
+            let mut total = 0.0;
+            for (u, p0, _) in &shared {
+                let (rms, size) = transfer(rel, *u, p0);
+                let ok = rms <= MAX_TRANSFER_FRACTION * size;
+                if ok {
+                    total += rms;
+                }
+                inl.push(ok);
+                errs.push(rms);
+            }
+            let count = inl.iter().filter(|&&b| b).count();
+            if best
+                .as_ref()
+                .is_none_or(|b| count > b.0 || (count == b.0 && total < b.1))
+            {
+                best = Some((count, total, inl, errs));
+            }
+        }
+        let Some((_, _, inl, errs)) = best else {
+            return Err(CalibError::TooFewViews { got: 0, need: 1 });
+        };
+        let mut rel_in = Vec::new();
+        for ((v, _, rel), (ok, err)) in shared.iter().zip(inl.iter().zip(&errs)) {
+            if *ok {
+                rel_in.push(*rel);
+            } else {
+                rejected.push(RejectedObservation {
+                    view: *v,
+                    camera: c,
+                    transfer_rms_px: *err,
+                });
+                observations[*v][c] = None;
+                cam_from_board[*v][c] = None;
+            }
+        }
+        *e = average_pose(&rel_in);
     }
+    rejected.sort_by_key(|r| (r.view, r.camera));
     let mut views = Vec::new();
     let mut obs = Vec::new();
     for (v, row) in observations.iter().enumerate() {
+        if row.iter().filter(|o| o.is_some()).count() < 2 && rejected.iter().any(|r| r.view == v) {
+            // Nothing left that ties cameras together (its other camera was rejected).
+            continue;
+        }
         let Some(c) = (0..nc).find(|&c| row[c].is_some()) else {
             continue;
         };
@@ -819,6 +922,7 @@ pub fn calibrate_rig(
         per_camera_rms_px: cam_sum.into_iter().map(rms).collect(),
         per_view_rms_px: view_sum.into_iter().map(rms).collect(),
         iterations,
+        rejected,
     })
 }
 

@@ -1,6 +1,10 @@
 //! Chessboard inner-corner detection with sub-pixel refinement.
 //!
 //! Pipeline (no OpenCV code, same refinement maths as OpenCV's `cornerSubPix`):
+//! 0. multi-scale: the grid is looked for on a reduced image (2×2 means, halved until
+//!    the longer side is at most [`DetectParams::max_detect_side`], 512 px), where soft
+//!    edges are sharp and pixels few; then on one coarser level (blur and motion shrink
+//!    with it), then on every finer one (small boards). Steps 1–6 run on one level;
 //! 1. grey image (Rgb8 → BT.601 luma, YUYV → its Y bytes);
 //! 2. saddle response `S = Ixy² − Ixx·Iyy` of the Gaussian-smoothed image (σ = 1.5 px),
 //!    local maxima above a fraction of the strongest;
@@ -8,8 +12,12 @@
 //!    four alternating dark/bright runs with enough contrast;
 //! 4. grid growth from a seed: nearest neighbour and the nearest roughly perpendicular
 //!    neighbour span a 2×2 cell, which grows a row or column at a time by linear
-//!    extrapolation (search radius 35 % of the local step);
-//! 5. checks: the grid has exactly the pattern's size, the squares alternate dark/bright;
+//!    extrapolation (search radius 35 % of the local step); seeds are the strongest
+//!    saddles not yet part of a grid;
+//! 5. checks: windows of the pattern's size in each grid, rows and columns left out of
+//!    the window much weaker, the squares alternate dark/bright; among all the grids
+//!    that pass, the one covering the largest image area wins (a second, smaller board
+//!    in view is ignored);
 //! 6. ordering: `pattern_w` corners a row, rows along the board's second axis, handedness
 //!    such that the row direction turns clockwise (on screen, v down) into the column
 //!    direction, and the inner square between corners 0, 1, w, w+1 is dark — a physical
@@ -19,7 +27,12 @@
 //!    warning-free choice);
 //! 7. iterative gradient refinement identical in its maths to OpenCV's `cornerSubPix`
 //!    (Gaussian window weights `exp(−(x/w)²)`, bilinear patch sampling, central-difference
-//!    gradients, stop after `max_iter` or a step below `eps`).
+//!    gradients, stop after `max_iter` or a step below `eps`), on the detection level and
+//!    every finer one, last at full resolution with the caller's settings;
+//! 8. a last check at full resolution that the border corners are X-corners (a grid off
+//!    by one row under heavy blur is turned down, never returned);
+//! 9. when every level fails: one more attempt on the full image at three times the
+//!    smoothing scale (heavy motion blur).
 
 use crate::CalibError;
 use kestrel_types::{ImageView, PixelFormat};
@@ -95,17 +108,23 @@ impl GrayImage {
     /// Bilinear sample at `(x, y)` (pixel-centre convention), border replicated.
     #[inline]
     pub fn bilinear(&self, x: f64, y: f64) -> f64 {
-        let x0 = x.floor();
-        let y0 = y.floor();
-        let ax = x - x0;
-        let ay = y - y0;
-        let (xi, yi) = (x0 as isize, y0 as isize);
+        let (xi, yi) = (floor_isize(x), floor_isize(y));
+        let ax = x - xi as f64;
+        let ay = y - yi as f64;
         let p00 = self.at(xi, yi) as f64;
         let p10 = self.at(xi + 1, yi) as f64;
         let p01 = self.at(xi, yi + 1) as f64;
         let p11 = self.at(xi + 1, yi + 1) as f64;
         (1.0 - ay) * ((1.0 - ax) * p00 + ax * p10) + ay * ((1.0 - ax) * p01 + ax * p11)
     }
+}
+
+/// `⌊x⌋` as an integer without a libm call (x86-64 without SSE4.1 has no rounding
+/// instruction); saturates far outside any image.
+#[inline]
+fn floor_isize(x: f64) -> isize {
+    let t = x as isize;
+    if (t as f64) > x { t - 1 } else { t }
 }
 
 /// Board geometry: inner corners per row and per column.
@@ -206,11 +225,33 @@ pub fn corner_subpix(img: &GrayImage, corners: &mut [Point2<f64>], params: &SubP
             let ox = ci.x - (hw + 1) as f64;
             let oy = ci.y - (hw + 1) as f64;
             // All samples share the same fractional offset: sample once with weights.
-            let x0 = ox.floor();
-            let y0 = oy.floor();
-            let (ax, ay) = (ox - x0, oy - y0);
-            let (xi, yi) = (x0 as isize, y0 as isize);
+            let (xi, yi) = (floor_isize(ox), floor_isize(oy));
+            let (ax, ay) = (ox - xi as f64, oy - yi as f64);
+            let inside = xi >= 0
+                && yi >= 0
+                && xi + pw as isize + 1 < img.width as isize
+                && yi + pw as isize + 1 < img.height as isize;
+            if inside {
+                let (w00, w10) = ((1.0 - ay) * (1.0 - ax), (1.0 - ay) * ax);
+                let (w01, w11) = (ay * (1.0 - ax), ay * ax);
+                let iw = img.width;
+                for r in 0..pw {
+                    let base = (yi as usize + r) * iw + xi as usize;
+                    let r0 = &img.data[base..base + pw + 1];
+                    let r1 = &img.data[base + iw..base + iw + pw + 1];
+                    let out = &mut patch[r * pw..(r + 1) * pw];
+                    for (q, o) in out.iter_mut().enumerate() {
+                        *o = w00 * r0[q] as f64
+                            + w10 * r0[q + 1] as f64
+                            + w01 * r1[q] as f64
+                            + w11 * r1[q + 1] as f64;
+                    }
+                }
+            }
             for r in 0..pw {
+                if inside {
+                    break;
+                }
                 for q in 0..pw {
                     let xx = xi + q as isize;
                     let yy = yi + r as isize;
@@ -275,6 +316,9 @@ pub struct DetectParams {
     pub sigma_px: f64,
     /// Minimum dark/bright contrast on the ring test, grey levels.
     pub min_contrast: f64,
+    /// The grid is looked for on the pyramid level whose longer side is at most this
+    /// (pixels; see [`find_chessboard`]).
+    pub max_detect_side: usize,
 }
 
 impl Default for DetectParams {
@@ -283,37 +327,63 @@ impl Default for DetectParams {
             subpix: SubPixParams::default(),
             sigma_px: 1.5,
             min_contrast: 20.0,
+            max_detect_side: 512,
         }
     }
 }
 
-fn gaussian_blur(img: &GrayImage, sigma: f64) -> Vec<f64> {
-    let r = (3.0 * sigma).ceil().max(1.0) as isize;
-    let mut k: Vec<f64> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+/// Separable Gaussian blur in `f32` (border replicated); the interior runs without
+/// bounds clamping.
+fn gaussian_blur(img: &GrayImage, sigma: f64) -> Vec<f32> {
+    let r = (3.0 * sigma).ceil().max(1.0) as usize;
+    let mut k: Vec<f32> = (0..=2 * r)
+        .map(|i| {
+            let d = i as f64 - r as f64;
+            (-(d * d) / (2.0 * sigma * sigma)).exp() as f32
+        })
         .collect();
-    let s: f64 = k.iter().sum();
+    let s: f32 = k.iter().sum();
     k.iter_mut().for_each(|v| *v /= s);
     let (w, h) = (img.width, img.height);
-    let mut tmp = vec![0.0; w * h];
+    let src = &img.data;
+    let mut tmp = vec![0.0f32; w * h];
     for y in 0..h {
-        for x in 0..w {
+        let row = &src[y * w..(y + 1) * w];
+        let out = &mut tmp[y * w..(y + 1) * w];
+        let border = |x: usize| -> f32 {
             let mut acc = 0.0;
             for (t, kv) in k.iter().enumerate() {
-                acc += kv * img.at(x as isize + t as isize - r, y as isize) as f64;
+                let xx = (x as isize + t as isize - r as isize).clamp(0, w as isize - 1);
+                acc += kv * row[xx as usize];
             }
-            tmp[y * w + x] = acc;
+            acc
+        };
+        if w > 2 * r {
+            // Interior: one tap at a time over the whole row (vectorises).
+            let n = w - 2 * r;
+            for (t, kv) in k.iter().enumerate() {
+                for (o, a) in out[r..r + n].iter_mut().zip(&row[t..t + n]) {
+                    *o += kv * a;
+                }
+            }
+            for x in (0..r).chain(w - r..w) {
+                out[x] = border(x);
+            }
+        } else {
+            for (x, o) in out.iter_mut().enumerate() {
+                *o = border(x);
+            }
         }
     }
-    let mut out = vec![0.0; w * h];
+    let mut out = vec![0.0f32; w * h];
     for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let yy = (y as isize + t as isize - r).clamp(0, h as isize - 1) as usize;
-                acc += kv * tmp[yy * w + x];
+        let o = &mut out[y * w..(y + 1) * w];
+        for (t, kv) in k.iter().enumerate() {
+            let yy = (y as isize + t as isize - r as isize).clamp(0, h as isize - 1) as usize;
+            let src_row = &tmp[yy * w..(yy + 1) * w];
+            for (a, b) in o.iter_mut().zip(src_row) {
+                *a += kv * b;
             }
-            out[y * w + x] = acc;
         }
     }
     out
@@ -324,7 +394,7 @@ fn gaussian_blur(img: &GrayImage, sigma: f64) -> Vec<f64> {
 struct SaddleMap {
     w: usize,
     h: usize,
-    s: Vec<f64>,
+    s: Vec<f32>,
 }
 
 impl SaddleMap {
@@ -342,13 +412,13 @@ impl SaddleMap {
             (p.y - r).floor().max(0.0) as usize,
             ((p.y + r).ceil() as usize).min(self.h - 1),
         );
-        let mut m = 0.0f64;
+        let mut m = 0.0f32;
         for y in y0..=y1 {
             for x in x0..=x1 {
                 m = m.max(self.s[y * self.w + x]);
             }
         }
-        Some(m)
+        Some(m as f64)
     }
 }
 
@@ -393,26 +463,37 @@ fn outside_ratio(map: &SaddleMap, m: &[Vec<Point2<f64>>]) -> f64 {
 fn saddle_candidates(img: &GrayImage, p: &DetectParams) -> (Vec<(Point2<f64>, f64)>, SaddleMap) {
     let (w, h) = (img.width, img.height);
     let g = gaussian_blur(img, p.sigma_px);
-    let mut s = vec![0.0f64; w * h];
-    let mut smax = 0.0f64;
-    for y in 1..h.saturating_sub(1) {
-        for x in 1..w.saturating_sub(1) {
-            let i = y * w + x;
-            let ixx = g[i + 1] - 2.0 * g[i] + g[i - 1];
-            let iyy = g[i + w] - 2.0 * g[i] + g[i - w];
-            let ixy = 0.25 * (g[i + w + 1] - g[i + w - 1] - g[i - w + 1] + g[i - w - 1]);
-            let v = ixy * ixy - ixx * iyy;
-            s[i] = v;
-            smax = smax.max(v);
+    let mut s = vec![0.0f32; w * h];
+    let mut smax = 0.0f32;
+    if w >= 3 {
+        for y in 1..h.saturating_sub(1) {
+            let (up, mid, dn) = (
+                &g[(y - 1) * w..y * w],
+                &g[y * w..(y + 1) * w],
+                &g[(y + 1) * w..(y + 2) * w],
+            );
+            let out = &mut s[y * w + 1..(y + 1) * w - 1];
+            for (x, o) in out.iter_mut().enumerate() {
+                // x here is the column − 1.
+                let c = mid[x + 1];
+                let ixx = mid[x + 2] - 2.0 * c + mid[x];
+                let iyy = dn[x + 1] - 2.0 * c + up[x + 1];
+                let ixy = 0.25 * (dn[x + 2] - dn[x] - up[x + 2] + up[x]);
+                *o = ixy * ixy - ixx * iyy;
+            }
+            smax = out.iter().fold(smax, |m, &v| m.max(v));
         }
     }
     if smax <= 0.0 {
         return (Vec::new(), SaddleMap { w, h, s });
     }
     let thr = smax * 0.01;
-    let nms = 3isize;
+    // Scale of the detector: 1 at the default σ = 1.5 px; NMS window, border and ring
+    // radii grow with σ.
+    let scale = (p.sigma_px / 1.5).max(1.0);
+    let nms = (3.0 * scale).round() as isize;
     let mut out = Vec::new();
-    let border = 6usize;
+    let border = (6.0 * scale).ceil() as usize;
     for y in border..h.saturating_sub(border) {
         'px: for x in border..w.saturating_sub(border) {
             let v = s[y * w + x];
@@ -434,10 +515,12 @@ fn saddle_candidates(img: &GrayImage, p: &DetectParams) -> (Vec<(Point2<f64>, f6
             }
             // Sub-pixel peak by a quadratic fit of the response.
             let i = y * w + x;
-            let dxv = 0.5 * (s[i + 1] - s[i - 1]);
-            let dxx = s[i + 1] - 2.0 * v + s[i - 1];
-            let dyv = 0.5 * (s[i + w] - s[i - w]);
-            let dyy = s[i + w] - 2.0 * v + s[i - w];
+            let sv = |j: usize| s[j] as f64;
+            let v = v as f64;
+            let dxv = 0.5 * (sv(i + 1) - sv(i - 1));
+            let dxx = sv(i + 1) - 2.0 * v + sv(i - 1);
+            let dyv = 0.5 * (sv(i + w) - sv(i - w));
+            let dyy = sv(i + w) - 2.0 * v + sv(i - w);
             let ox = if dxx < 0.0 {
                 (-dxv / dxx).clamp(-0.5, 0.5)
             } else {
@@ -449,7 +532,7 @@ fn saddle_candidates(img: &GrayImage, p: &DetectParams) -> (Vec<(Point2<f64>, f6
                 0.0
             };
             let pt = Point2::new(x as f64 + ox, y as f64 + oy);
-            if ring_test(img, pt, p.min_contrast) {
+            if ring_test(img, pt, p.min_contrast, scale) {
                 out.push((pt, v));
             }
         }
@@ -459,21 +542,55 @@ fn saddle_candidates(img: &GrayImage, p: &DetectParams) -> (Vec<(Point2<f64>, f6
 }
 
 /// An X-corner shows four alternating runs on a small circle around it.
-fn ring_test(img: &GrayImage, c: Point2<f64>, min_contrast: f64) -> bool {
-    [4.0, 5.5].iter().any(|&r| ring_ok(img, c, r, min_contrast))
+fn ring_test(img: &GrayImage, c: Point2<f64>, min_contrast: f64, scale: f64) -> bool {
+    [4.0, 5.5]
+        .iter()
+        .any(|&r| ring_ok(img, c, r * scale, min_contrast))
 }
 
 fn ring_ok(img: &GrayImage, c: Point2<f64>, r: f64, min_contrast: f64) -> bool {
+    let (contrast, four_runs, symmetric) = ring_shape(img, c, r);
+    contrast >= min_contrast && four_runs && symmetric
+}
+
+/// The ring of radius `r` around `c`: its contrast (brightest − darkest sample),
+/// whether it shows four alternating dark/bright runs, and whether they are
+/// point-symmetric (as an X-corner's).
+fn ring_shape(img: &GrayImage, c: Point2<f64>, r: f64) -> (f64, bool, bool) {
+    let (contrast, trans, symmetric) = ring_runs(img, c, r);
+    (contrast, trans == 4, trans == 4 && symmetric)
+}
+
+/// The ring of radius `r` around `c`: contrast, number of dark/bright transitions,
+/// and whether opposite samples agree (point symmetry).
+fn ring_runs(img: &GrayImage, c: Point2<f64>, r: f64) -> (f64, usize, bool) {
     const N: usize = 24;
+    // cos, sin of k·360°/24 (k = 0..6; the rest by symmetry).
+    const CS: [f64; 7] = [
+        1.0,
+        0.965_925_826_289_068_2,
+        0.866_025_403_784_438_6,
+        std::f64::consts::FRAC_1_SQRT_2,
+        0.5,
+        0.258_819_045_102_521,
+        0.0,
+    ];
     let mut v = [0.0f64; N];
     for (k, val) in v.iter_mut().enumerate() {
-        let a = k as f64 * std::f64::consts::TAU / N as f64;
-        *val = img.bilinear(c.x + r * a.cos(), c.y + r * a.sin());
+        let (q, j) = (k / 6, k % 6);
+        let (ca, sa) = (CS[j], CS[6 - j]);
+        let (cos, sin) = match q {
+            0 => (ca, sa),
+            1 => (-sa, ca),
+            2 => (-ca, -sa),
+            _ => (sa, -ca),
+        };
+        *val = img.bilinear(c.x + r * cos, c.y + r * sin);
     }
     let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    if hi - lo < min_contrast {
-        return false;
+    if hi <= lo {
+        return (0.0, 0, false);
     }
     let mid = 0.5 * (lo + hi);
     let b: Vec<bool> = v.iter().map(|&x| x > mid).collect();
@@ -484,12 +601,75 @@ fn ring_ok(img: &GrayImage, c: Point2<f64>, r: f64, min_contrast: f64) -> bool {
             trans += 1;
         }
     }
-    if trans != 4 {
-        return false;
-    }
     // Opposite samples should have equal class (point symmetry of an X-corner).
     let agree = (0..N / 2).filter(|&k| b[k] == b[k + N / 2]).count();
-    agree * 10 >= (N / 2) * 7
+    (hi - lo, trans, agree * 10 >= (N / 2) * 7)
+}
+
+/// The final check at full resolution: every inner corner of a chessboard is an
+/// X-corner. A window off by one row or column (which happens when heavy blur hides a
+/// row of inner corners on a coarse level and the grid takes the row of junctions
+/// between the outer squares and the white border instead: their squares alternate
+/// just as well) fails it on that whole border row. The ring (see `ring_shape`) has
+/// [`RING_FRAC`] of the distance to the nearest grid neighbour as radius, so it stays
+/// inside the four squares whatever the scale; it must show four dark/bright runs, with
+/// a contrast of at least a quarter of the board's median (a light gradient halves it at
+/// worst on these boards; an L-junction at the border shows two runs whatever its
+/// contrast). Passing: at least half the corners of each border row and column, and
+/// 70 % of all.
+fn x_corners_ok(img: &GrayImage, c: &[Point2<f64>], board: BoardSize) -> bool {
+    let (all, sides) = x_corner_check(img, c, board);
+    all && sides.iter().all(|&s| s)
+}
+
+/// Ring radius of [`x_corners_ok`] as a fraction of the local grid step. At 0.4 the
+/// corners beside the strongly foreshortened squares of OpenCV's `left02.jpg` failed
+/// (their ring reached into the next squares); 0.3 passes all 26 sample images and still
+/// turns down every off-by-one grid of the 16 px motion-blur set.
+const RING_FRAC: f64 = 0.3;
+
+/// [`x_corners_ok`]'s parts: whether 70 % of all corners pass, and whether half of the
+/// corners of each border line pass (top row, bottom row, left column, right column).
+fn x_corner_check(img: &GrayImage, c: &[Point2<f64>], board: BoardSize) -> (bool, [bool; 4]) {
+    let (w, h) = (board.cols, board.rows);
+    let shape: Vec<(f64, bool, bool)> = (0..c.len())
+        .map(|k| {
+            let (i, j) = ((k % w) as isize, (k / w) as isize);
+            let mut step = f64::INFINITY;
+            for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+                let (ii, jj) = (i + di, j + dj);
+                if ii >= 0 && jj >= 0 && (ii as usize) < w && (jj as usize) < h {
+                    step = step.min((c[jj as usize * w + ii as usize] - c[k]).norm());
+                }
+            }
+            ring_shape(img, c[k], (RING_FRAC * step).max(1.5))
+        })
+        .collect();
+    let mut contrasts: Vec<f64> = shape.iter().map(|s| s.0).collect();
+    contrasts.sort_by(f64::total_cmp);
+    let median = contrasts[contrasts.len() / 2];
+    let pass: Vec<bool> = shape
+        .iter()
+        .map(|&(con, four, _)| four && con >= 0.25 * median)
+        .collect();
+    let half = |ks: &mut dyn Iterator<Item = usize>| {
+        let (mut n, mut p) = (0usize, 0usize);
+        for k in ks {
+            n += 1;
+            p += pass[k] as usize;
+        }
+        p * 2 >= n
+    };
+    let all = pass.iter().filter(|&&p| p).count();
+    (
+        all * 10 >= c.len() * 7,
+        [
+            half(&mut (0..w)),
+            half(&mut ((h - 1) * w..h * w)),
+            half(&mut (0..h).map(|j| j * w)),
+            half(&mut (0..h).map(|j| j * w + w - 1)),
+        ],
+    )
 }
 
 struct Grid {
@@ -598,31 +778,201 @@ fn grow_grid(pts: &[Point2<f64>], seed: usize, max_dim: usize) -> Option<Grid> {
 /// Finds the chessboard's inner corners, ordered as described in the module docs, and
 /// refines them to sub-pixel accuracy. Fails with [`CalibError::BoardNotFound`] and the
 /// reason when the board is not (entirely) visible.
+///
+/// Multi-scale: the grid is looked for on a reduced image (2×2 means, halved until the
+/// longer side is at most [`DetectParams::max_detect_side`]), where soft edges are
+/// sharper and there are fewer pixels; the corners are then refined on that level and
+/// at full resolution. When the first level finds no board, one coarser level (blur
+/// and motion shrink with it) and then every finer level (small boards) are tried.
+/// Among all complete grids of the requested size on a level, the one covering the
+/// largest image area is taken (a second, smaller board in view is ignored), the best
+/// dark/bright alternation breaking ties.
 pub fn find_chessboard(
     img: &GrayImage,
     board: BoardSize,
     params: &DetectParams,
 ) -> Result<Vec<Point2<f64>>, CalibError> {
-    let not_found = |reason: String| CalibError::BoardNotFound { reason };
+    if board.cols < 2 || board.rows < 2 {
+        return Err(CalibError::BadBoard(format!(
+            "{}×{}: both numbers must be ≥ 2",
+            board.cols, board.rows
+        )));
+    }
+    let max_side = params.max_detect_side.max(MIN_LEVEL_SIDE);
+    let mut start = 0usize;
+    while (img.width.max(img.height) >> start) > max_side
+        && (img.width.min(img.height) >> (start + 1)) >= MIN_LEVEL_SIDE
+    {
+        start += 1;
+    }
+    let mut order = vec![start];
+    if (img.width.min(img.height) >> (start + 1)) >= MIN_LEVEL_SIDE {
+        order.push(start + 1);
+    }
+    order.extend((0..start).rev());
+    // Level l > 0 is pyramid[l − 1], built when first needed.
+    let mut pyramid: Vec<GrayImage> = Vec::new();
+    let mut failure: Option<Failure> = None;
+    for level in order {
+        while pyramid.len() < level {
+            let next = downsample2(pyramid.last().unwrap_or(img));
+            pyramid.push(next);
+        }
+        let im = if level == 0 { img } else { &pyramid[level - 1] };
+        match find_on_level(im, board, params) {
+            Ok(mut corners) => {
+                // Refine on the level and on every finer one (a window of at most 5
+                // pixels each side there), then at full resolution with the caller's
+                // settings. Pixel centres: finer = 2·coarser + ½.
+                let coarse = SubPixParams {
+                    half_win: params.subpix.half_win.clamp(1, 5),
+                    ..params.subpix
+                };
+                for l in (1..=level).rev() {
+                    corner_subpix(&pyramid[l - 1], &mut corners, &coarse);
+                    for c in corners.iter_mut() {
+                        *c = Point2::new(2.0 * c.x + 0.5, 2.0 * c.y + 0.5);
+                    }
+                }
+                corner_subpix(img, &mut corners, &params.subpix);
+                if x_corners_ok(img, &corners, board) {
+                    return Ok(corners);
+                }
+                let f = Failure {
+                    rank: 3,
+                    reason: format!(
+                        "a {}×{} grid was found but at full resolution its border corners are not all chessboard corners (a row of inner corners lost in blur?)",
+                        board.cols, board.rows
+                    ),
+                };
+                if failure.as_ref().is_none_or(|g| f.rank > g.rank) {
+                    failure = Some(f);
+                }
+            }
+            Err(f) => {
+                if failure.as_ref().is_none_or(|g| f.rank > g.rank) {
+                    failure = Some(f);
+                }
+            }
+        }
+    }
+    // Last resort for heavy (motion) blur: the full image at twice the smoothing scale.
+    if params.sigma_px < BLUR_FALLBACK_SIGMA_PX {
+        let coarse = DetectParams {
+            sigma_px: BLUR_FALLBACK_SIGMA_PX,
+            ..*params
+        };
+        if let Ok(mut corners) = find_on_level(img, board, &coarse) {
+            corner_subpix(img, &mut corners, &params.subpix);
+            if x_corners_ok(img, &corners, board) {
+                return Ok(corners);
+            }
+        }
+    }
+    Err(CalibError::BoardNotFound {
+        reason: failure.map(|f| f.reason).unwrap_or_default(),
+    })
+}
+
+/// σ of the last attempt of [`find_chessboard`] on the full image (three times the
+/// default: suppression window and ring three times as large), for blur that hides
+/// corners on every level at the default scale. On the 16 px motion-blur set 3 px
+/// recovered none of the three views lost, 4.5 px all three (at full resolution, where
+/// the squares are large enough for a ring of 12–16 px).
+const BLUR_FALLBACK_SIGMA_PX: f64 = 4.5;
+
+/// Levels of the pyramid are not made smaller than this (shorter side, pixels).
+const MIN_LEVEL_SIDE: usize = 120;
+
+/// Seeds (strongest saddles not yet part of a grid) tried on one level.
+const MAX_SEEDS: usize = 60;
+
+/// Why one level gave no board; the most telling reason (highest rank) is reported.
+struct Failure {
+    /// 0: too few corner candidates; 1: grids smaller than the board; 2: only windows of
+    /// a larger grid; 3: a grid of the right size whose squares do not alternate.
+    rank: u8,
+    reason: String,
+}
+
+/// Halves an image: each pixel the mean of a 2×2 block (odd last row/column dropped).
+fn downsample2(img: &GrayImage) -> GrayImage {
+    let (w, h) = (img.width / 2, img.height / 2);
+    let mut data = vec![0.0f32; w * h];
+    for y in 0..h {
+        let r0 = &img.data[2 * y * img.width..];
+        let r1 = &img.data[(2 * y + 1) * img.width..];
+        for (x, o) in data[y * w..(y + 1) * w].iter_mut().enumerate() {
+            *o = 0.25 * (r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1]);
+        }
+    }
+    GrayImage {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// Area of the board's outline (shoelace over its four outer corners), pixels².
+fn outline_area(c: &[Point2<f64>], board: BoardSize) -> f64 {
+    let (w, r) = (board.cols, board.rows);
+    let q = [c[0], c[w - 1], c[w * r - 1], c[w * (r - 1)]];
+    let mut a = 0.0;
+    for k in 0..4 {
+        let (p, n) = (q[k], q[(k + 1) % 4]);
+        a += p.x * n.y - n.x * p.y;
+    }
+    0.5 * a.abs()
+}
+
+/// One pyramid level: the largest complete grid of the board's size, unrefined.
+fn find_on_level(
+    img: &GrayImage,
+    board: BoardSize,
+    params: &DetectParams,
+) -> Result<Vec<Point2<f64>>, Failure> {
+    let (bc, br) = (board.cols, board.rows);
     let (cands, map) = saddle_candidates(img, params);
     if cands.len() < board.count() {
-        return Err(not_found(format!(
-            "only {} corner-like points, the board has {} inner corners",
-            cands.len(),
-            board.count()
-        )));
+        return Err(Failure {
+            rank: 0,
+            reason: format!(
+                "only {} corner-like points, a {bc}×{br} board has {} inner corners",
+                cands.len(),
+                board.count()
+            ),
+        });
     }
     let pts: Vec<Point2<f64>> = cands.iter().map(|c| c.0).collect();
     let max_dim = board.cols.max(board.rows);
     let mut best_dims = (0usize, 0usize);
-    let mut last_reason = String::new();
-    for seed in 0..pts.len().min(60) {
+    let mut failure: Option<Failure> = None;
+    let mut fail = |rank: u8, reason: String| {
+        if failure.as_ref().is_none_or(|f| rank > f.rank) {
+            failure = Some(Failure { rank, reason });
+        }
+    };
+    let mut consumed = vec![false; pts.len()];
+    let mut found: Vec<(f64, f64, Vec<Point2<f64>>)> = Vec::new();
+    let mut tried = 0;
+    for seed in 0..pts.len() {
+        if consumed[seed] {
+            continue;
+        }
+        if tried >= MAX_SEEDS {
+            break;
+        }
+        tried += 1;
         let Some(grid) = grow_grid(&pts, seed, max_dim + 1) else {
             continue;
         };
         let (gr, gc) = (grid.idx.len(), grid.idx[0].len());
         if gr * gc > best_dims.0 * best_dims.1 {
             best_dims = (gc, gr);
+        }
+        if gr >= 3 && gc >= 3 {
+            // Seeds inside a grown grid would grow the same grid again.
+            grid.idx.iter().flatten().for_each(|&i| consumed[i] = true);
         }
         let m: Vec<Vec<Point2<f64>>> = grid
             .idx
@@ -666,9 +1016,11 @@ pub fn find_chessboard(
                         outside = outside.max(mean(r0..r1, c..c + 1));
                     }
                     if outside > MAX_OUTSIDE_RESPONSE * inside {
-                        last_reason = format!(
-                            "the board has more inner corners than {}×{} (a {gc}×{gr} grid of equally strong corners was found)",
-                            board.cols, board.rows
+                        fail(
+                            2,
+                            format!(
+                                "no {bc}×{br} board on its own: every {bc}×{br} window found is part of a larger {gc}×{gr} grid of equally strong corners (a board with more inner corners, or another grid-like pattern; check --board)"
+                            ),
                         );
                         continue;
                     }
@@ -680,9 +1032,11 @@ pub fn find_chessboard(
                     // with the board's border give 0.30–0.51.
                     let ratio = outside_ratio(&map, &sub);
                     if ratio > MAX_BEYOND_RATIO {
-                        last_reason = format!(
-                            "the board has more inner corners than {}×{} (the corner grid continues beyond it; response ratio {ratio:.2})",
-                            board.cols, board.rows
+                        fail(
+                            2,
+                            format!(
+                                "no {bc}×{br} board on its own: the {bc}×{br} grid found continues beyond its edge (response ratio {ratio:.2}; a board with more inner corners, or another grid-like pattern; check --board)"
+                            ),
                         );
                         continue;
                     }
@@ -692,23 +1046,32 @@ pub fn find_chessboard(
                                 best = Some((score, c));
                             }
                         }
-                        Err(r) => last_reason = r,
+                        Err(r) => fail(3, r),
                     }
                 }
             }
         }
-        if let Some((_, mut corners)) = best {
-            corner_subpix(img, &mut corners, &params.subpix);
-            return Ok(corners);
+        if let Some((score, corners)) = best {
+            grid.idx.iter().flatten().for_each(|&i| consumed[i] = true);
+            found.push((outline_area(&corners, board), score, corners));
         }
     }
-    if !last_reason.is_empty() {
-        return Err(not_found(last_reason));
+    if let Some((_, _, corners)) = found
+        .into_iter()
+        .max_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)))
+    {
+        return Ok(corners);
     }
-    Err(not_found(format!(
-        "largest corner grid found is {}×{}, expected {}×{}",
-        best_dims.0, best_dims.1, board.cols, board.rows
-    )))
+    if let Some(f) = failure {
+        return Err(f);
+    }
+    Err(Failure {
+        rank: 1,
+        reason: format!(
+            "no complete {bc}×{br} grid of corners: the largest grid found is {}×{} (board cut off by the image edge, too blurred, too small or partly hidden?)",
+            best_dims.0, best_dims.1
+        ),
+    })
 }
 
 /// A grid row or column left out of the board window must have a mean saddle response

@@ -1,7 +1,8 @@
 //! Chessboard calibration for Kestrel rigs: corner detection with sub-pixel refinement
 //! ([`corners`]), intrinsic calibration by Zhang's closed form and Levenberg–Marquardt,
 //! stereo / N-camera extrinsics ([`calibrate`]), and the text formats users already have:
-//! OpenCV FileStorage YAML and ROS `camera_info` YAML ([`formats`]).
+//! OpenCV FileStorage YAML and ROS `camera_info` YAML ([`formats`]), and a quality report
+//! (coverage, warnings, advice: [`quality`]).
 //!
 //! No I/O: images arrive as [`kestrel_types::ImageView`] or [`GrayImage`], files as text.
 //! Conventions follow `shared/design.md`: pixels `(u, v)` with `(0, 0)` the centre of the
@@ -10,10 +11,11 @@
 pub mod calibrate;
 pub mod corners;
 pub mod formats;
+pub mod quality;
 
 pub use calibrate::{
-    CameraCalibration, LmParams, RigCalibration, calibrate_camera, calibrate_rig, homography,
-    planar_pose, reproject, zhang_intrinsics,
+    CameraCalibration, LmParams, RejectedObservation, RigCalibration, calibrate_camera,
+    calibrate_rig, homography, planar_pose, reproject, zhang_intrinsics,
 };
 pub use corners::{
     BoardSize, DetectParams, GrayImage, SubPixParams, corner_subpix, find_chessboard,
@@ -21,6 +23,7 @@ pub use corners::{
 pub use formats::{
     CameraYaml, parse_opencv_yaml, parse_ros_camera_info, write_opencv_yaml, write_ros_camera_info,
 };
+pub use quality::{Coverage, Quality, assess};
 
 /// Everything that can go wrong in `kestrel-calib`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

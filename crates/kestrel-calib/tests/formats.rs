@@ -136,7 +136,11 @@ fn opencv_reads_what_we_write() {
             std::env::var("KESTREL_REQUIRE_OPENCV").as_deref() != Ok("1"),
             "KESTREL_REQUIRE_OPENCV=1 but cv2 is missing"
         );
-        eprintln!("SKIPPED: python3 with cv2 not available");
+        {
+            // Straight to stderr: the harness hides `eprintln!` of passing tests.
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "SKIPPED: python3 with cv2 not available");
+        }
         return;
     }
     let path = std::env::temp_dir().join(format!("kestrel_fs_{}.yaml", std::process::id()));

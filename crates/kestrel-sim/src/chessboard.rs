@@ -319,6 +319,182 @@ impl ChessboardRenderer {
     }
 }
 
+/// A harder capture than [`ViewSettings`], for testing detection on what real cameras
+/// deliver: several boards in one view, uneven lighting, linear motion blur and a soft
+/// lens. The order of the effects is that of a camera: scene radiance × illumination,
+/// motion blur (the exposure integrates the scene along the motion), lens blur, sensor
+/// noise, rounding to 8 bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CaptureSettings {
+    /// Grey level off every board.
+    pub background: u8,
+    /// Sub-samples a pixel along each axis (`n²` samples; 1 is enough under strong blur).
+    pub supersample: usize,
+    /// Gaussian lens blur (point-spread σ), pixels; 0 for none.
+    pub blur_px: f64,
+    /// Length of a linear motion blur, pixels (box kernel along the motion); 0 for none.
+    pub motion_px: f64,
+    /// Direction of the motion, radians from +u towards +v.
+    pub motion_angle_rad: f64,
+    /// Illumination gain at the two ends of the image along `light_angle_rad`
+    /// (`[1.0, 1.0]`: uniform); linear in between.
+    pub light_gain: [f64; 2],
+    /// Direction in which the illumination changes, radians from +u towards +v.
+    pub light_angle_rad: f64,
+    /// Gaussian sensor noise, grey levels.
+    pub noise_std: f64,
+}
+
+impl Default for CaptureSettings {
+    /// The same capture as `ViewSettings::default()`: no motion, uniform light.
+    fn default() -> Self {
+        CaptureSettings {
+            background: 120,
+            supersample: 4,
+            blur_px: 0.8,
+            motion_px: 0.0,
+            motion_angle_rad: 0.0,
+            light_gain: [1.0, 1.0],
+            light_angle_rad: 0.0,
+            noise_std: 2.0,
+        }
+    }
+}
+
+/// Linear motion blur: each pixel becomes the mean of `taps` bilinear samples along a
+/// segment of `len` pixels centred on it (border replicated).
+fn motion_blur(img: &[f64], w: usize, h: usize, len: f64, angle: f64) -> Vec<f64> {
+    let taps = (len.ceil() as usize).max(1) * 2 + 1;
+    let (dx, dy) = (angle.cos(), angle.sin());
+    let at = |x: isize, y: isize| {
+        img[y.clamp(0, h as isize - 1) as usize * w + x.clamp(0, w as isize - 1) as usize]
+    };
+    let mut out = vec![0.0; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for t in 0..taps {
+                let s = (t as f64 / (taps - 1) as f64 - 0.5) * len;
+                let (fx, fy) = (x as f64 + s * dx, y as f64 + s * dy);
+                let (x0, y0) = (fx.floor(), fy.floor());
+                let (ax, ay) = (fx - x0, fy - y0);
+                let (xi, yi) = (x0 as isize, y0 as isize);
+                acc += (1.0 - ay) * ((1.0 - ax) * at(xi, yi) + ax * at(xi + 1, yi))
+                    + ay * ((1.0 - ax) * at(xi, yi + 1) + ax * at(xi + 1, yi + 1));
+            }
+            out[y * w + x] = acc / taps as f64;
+        }
+    }
+    out
+}
+
+impl ChessboardRenderer {
+    /// Renders one 8-bit grey capture (row-major) of several boards, each at its
+    /// `cam_from_board`; where boards overlap the nearer one is seen. See
+    /// [`CaptureSettings`] for the effects and their order.
+    pub fn render_capture(
+        &self,
+        boards: &[(Chessboard, Isometry3<f64>)],
+        settings: &CaptureSettings,
+        rng: &mut Rng,
+    ) -> Vec<u8> {
+        let (w, h) = (
+            self.intrinsics.width as usize,
+            self.intrinsics.height as usize,
+        );
+        let n = settings.supersample.max(1);
+        let planes: Vec<(Isometry3<f64>, Vector3<f64>, f64)> = boards
+            .iter()
+            .map(|(_, p)| {
+                let normal = p.rotation * Vector3::z();
+                (p.inverse(), normal, normal.dot(&p.translation.vector))
+            })
+            .collect();
+        let (lx, ly) = (
+            settings.light_angle_rad.cos(),
+            settings.light_angle_rad.sin(),
+        );
+        // Projection of the image corners on the light direction: the gain's range.
+        let proj: Vec<f64> = [
+            (0.0, 0.0),
+            (w as f64, 0.0),
+            (0.0, h as f64),
+            (w as f64, h as f64),
+        ]
+        .iter()
+        .map(|(x, y)| x * lx + y * ly)
+        .collect();
+        let pmin = proj.iter().cloned().fold(f64::INFINITY, f64::min);
+        let pmax = proj.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let mut lin = vec![0.0f64; w * h];
+        let stride = w + 1;
+        for j in 0..h {
+            for i in 0..w {
+                let l00 = self.lattice[j * stride + i];
+                let l10 = self.lattice[j * stride + i + 1];
+                let l01 = self.lattice[(j + 1) * stride + i];
+                let l11 = self.lattice[(j + 1) * stride + i + 1];
+                let mut acc = 0.0;
+                for b in 0..n {
+                    let fy = (b as f64 + 0.5) / n as f64;
+                    for a in 0..n {
+                        let fx = (a as f64 + 0.5) / n as f64;
+                        let mut xy = [0.0; 2];
+                        for (k, v) in xy.iter_mut().enumerate() {
+                            *v = (1.0 - fy) * ((1.0 - fx) * l00[k] + fx * l10[k])
+                                + fy * ((1.0 - fx) * l01[k] + fx * l11[k]);
+                        }
+                        let d = Vector3::new(xy[0], xy[1], 1.0);
+                        let mut g = settings.background as f64;
+                        if d.iter().all(|v| v.is_finite()) {
+                            let mut nearest = f64::INFINITY;
+                            for ((board, _), (board_from_cam, normal, nt)) in
+                                boards.iter().zip(&planes)
+                            {
+                                let den = normal.dot(&d);
+                                if den.abs() <= 1e-12 {
+                                    continue;
+                                }
+                                let lambda = nt / den;
+                                if lambda <= 0.0 || lambda >= nearest {
+                                    continue;
+                                }
+                                let pb = board_from_cam * Point3::from(d * lambda);
+                                if let Some(s) = board.shade(pb.x, pb.y) {
+                                    g = s;
+                                    nearest = lambda;
+                                }
+                            }
+                        }
+                        acc += g;
+                    }
+                }
+                let along = ((i as f64 + 0.5) * lx + (j as f64 + 0.5) * ly - pmin)
+                    / (pmax - pmin).max(1e-12);
+                let gain = settings.light_gain[0]
+                    + (settings.light_gain[1] - settings.light_gain[0]) * along;
+                lin[j * w + i] = gain * acc / (n * n) as f64;
+            }
+        }
+        if settings.motion_px > 0.0 {
+            lin = motion_blur(&lin, w, h, settings.motion_px, settings.motion_angle_rad);
+        }
+        if settings.blur_px > 0.0 {
+            blur(&mut lin, w, h, settings.blur_px);
+        }
+        lin.iter()
+            .map(|&v| {
+                let v = if settings.noise_std > 0.0 {
+                    v + rng.gauss(0.0, settings.noise_std)
+                } else {
+                    v
+                };
+                v.round().clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -376,6 +552,41 @@ mod tests {
         assert_eq!(at(20, 35), 150);
         // Off the board (margin ends 0.15 m = 15 px left of corner 0 → u = 5.25).
         assert_eq!(at(2, 35), 100);
+    }
+
+    /// `render_capture` with one board and the default settings is `render` with the
+    /// default `ViewSettings` (same effects, same order, same noise draws).
+    #[test]
+    fn capture_with_one_board_equals_render() {
+        let r = ChessboardRenderer::new(&camera());
+        let b = board();
+        let pose = Isometry3::translation(-0.1975, 0.0, 1.0);
+        let a = r.render(&b, &pose, &ViewSettings::default(), &mut Rng::new(3));
+        let c = r.render_capture(&[(b, pose)], &CaptureSettings::default(), &mut Rng::new(3));
+        assert_eq!(a, c);
+    }
+
+    /// A horizontal motion blur of length L turns a vertical edge into a ramp L pixels
+    /// wide and leaves a horizontal edge sharp.
+    #[test]
+    fn motion_blur_smears_along_the_motion_only() {
+        let (w, h) = (40, 40);
+        let img: Vec<f64> = (0..w * h)
+            .map(|i| {
+                if (i % w) < 20 && (i / w) < 20 {
+                    0.0
+                } else {
+                    100.0
+                }
+            })
+            .collect();
+        let out = motion_blur(&img, w, h, 8.0, 0.0);
+        // Row 10 crosses the vertical edge between u = 19 and 20: a ramp from 16 to 23.
+        assert!(out[10 * w + 14] < 1e-9 && (out[10 * w + 25] - 100.0).abs() < 1e-9);
+        assert!(out[10 * w + 19] > 20.0 && out[10 * w + 19] < 80.0);
+        // Column 10 crosses the horizontal edge: unchanged.
+        assert_eq!(out[19 * w + 10], 0.0);
+        assert_eq!(out[20 * w + 10], 100.0);
     }
 
     /// Every generated pose shows the whole board inside the image border.

@@ -6,23 +6,16 @@ mod cli;
 use cli::kestrel;
 use std::path::{Path, PathBuf};
 
+/// OpenCV's stereo samples in `../shared/data/opencv-stereo`, or `None` (a visible
+/// notice; a failure under `KESTREL_REQUIRE_SHARED=1`).
 fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-stereo");
-    if d.join("left01.jpg").is_file() {
-        return Some(d);
-    }
-    if std::env::var("KESTREL_SKIP_SHARED_DATA").as_deref() == Ok("1") {
-        eprintln!(
-            "SKIPPED: {} is missing and KESTREL_SKIP_SHARED_DATA=1",
-            d.display()
-        );
-        return None;
-    }
-    panic!(
-        "the real-data folder {} is missing (OpenCV's stereo samples belong in ../shared/data/opencv-stereo; \
-         KESTREL_SKIP_SHARED_DATA=1 skips)",
+    let d = cli::shared_data("opencv-stereo")?;
+    assert!(
+        d.join("left01.jpg").is_file(),
+        "{}: OpenCV's stereo samples (left01.jpg …) are missing",
         d.display()
     );
+    Some(d)
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -409,5 +402,272 @@ fn origin_stores_the_start_pose_and_track_uses_it() {
         pos.iter().all(|v| v.abs() < 0.005),
         "world position {pos:?}"
     );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Copies the sample pairs into `dir`, renaming `leftNN.jpg` by `name(cam, nn)`.
+fn copy_samples(data: &Path, dir: &Path, cams: &[&str], name: impl Fn(&str, &str) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for e in std::fs::read_dir(data).unwrap() {
+        let f = e.unwrap().file_name().to_string_lossy().into_owned();
+        for cam in cams {
+            if let Some(num) = f.strip_prefix(cam).and_then(|r| r.strip_suffix(".jpg")) {
+                std::fs::copy(data.join(&f), dir.join(name(cam, num))).unwrap();
+            }
+        }
+    }
+}
+
+fn json_of(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Issue 14 item 4: a flat folder of one camera's images is one camera, named after the
+/// folder (or `--camera`); the report says nothing was written without `--out` and
+/// that tracking needs two cameras (issue 13 item 10), and `--report` writes the
+/// coverage map and per-view residuals; `--json` has coverage and warnings.
+#[test]
+fn a_flat_folder_is_one_camera() {
+    let Some(data) = data_dir() else { return };
+    let out = tmp("flat");
+    let cam_dir = out.join("webcam");
+    copy_samples(&data, &cam_dir, &["left"], |_, n| format!("shot_{n}.jpg"));
+    // Names without numbers count too.
+    std::fs::rename(cam_dir.join("shot_01.jpg"), cam_dir.join("first.jpg")).unwrap();
+    let report = out.join("report");
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&cam_dir),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--json",
+        "--report",
+        p(&report),
+    ]);
+    let doc = json_of(&o);
+    let e = String::from_utf8_lossy(&o.stderr);
+    let cams = doc["cameras"].as_array().unwrap();
+    assert_eq!(cams.len(), 1);
+    assert_eq!(cams[0]["name"], "webcam");
+    assert_eq!(cams[0]["views_used"], 13);
+    // The same views as the left camera of the stereo run: OpenCV's fx 536.07.
+    assert!((cams[0]["fx"].as_f64().unwrap() - 536.07).abs() < 1.0);
+    let cov = cams[0]["coverage_pct"].as_f64().unwrap();
+    assert!(cov > 0.0 && cov <= 100.0, "coverage {cov}");
+    assert!(cams[0]["warnings"].is_array());
+    assert!(cams[0]["std"]["k1"].as_f64().unwrap() > 0.0);
+    assert!(doc["out"].is_null());
+    assert!(e.contains("the rig was not written"), "{e}");
+    assert!(
+        e.contains("needs a rig of two or more cameras"),
+        "one camera: {e}"
+    );
+    assert!(
+        doc["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("two or more cameras")
+    );
+    let png = image::open(report.join("webcam_coverage.png")).unwrap();
+    assert_eq!(png.width(), 640);
+    let csv = std::fs::read_to_string(report.join("webcam_views.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 14, "{csv}");
+    assert!(csv.contains("first.jpg,true,"), "{csv}");
+    // --camera names it; two name prefixes that share no view number are one camera's
+    // files too.
+    std::fs::rename(cam_dir.join("first.jpg"), cam_dir.join("dsc_99.jpg")).unwrap();
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&cam_dir),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--json",
+        "--camera",
+        "front",
+    ]);
+    let doc = json_of(&o);
+    assert_eq!(doc["cameras"].as_array().unwrap().len(), 1);
+    assert_eq!(doc["cameras"][0]["name"], "front");
+    assert_eq!(doc["cameras"][0]["views_used"], 13);
+    // --camera on a multi-camera folder is refused.
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&data),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--camera",
+        "front",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(e.contains("several cameras (left, right)"), "{e}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 13 item 7: a corrupt or truncated image is skipped with its reason, like a
+/// view without the board, and the calibration goes on.
+#[test]
+fn a_corrupt_image_is_skipped_with_its_reason() {
+    let Some(data) = data_dir() else { return };
+    let out = tmp("corrupt");
+    let dir = out.join("pairs");
+    copy_samples(&data, &dir, &["left", "right"], |c, n| {
+        format!("{c}{n}.jpg")
+    });
+    let good = std::fs::read(data.join("left01.jpg")).unwrap();
+    std::fs::write(dir.join("left15.jpg"), &good[..good.len() / 3]).unwrap();
+    std::fs::write(dir.join("right15.jpg"), b"not a jpeg").unwrap();
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&dir),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--json",
+    ]);
+    let doc = json_of(&o);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("right15.jpg") && e.contains("skipped: cannot read the image"),
+        "{e}"
+    );
+    for c in doc["cameras"].as_array().unwrap() {
+        assert_eq!(c["views_total"], 14);
+        assert_eq!(c["views_used"], 13);
+        let v = c["views"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["file"].as_str().unwrap().ends_with("15.jpg"))
+            .unwrap();
+        assert_eq!(v["found"], false);
+        // The truncated file decodes in part (the decoder fills the rest), so it is a
+        // view without the board; the one that is no JPEG at all cannot be read.
+        if c["name"] == "right" {
+            assert!(
+                v["reason"]
+                    .as_str()
+                    .unwrap()
+                    .starts_with("cannot read the image"),
+                "{v}"
+            );
+        }
+    }
+    assert_eq!(doc["stereo"][0]["views_used"], 13);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 14 item 2: a pair whose two images show the board at poses that the other
+/// pairs' extrinsics do not relate (here right05 replaced by right09: another board
+/// pose) is reported and left out of the extrinsics, which stay those of the 12 good
+/// pairs.
+#[test]
+fn an_inconsistent_pair_is_rejected_and_reported() {
+    let Some(data) = data_dir() else { return };
+    let out = tmp("inconsistent");
+    let dir = out.join("pairs");
+    copy_samples(&data, &dir, &["left", "right"], |c, n| {
+        format!("{c}{n}.jpg")
+    });
+    std::fs::copy(data.join("right09.jpg"), dir.join("right05.jpg")).unwrap();
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&dir),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--json",
+    ]);
+    let doc = json_of(&o);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("left05.jpg and right05.jpg disagree"),
+        "the pair is named: {e}"
+    );
+    let rej = doc["rejected_views"].as_array().unwrap();
+    assert_eq!(rej.len(), 1, "{rej:?}");
+    assert_eq!(rej[0]["view"], "05");
+    assert_eq!(rej[0]["camera"], "right");
+    let st = &doc["stereo"][0];
+    assert_eq!(st["views_used"], 12);
+    // OpenCV on all 13 good pairs: T = (−3.344, 0.0417, 0.0528) squares; 12 of them
+    // give the same baseline within 1 mm (the parity test's bound on the full set is
+    // 0.5° in direction, ≈ 0.7 mm here).
+    let tx = st["translation"][0].as_f64().unwrap();
+    assert!((tx - (-3.344 * 0.025)).abs() < 0.001, "T.x {tx}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 13 item 7: `--out` problems name the user's path, never the temporary file of
+/// the atomic write, and are found before the images are processed.
+#[test]
+fn out_errors_name_the_users_path() {
+    let Some(data) = data_dir() else { return };
+    let out = tmp("outerr");
+    let missing = out.join("no/such/folder/rig.toml");
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&data),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--out",
+        p(&missing),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(e.contains(p(&missing)) && !e.contains(".tmp-"), "{e}");
+    assert!(!e.contains("left01.jpg"), "checked before the images: {e}");
+    let o = kestrel(&[
+        "calibrate",
+        "--images",
+        p(&data),
+        "--board",
+        "9x6",
+        "--square-m",
+        "0.025",
+        "--out",
+        p(&out),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(e.contains("is a folder"), "{e}");
+    // A folder that exists but cannot take files (procfs refuses new files, even for
+    // root): the error comes from the write itself.
+    if cfg!(target_os = "linux") && Path::new("/proc/self").is_dir() {
+        let o = kestrel(&[
+            "calibrate",
+            "--images",
+            p(&data),
+            "--board",
+            "9x6",
+            "--square-m",
+            "0.025",
+            "--out",
+            "/proc/kestrel_rig.toml",
+        ]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success());
+        assert!(
+            e.contains("/proc/kestrel_rig.toml: cannot write the rig") && !e.contains(".tmp-"),
+            "{e}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

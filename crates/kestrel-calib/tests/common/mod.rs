@@ -11,25 +11,27 @@ pub const PAIRS: [&str; 13] = [
     "01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14",
 ];
 
-/// `<workspace>/../shared/data/opencv-stereo`. Panics with a clear message when absent,
-/// unless `KESTREL_SKIP_SHARED_DATA=1` (then returns `None` and the test is skipped).
+/// `<workspace>/../shared/data/opencv-stereo`, or `None` with a visible notice when it is
+/// absent (a fresh clone without `../shared`) — unless `KESTREL_REQUIRE_SHARED=1` (CI),
+/// where its absence fails the test.
 pub fn data_dir() -> Option<PathBuf> {
     let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/opencv-stereo");
     if d.join("left01.jpg").is_file() {
         return Some(d);
     }
-    if std::env::var("KESTREL_SKIP_SHARED_DATA").as_deref() == Ok("1") {
-        eprintln!(
-            "SKIPPED: {} is missing and KESTREL_SKIP_SHARED_DATA=1",
-            d.display()
-        );
-        return None;
-    }
-    panic!(
-        "the real-data folder {} is missing: the workspace expects OpenCV's stereo samples in \
-         ../shared/data/opencv-stereo beside the repository (set KESTREL_SKIP_SHARED_DATA=1 to skip)",
+    assert!(
+        std::env::var("KESTREL_REQUIRE_SHARED").as_deref() != Ok("1"),
+        "KESTREL_REQUIRE_SHARED=1 but {} is missing (OpenCV's stereo samples beside the repository)",
         d.display()
     );
+    // Straight to the stderr handle: the test harness captures `eprintln!` of passing tests.
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED: {} is missing (set KESTREL_REQUIRE_SHARED=1 to fail)",
+        d.display()
+    );
+    None
 }
 
 /// Loads an image as grey.
