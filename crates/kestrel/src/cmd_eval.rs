@@ -1,0 +1,461 @@
+//! `kestrel eval`: the paper's evaluation (§IV) on the simulator, beside the paper's
+//! published numbers. The work lives in `kestrel-eval`; this is the wiring: arguments,
+//! the wall clock for the stage times, progress, files.
+
+use anyhow::Context;
+use kestrel_eval::accuracy::{
+    Alignment, CaseResult, Job, Sources, TableSettings, case_jobs, collect_cases, paper_cases,
+    run_jobs,
+};
+use kestrel_eval::calibration::{CalibSettings, CalibrationReport, calibrate_simulated};
+use kestrel_eval::report::{self, BudgetRow};
+use kestrel_eval::timing::{self, TimingReport};
+use kestrel_types::Rig;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `kestrel eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// What to evaluate.
+    #[command(subcommand)]
+    pub command: Sub,
+}
+
+/// Subcommands of `kestrel eval`.
+#[derive(clap::Subcommand, Debug)]
+pub enum Sub {
+    /// Tables II and III on the simulated positioning table (parallel / converging rig,
+    /// D = 2 m / 4 m), the tracker on a rig calibrated from simulated chessboard views.
+    Accuracy(RunArgs),
+    /// The error budget: the converging runs with each error source switched off in turn.
+    Budget(RunArgs),
+    /// Table I: stage times of the running pipeline over rendered frame folders, the
+    /// simulated delays and the end-to-end latency.
+    Timing(TimingArgs),
+    /// Everything: writes DIR/report.md with every table (ours beside the paper's) and
+    /// the plots (alias: `all`).
+    #[command(alias = "all")]
+    Report(ReportArgs),
+}
+
+/// Options shared by the table runs.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Print one JSON document on stdout (tables go to stderr).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the tables (Markdown) and plots (PNG) into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Faster table (0.3 m/s, 0.6 s rests) and fewer calibration views: about a third of
+    /// the time, noisier figures.
+    #[arg(long)]
+    pub quick: bool,
+    /// Seed of the table runs and the calibration views.
+    #[arg(long, default_value_t = kestrel_eval::DEFAULT_SEED)]
+    pub seed: u64,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Options of `kestrel eval timing`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TimingArgs {
+    /// Print one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Frame sets to render and track, a third each with 4, 3 and no lit LEDs (the issue
+    /// asks for ≥ 1000; fewer for a quick look).
+    #[arg(long, default_value_t = 1200)]
+    pub frames: usize,
+    /// Keep the rendered frame folder here (default: a temporary folder, removed).
+    #[arg(long, value_name = "DIR")]
+    pub keep: Option<PathBuf>,
+    /// Seed of the renders.
+    #[arg(long, default_value_t = kestrel_eval::DEFAULT_SEED)]
+    pub seed: u64,
+}
+
+/// Options of `kestrel eval report`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Folder for report.md and its plots.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// See `kestrel eval accuracy --quick`.
+    #[arg(long)]
+    pub quick: bool,
+    /// Seed of the table runs, the calibration views and the timing renders.
+    #[arg(long, default_value_t = kestrel_eval::DEFAULT_SEED)]
+    pub seed: u64,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Frame sets of the timing run.
+    #[arg(long, default_value_t = 1200)]
+    pub frames: usize,
+}
+
+/// Runs `kestrel eval`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Sub::Accuracy(a) => run_accuracy(&a),
+        Sub::Budget(a) => run_budget(&a),
+        Sub::Timing(a) => run_timing(&a),
+        Sub::Report(a) => run_report(&a),
+    }
+}
+
+/// The wall clock handed to the pipeline for the stage times.
+struct WallClock(Instant);
+
+impl kestrel_track::StageClock for WallClock {
+    fn now_ns(&mut self) -> Option<u64> {
+        Some(self.0.elapsed().as_nanos() as u64)
+    }
+}
+
+fn threads(n: Option<usize>) -> usize {
+    n.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1)
+}
+
+fn settings(quick: bool, seed: u64) -> (TableSettings, CalibSettings) {
+    if quick {
+        (TableSettings::quick(seed), CalibSettings::quick(seed))
+    } else {
+        (TableSettings::full(seed), CalibSettings::webcam(seed))
+    }
+}
+
+/// A calibrated rig and its report, per alignment.
+type Calibrated = (Alignment, Rig, CalibrationReport);
+
+/// Calibrates both rigs (in parallel) the way a user does.
+fn calibrate(cal: &CalibSettings) -> anyhow::Result<Vec<Calibrated>> {
+    let t0 = Instant::now();
+    let out = std::thread::scope(|s| {
+        let handles: Vec<_> = [Alignment::Parallel, Alignment::Converging]
+            .into_iter()
+            .map(|a| {
+                s.spawn(move || {
+                    calibrate_simulated(&a.rig(), cal, a.name()).map(|(rig, rep)| (a, rig, rep))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| anyhow::anyhow!("a calibration thread panicked"))?
+                    .map_err(anyhow::Error::from)
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    eprintln!(
+        "calibrated both rigs from simulated chessboard views in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(out)
+}
+
+fn rig_for(cals: &[Calibrated], a: Alignment) -> anyhow::Result<&Rig> {
+    cals.iter()
+        .find(|(x, _, _)| *x == a)
+        .map(|(_, r, _)| r)
+        .context("no calibration for this alignment")
+}
+
+fn run_cases(
+    jobs: Vec<Job>,
+    table: &TableSettings,
+    threads: usize,
+) -> anyhow::Result<Vec<CaseResult>> {
+    let t0 = Instant::now();
+    let total = jobs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results = run_jobs(&jobs, table, threads, &|_, job| {
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        eprintln!(
+            "  [{n}/{total}] {} D = {} m {:?} ({:.0} s)",
+            job.case.alignment.name(),
+            job.case.distance_m,
+            job.path,
+            t0.elapsed().as_secs_f64()
+        );
+    });
+    Ok(collect_cases(&jobs, results)?)
+}
+
+struct Accuracy {
+    results: Vec<CaseResult>,
+    cals: Vec<CalibrationReport>,
+}
+
+fn accuracy(
+    table: &TableSettings,
+    cal: &CalibSettings,
+    threads: usize,
+) -> anyhow::Result<(Accuracy, Vec<Calibrated>)> {
+    let cals = calibrate(cal)?;
+    let mut jobs = Vec::new();
+    for case in paper_cases() {
+        jobs.extend(case_jobs(
+            case,
+            Sources::ALL,
+            rig_for(&cals, case.alignment)?,
+        ));
+    }
+    eprintln!(
+        "positioning table: {} runs on {threads} thread(s)",
+        jobs.len()
+    );
+    let results = run_cases(jobs, table, threads)?;
+    let reports = cals.iter().map(|(_, _, r)| r.clone()).collect();
+    Ok((
+        Accuracy {
+            results,
+            cals: reports,
+        },
+        cals,
+    ))
+}
+
+fn budget(
+    table: &TableSettings,
+    cals: &[Calibrated],
+    threads: usize,
+) -> anyhow::Result<Vec<BudgetRow>> {
+    let rig = rig_for(cals, Alignment::Converging)?;
+    let cases: Vec<_> = paper_cases()
+        .into_iter()
+        .filter(|c| c.alignment == Alignment::Converging)
+        .collect();
+    let rows = Sources::budget_rows();
+    let mut jobs = Vec::new();
+    for (_, sources) in &rows {
+        for case in &cases {
+            jobs.extend(case_jobs(*case, *sources, rig));
+        }
+    }
+    eprintln!("error budget: {} runs on {threads} thread(s)", jobs.len());
+    let results = run_cases(jobs, table, threads)?;
+    let mut it = results.into_iter();
+    Ok(rows
+        .iter()
+        .map(|(name, _)| {
+            (
+                name.to_string(),
+                (&mut it).take(cases.len()).collect::<Vec<_>>(),
+            )
+        })
+        .collect())
+}
+
+fn create_dir(dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    kestrel_io::write_atomic(path, text.as_bytes())?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+fn accuracy_plots(dir: &Path, a: &Accuracy) -> anyhow::Result<()> {
+    for r in &a.results {
+        let stem = format!("{}_{}m", r.case.alignment.name(), r.case.distance_m);
+        let p = dir.join(format!("fig7_{stem}.png"));
+        report::plot_rectangle(&p, r)?;
+        let p = dir.join(format!("steps_{stem}.png"));
+        report::plot_steps(&p, r)?;
+    }
+    Ok(())
+}
+
+fn print_accuracy(a: &Accuracy) {
+    eprintln!(
+        "\ncalibration (simulated chessboard views → kestrel-calib), errors against the true rig:"
+    );
+    eprint!("{}", report::calibration_table(&a.cals, false));
+    eprintln!("\nTable II — mean absolute deviation from the programmed rectangle (ours / paper):");
+    eprint!("{}", report::table2(&a.results, false));
+    eprintln!("\nTable III — mean absolute deviation of 50 mm steps (ours / paper):");
+    eprint!("{}", report::table3(&a.results, false));
+}
+
+fn run_accuracy(a: &RunArgs) -> anyhow::Result<()> {
+    let (table, cal) = settings(a.quick, a.seed);
+    let (acc, _) = accuracy(&table, &cal, threads(a.threads))?;
+    print_accuracy(&acc);
+    if let Some(dir) = &a.out {
+        create_dir(dir)?;
+        accuracy_plots(dir, &acc)?;
+        let md = format!(
+            "{}\n\n{}\n\n{}",
+            report::calibration_table(&acc.cals, true),
+            report::table2(&acc.results, true),
+            report::table3(&acc.results, true)
+        );
+        write(&dir.join("accuracy.md"), &md)?;
+    }
+    if a.json {
+        let doc = report::accuracy_json(&acc.results, &acc.cals);
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    }
+    Ok(())
+}
+
+fn run_budget(a: &RunArgs) -> anyhow::Result<()> {
+    let (table, cal) = settings(a.quick, a.seed);
+    let cals = calibrate(&cal)?;
+    let rows = budget(&table, &cals, threads(a.threads))?;
+    eprintln!("\nerror budget (converging rig; each source off in turn):");
+    eprint!("{}", report::budget_table(&rows, false));
+    if let Some(dir) = &a.out {
+        create_dir(dir)?;
+        for (i, d) in ["2", "4"].iter().enumerate() {
+            report::plot_budget(&dir.join(format!("budget_converging_{d}m.png")), &rows, i)?;
+        }
+        write(&dir.join("budget.md"), &report::budget_table(&rows, true))?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report::budget_json(&rows))?
+        );
+    }
+    Ok(())
+}
+
+fn timing_run(frames: usize, keep: Option<&Path>, seed: u64) -> anyhow::Result<TimingReport> {
+    if frames < 3 * (timing::SETTLE_SETS + 1) {
+        anyhow::bail!(
+            "--frames: expected at least {} frame sets",
+            3 * (timing::SETTLE_SETS + 1)
+        );
+    }
+    let tmp;
+    let dir = match keep {
+        Some(d) => {
+            if std::fs::read_dir(d).is_ok_and(|mut e| e.next().is_some()) {
+                anyhow::bail!(
+                    "--keep {}: the folder is not empty (its frames would be tracked too); give a new or empty folder",
+                    d.display()
+                );
+            }
+            d.to_path_buf()
+        }
+        None => {
+            tmp = std::env::temp_dir().join(format!("kestrel-eval-timing-{}", std::process::id()));
+            tmp
+        }
+    };
+    let t0 = Instant::now();
+    eprintln!("rendering {frames} frame sets into {}", dir.display());
+    let (rig, body) = timing::write_frames(&dir, frames, seed)?;
+    eprintln!(
+        "rendered in {:.1} s; tracking them through the pipeline",
+        t0.elapsed().as_secs_f64()
+    );
+    let mut clock = WallClock(Instant::now());
+    let report = timing::run_timing(&dir, &rig, &body, &mut clock, seed);
+    if keep.is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(report?)
+}
+
+/// The process's peak resident set (Linux `VmHWM`), MB; `None` elsewhere.
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+fn timing_json(t: &TimingReport) -> serde_json::Value {
+    serde_json::json!({
+        "cpu_pct": t.cpu_pct[0],
+        "cpu_pct_by_fps": {"15": t.cpu_pct[0], "30": t.cpu_pct[1]},
+        "peak_memory_mb": peak_memory_mb(),
+        "sets": t.sets,
+        "stages": t.stages.iter().map(|s| serde_json::json!({
+            "name": s.name, "paper_row": s.paper_row, "count": s.count,
+            "mean_ms": s.mean_ms, "std_ms": s.std_ms, "max_ms": s.max_ms,
+        })).collect::<Vec<_>>(),
+        "latency_ms": {"mean": t.end_to_end_ms.mean, "max": t.end_to_end_ms.max},
+        "processing_latency_ms": {"mean": t.latency_ms.mean, "max": t.latency_ms.max},
+        "full_search_retries": {"all_leds": t.full_search_retries[0],
+                                "three_leds": t.full_search_retries[1]},
+        "paper": {"latency_ms": {"mean": kestrel_eval::paper::LATENCY_MEAN_MS,
+                                 "max": kestrel_eval::paper::LATENCY_WORST_MS}},
+    })
+}
+
+fn print_timing(t: &TimingReport) {
+    eprintln!(
+        "\nTable I — processing times and delays over {} frame sets (ours / paper):",
+        t.sets
+    );
+    eprint!("{}", report::timing_table(t, false));
+    eprintln!(
+        "sets searched again in full after a failed prediction (left out of the ROI rows): {} with all LEDs lit, {} with three",
+        t.full_search_retries[0], t.full_search_retries[1]
+    );
+    eprintln!(
+        "processing latency (set handed over → pose out): mean {:.2} ms, max {:.2} ms",
+        t.latency_ms.mean, t.latency_ms.max
+    );
+    eprintln!(
+        "CPU share of one core (per-set processing × frame rate): {:.1} % at 15 FPS, {:.1} % at 30 FPS; peak resident memory {} (includes the renderer)",
+        t.cpu_pct[0],
+        t.cpu_pct[1],
+        peak_memory_mb().map_or("n/a".to_string(), |m| format!("{m:.0} MB"))
+    );
+    eprintln!(
+        "end to end (change of the vehicle → command at the vehicle): mean {:.1} ms, max {:.1} ms (paper: {} / {} ms)",
+        t.end_to_end_ms.mean,
+        t.end_to_end_ms.max,
+        kestrel_eval::paper::LATENCY_MEAN_MS,
+        kestrel_eval::paper::LATENCY_WORST_MS
+    );
+}
+
+fn run_timing(a: &TimingArgs) -> anyhow::Result<()> {
+    let t = timing_run(a.frames, a.keep.as_deref(), a.seed)?;
+    print_timing(&t);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&timing_json(&t))?);
+    }
+    Ok(())
+}
+
+fn run_report(a: &ReportArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let (table, cal) = settings(a.quick, a.seed);
+    let n = threads(a.threads);
+    create_dir(&a.out)?;
+    let (acc, cals) = accuracy(&table, &cal, n)?;
+    print_accuracy(&acc);
+    accuracy_plots(&a.out, &acc)?;
+    let rows = budget(&table, &cals, n)?;
+    for (i, d) in ["2", "4"].iter().enumerate() {
+        report::plot_budget(&a.out.join(format!("budget_converging_{d}m.png")), &rows, i)?;
+    }
+    let t = timing_run(a.frames, None, a.seed)?;
+    print_timing(&t);
+    let command = format!(
+        "kestrel eval report --out {}{} --seed {} --frames {}",
+        a.out.display(),
+        if a.quick { " --quick" } else { "" },
+        a.seed,
+        a.frames
+    );
+    let md = report::markdown_report(&acc.results, &acc.cals, &rows, &t, &table, &command);
+    write(&a.out.join("report.md"), &md)?;
+    eprintln!("eval report done in {:.0} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
