@@ -212,11 +212,19 @@ fn non_positive_diameter_and_coincident_markers_are_rejected() {
 fn collinear_markers_are_rejected() {
     // Given three markers on the body's x axis, when parsed, then the error says the
     // rotation about that line is undetermined (issue 13: such a body was accepted).
-    let text = BODY.replacen("position = [0.0, 0.17, 0.0]", "position = [0.05, 0.0, 0.0]", 1);
+    let text = BODY.replacen(
+        "position = [0.0, 0.17, 0.0]",
+        "position = [0.05, 0.0, 0.0]",
+        1,
+    );
     let e = err_text(parse_body(&text, "body.toml"));
     assert!(e.contains("one line") && e.contains("body.toml"), "{e}");
     // Off the line by a marker diameter: accepted.
-    let text = BODY.replacen("position = [0.0, 0.17, 0.0]", "position = [0.05, 0.04, 0.0]", 1);
+    let text = BODY.replacen(
+        "position = [0.0, 0.17, 0.0]",
+        "position = [0.05, 0.04, 0.0]",
+        1,
+    );
     assert!(parse_body(&text, "body.toml").is_ok());
 }
 
@@ -228,7 +236,11 @@ fn absurd_image_sizes_and_focal_lengths_are_rejected() {
         ("fy = 554.26", "fy = 1e12", "fy"),
         ("fx = 554.26", "fx = 10.0", "fx"),
         ("width = 640", "width = 100000", "width"),
-        ("width = 640\nheight = 480", "width = 16000\nheight = 16000", "100 megapixels"),
+        (
+            "width = 640\nheight = 480",
+            "width = 16000\nheight = 16000",
+            "100 megapixels",
+        ),
     ] {
         let text = RIG.replacen(from, to, 1);
         let e = err_text(parse_rig(&text, "rig.toml"));

@@ -279,13 +279,12 @@ pub fn load_png(path: &Path) -> Result<Frame, IoError> {
 
 /// Decodes PNG bytes read from `path` (named in errors) into an RGB8 or Gray8 frame.
 pub fn decode_png(path: &Path, bytes: &[u8]) -> Result<Frame, IoError> {
-    let img =
-        image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
-            IoError::Format {
-                path: path.to_path_buf(),
-                message: format!("not a readable PNG: {e}"),
-            }
-        })?;
+    let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
+        IoError::Format {
+            path: path.to_path_buf(),
+            message: format!("not a readable PNG: {e}"),
+        }
+    })?;
     let (format, width, height, data) = match img {
         image::DynamicImage::ImageLuma8(g) => {
             (PixelFormat::Gray8, g.width(), g.height(), g.into_raw())
@@ -405,8 +404,7 @@ impl FrameSource for FolderSource {
         }
         self.next += 1;
         set.index = index as u64;
-        set.slots
-            .resize_with(self.sizes.len(), FrameSlot::default);
+        set.slots.resize_with(self.sizes.len(), FrameSlot::default);
         for (cam, slot) in set.slots.iter_mut().enumerate() {
             let (w, h) = self.sizes[cam];
             slot.t_available_ns = None;

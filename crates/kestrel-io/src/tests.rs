@@ -113,7 +113,10 @@ fn timestamps_csv_is_read_and_checked() {
             "line 4: frame 2 is at 0.600000000 s, not after frame 1",
         ),
         ("frame,t_s\n0,0.5\n1,0.5\n2,0.6\n", "not after frame 0"),
-        ("frame,t_s\n0,0.5\n1,0.6\n1,0.6\n2,0.7\n", "line 4: frame 1 is listed twice"),
+        (
+            "frame,t_s\n0,0.5\n1,0.6\n1,0.6\n2,0.7\n",
+            "line 4: frame 1 is listed twice",
+        ),
     ] {
         std::fs::write(d.join("timestamps.csv"), text).unwrap();
         let e = FrameFolder::open(&d, &rig(), 30.0).unwrap_err().to_string();
@@ -202,8 +205,13 @@ fn atomic_write_leaves_no_temp_file() {
     // A target that cannot be written (here: a folder in its place) is named in the
     // error, not the temporary file (issue 13), and no temporary file is left behind.
     std::fs::create_dir_all(d.join("rig.toml")).unwrap();
-    let e = write_atomic(&d.join("rig.toml"), b"x").unwrap_err().to_string();
-    assert!(e.contains("rig.toml") && !e.contains(".rig.toml.tmp"), "{e}");
+    let e = write_atomic(&d.join("rig.toml"), b"x")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("rig.toml") && !e.contains(".rig.toml.tmp"),
+        "{e}"
+    );
     assert_eq!(std::fs::read_dir(&d).unwrap().count(), 2);
 }
 

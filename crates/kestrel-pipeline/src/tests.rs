@@ -109,6 +109,18 @@ fn source(n: usize, rig: &Rig, body: &Body) -> VecSource {
     VecSource { sets, next: 0 }
 }
 
+/// A station for the paper rig and a `poses.jsonl` sink into memory, in the camera frame.
+fn station_and_sink() -> (GroundStation, PosesJsonl<Vec<u8>>) {
+    let (rig, body) = rig_body();
+    let station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
+    let builder = PoseLineBuilder::new(
+        station.tracker().camera_names(),
+        station.tracker().marker_names(),
+        FrameOfReference::Camera,
+    );
+    (station, PosesJsonl::new("poses.jsonl", builder, Vec::new()))
+}
+
 fn lines(bytes: &[u8]) -> Vec<PoseLine> {
     String::from_utf8(bytes.to_vec())
         .unwrap()
@@ -125,13 +137,7 @@ fn every_set_gives_a_line_and_the_poses_match_the_drawn_ones() {
     // for the 4-marker fit), and the summary counts five valid sets.
     let (rig, body) = rig_body();
     let mut src = source(5, &rig, &body);
-    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
-    let builder = PoseLineBuilder::new(
-        station.tracker().camera_names(),
-        station.tracker().marker_names(),
-        FrameOfReference::Camera,
-    );
-    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let (mut station, mut sink) = station_and_sink();
     let stop = AtomicBool::new(false);
     let mut seen = 0;
     let summary = run(
@@ -165,13 +171,7 @@ fn a_missing_camera_is_named_as_the_cause() {
     let (rig, body) = rig_body();
     let mut src = source(3, &rig, &body);
     src.sets[1][1] = None;
-    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
-    let builder = PoseLineBuilder::new(
-        station.tracker().camera_names(),
-        station.tracker().marker_names(),
-        FrameOfReference::Camera,
-    );
-    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let (mut station, mut sink) = station_and_sink();
     let stop = AtomicBool::new(false);
     let summary = run(
         &mut src,
@@ -377,13 +377,7 @@ fn live_cameras_drive_the_same_loop_with_drops_and_an_unplug() {
         cams.push(cam);
     }
     let mut src = LiveSource::new(cams, clock.clone(), PairingConfig::default()).unwrap();
-    let mut station = GroundStation::new(&rig, &body, StationConfig::default()).unwrap();
-    let builder = PoseLineBuilder::new(
-        station.tracker().camera_names(),
-        station.tracker().marker_names(),
-        FrameOfReference::Camera,
-    );
-    let mut sink = PosesJsonl::new("poses.jsonl", builder, Vec::new());
+    let (mut station, mut sink) = station_and_sink();
     let stop = AtomicBool::new(false);
     let e = run(
         &mut src,

@@ -9,8 +9,7 @@
 pub mod station;
 
 pub use station::{
-    GroundStation, NoClock, SetpointSchedule, StageClock, StageTimes, StationConfig,
-    StationOutput,
+    GroundStation, NoClock, SetpointSchedule, StageClock, StageTimes, StationConfig, StationOutput,
 };
 
 use kestrel_geometry::{Camera, GeometryError, TriangulationConfig, View};
@@ -927,11 +926,12 @@ impl Tracker {
     ) -> Result<(TrackOutput, TimedPass), TrackError> {
         let mut pass = TimedPass::default();
         let mut measured = true;
-        let mut lap = |clock: &mut dyn StageClock, since: Option<u64>, into: &mut u64| {
-            match (since, clock.now_ns()) {
-                (Some(a), Some(b)) => *into += b.saturating_sub(a),
-                _ => measured = false,
-            }
+        let mut lap = |clock: &mut dyn StageClock, since: Option<u64>, into: &mut u64| match (
+            since,
+            clock.now_ns(),
+        ) {
+            (Some(a), Some(b)) => *into += b.saturating_sub(a),
+            _ => measured = false,
         };
         let mut times = StageTimes::default();
         let t0 = clock.now_ns();

@@ -178,7 +178,10 @@ impl GroundStation {
             rejected: out.rejected,
             ..Triangulation::default()
         };
-        let pose_in_frame = pose.as_ref().ok().map(|p| self.world.convert(&p.ref_from_body));
+        let pose_in_frame = pose
+            .as_ref()
+            .ok()
+            .map(|p| self.world.convert(&p.ref_from_body));
         let world_from_body = pose
             .as_ref()
             .ok()

@@ -488,7 +488,10 @@ impl FrameSet {
 
     /// Largest difference between the capture times of the frames of this set.
     pub fn skew_ns(&self) -> TimeNs {
-        let times = self.slots.iter().filter_map(|s| s.frame.as_ref().map(|f| f.t_ns));
+        let times = self
+            .slots
+            .iter()
+            .filter_map(|s| s.frame.as_ref().map(|f| f.t_ns));
         let (lo, hi) = times.fold((TimeNs::MAX, 0), |(lo, hi), t| (lo.min(t), hi.max(t)));
         hi.saturating_sub(lo.min(hi))
     }

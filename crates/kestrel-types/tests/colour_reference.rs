@@ -124,7 +124,14 @@ fn opencv_available() -> bool {
             "KESTREL_REQUIRE_OPENCV=1 but `python3 -c 'import cv2, numpy'` fails \
              (pip install opencv-python-headless numpy)"
         );
-        eprintln!("SKIPPED: python3 with cv2 and numpy not available");
+        {
+            // Straight to stderr: the harness hides `eprintln!` of passing tests.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED: python3 with cv2 and numpy not available"
+            );
+        }
     }
     ok
 }

@@ -2,18 +2,21 @@
 //! `kestrel calibrate origin`: store the vehicle's start pose as the world origin.
 //!
 //! Image folders: `DIR/<camera>/<view>.{jpg,png}` (one sub-folder per camera, views
-//! matched by file stem) or `DIR/<camera><view>.{jpg,png}` (OpenCV's `left01.jpg`,
-//! `right01.jpg`). Cameras are taken in alphabetical order unless `--cameras` names
-//! them; camera 0 is the reference frame.
+//! matched by file stem), `DIR/<camera><view>.{jpg,png}` with two or more camera
+//! prefixes sharing view numbers (OpenCV's `left01.jpg`, `right01.jpg`), or a flat
+//! folder of one camera's images (any names; the camera is named after the folder or
+//! `--camera`). Cameras are taken in alphabetical order unless `--cameras` names them;
+//! camera 0 is the reference frame. An image that cannot be read is skipped with its
+//! reason, like a view without the board.
 
 use anyhow::{Context, bail};
 use kestrel_calib::{
-    BoardSize, CameraCalibration, CameraYaml, DetectParams, GrayImage, LmParams, calibrate_camera,
-    calibrate_rig, find_chessboard, parse_opencv_yaml, parse_ros_camera_info, write_opencv_yaml,
-    write_ros_camera_info,
+    BoardSize, CameraCalibration, CameraYaml, Coverage, DetectParams, GrayImage, LmParams, Quality,
+    assess, calibrate_camera, calibrate_rig, find_chessboard, parse_opencv_yaml,
+    parse_ros_camera_info, write_opencv_yaml, write_ros_camera_info,
 };
 use kestrel_types::{CameraSpec, Intrinsics, Rig};
-use nalgebra::{Isometry3, Point2, Quaternion, Translation3, UnitQuaternion, Vector3, Vector4};
+use nalgebra::{Isometry3, Point2};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -56,6 +59,15 @@ pub struct ImagesArgs {
     /// Camera order, comma-separated (default alphabetical); the first is camera 0.
     #[arg(long, value_delimiter = ',')]
     pub cameras: Vec<String>,
+    /// Name of the camera when `--images` is a flat folder of one camera's images
+    /// (default: the folder's name).
+    #[arg(long, value_name = "NAME")]
+    pub camera: Option<String>,
+    /// Write a quality report into this folder: per camera a coverage map
+    /// `<camera>_coverage.png` (where in the image corners were observed) and the
+    /// per-view residuals `<camera>_views.csv`.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
     /// Use known intrinsics for a camera instead of calibrating it: NAME=FILE, FILE an
     /// OpenCV FileStorage YAML or a ROS camera_info YAML. Repeatable.
     #[arg(long = "intrinsics", value_name = "NAME=FILE")]
@@ -88,11 +100,11 @@ pub struct OriginArgs {
     #[arg(long)]
     pub frames: PathBuf,
     /// Frame rate for frame times when the folder has no timestamps.csv.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub fps: f64,
     /// Largest spread of the valid poses around their mean, millimetres, before the
     /// vehicle is taken to have moved (an error).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub max_spread_mm: f64,
     /// Write the rig with its origin here instead of over `--rig`.
     #[arg(long)]
@@ -119,12 +131,21 @@ fn is_image(p: &Path) -> bool {
             .is_some_and(|e| IMAGE_EXT.contains(&e.to_ascii_lowercase().as_str()))
 }
 
-/// Camera name → (view key → file), from either folder layout.
-fn discover(dir: &Path) -> anyhow::Result<BTreeMap<String, BTreeMap<String, PathBuf>>> {
+/// Camera name → (view key → file), from any of the folder layouts (module docs).
+/// `camera` names the camera of a flat one-camera folder.
+fn discover(
+    dir: &Path,
+    camera: Option<&str>,
+) -> anyhow::Result<BTreeMap<String, BTreeMap<String, PathBuf>>> {
     let entries: Vec<PathBuf> = std::fs::read_dir(dir)
         .with_context(|| format!("{}: cannot read the image folder", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .collect();
+    let stem_of = |p: &Path| {
+        p.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
     let mut cams: BTreeMap<String, BTreeMap<String, PathBuf>> = BTreeMap::new();
     for sub in entries.iter().filter(|p| p.is_dir()) {
         let name = sub
@@ -137,45 +158,124 @@ fn discover(dir: &Path) -> anyhow::Result<BTreeMap<String, BTreeMap<String, Path
         {
             let p = f?.path();
             if is_image(&p) {
-                let stem = p
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                views.insert(stem, p);
+                views.insert(stem_of(&p), p);
             }
         }
         if !views.is_empty() {
             cams.insert(name, views);
         }
     }
+    let several = |cams: &BTreeMap<String, BTreeMap<String, PathBuf>>| {
+        let names: Vec<&str> = cams.keys().map(|k| k.as_str()).collect();
+        anyhow::anyhow!(
+            "--camera names the camera of a flat one-camera folder, but {} holds several cameras ({}); use --cameras to choose and order them",
+            dir.display(),
+            names.join(", ")
+        )
+    };
     if !cams.is_empty() {
+        if camera.is_some() {
+            return Err(several(&cams));
+        }
         return Ok(cams);
     }
-    for p in entries.iter().filter(|p| is_image(p)) {
-        let stem = p
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let split = stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
-        let (prefix, num) = stem.split_at(split);
-        let prefix = prefix.trim_end_matches(['_', '-', '.']);
-        if prefix.is_empty() || num.is_empty() {
-            bail!(
-                "{}: expected names like left01.jpg (camera prefix + view number) or one sub-folder per camera",
-                p.display()
-            );
-        }
-        cams.entry(prefix.to_string())
-            .or_default()
-            .insert(num.to_string(), p.clone());
-    }
-    if cams.is_empty() {
+    let files: Vec<&PathBuf> = entries.iter().filter(|p| is_image(p)).collect();
+    if files.is_empty() {
         bail!(
             "{}: no images (.jpg/.png) and no camera sub-folders with images",
             dir.display()
         );
     }
+    // `left01.jpg`, `right01.jpg`: camera prefix + view number, two or more prefixes.
+    let mut prefixed: BTreeMap<String, BTreeMap<String, PathBuf>> = BTreeMap::new();
+    let mut all_prefixed = true;
+    for p in &files {
+        let stem = stem_of(p);
+        let split = stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+        let (prefix, num) = stem.split_at(split);
+        let prefix = prefix.trim_end_matches(['_', '-', '.']);
+        if prefix.is_empty() || num.is_empty() {
+            all_prefixed = false;
+            break;
+        }
+        prefixed
+            .entry(prefix.to_string())
+            .or_default()
+            .insert(num.to_string(), (*p).clone());
+    }
+    // Cameras of one rig share view numbers; prefixes that share none (IMG_0001.jpg,
+    // DSC_0002.jpg) are one camera's differently named files.
+    let shared = prefixed.values().enumerate().any(|(i, a)| {
+        prefixed
+            .values()
+            .skip(i + 1)
+            .any(|b| a.keys().any(|k| b.contains_key(k)))
+    });
+    if all_prefixed && prefixed.len() >= 2 && shared {
+        if camera.is_some() {
+            return Err(several(&prefixed));
+        }
+        return Ok(prefixed);
+    }
+    // A flat folder of one camera's images.
+    let name = match camera {
+        Some(n) => n.to_string(),
+        None => std::fs::canonicalize(dir)
+            .ok()
+            .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| "camera".to_string()),
+    };
+    let views = files.iter().map(|p| (stem_of(p), (*p).clone())).collect();
+    cams.insert(name, views);
     Ok(cams)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// The innermost cause of an error (the decoder's words), without the outer context.
+fn root_cause(e: &anyhow::Error) -> String {
+    e.chain()
+        .last()
+        .map(|c| c.to_string())
+        .unwrap_or_else(|| e.to_string())
+}
+
+/// Writes `bytes` to `path` atomically; an error names `path` (not the temporary file
+/// the atomic write goes through).
+fn write_file(path: &Path, bytes: &[u8], what: &str) -> anyhow::Result<()> {
+    kestrel_io::write_atomic(path, bytes).map_err(|e| match e {
+        kestrel_io::IoError::Fs { source, .. } => {
+            anyhow::anyhow!("{}: cannot write the {what}: {source}", path.display())
+        }
+        other => anyhow::anyhow!("{}: cannot write the {what}: {other}", path.display()),
+    })
+}
+
+/// Fails early when `path`'s folder does not exist or `path` is a folder.
+fn check_writable(path: &Path, flag: &str) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!(
+            "{flag} {}: is a folder; expected a file path",
+            path.display()
+        );
+    }
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        bail!(
+            "{flag} {}: the folder {} does not exist",
+            path.display(),
+            parent.display()
+        );
+    }
+    Ok(())
 }
 
 fn load_gray(path: &Path) -> anyhow::Result<GrayImage> {
@@ -204,6 +304,8 @@ struct CamResult {
     calib: Option<CameraCalibration>,
     intrinsics: Intrinsics,
     source: String,
+    /// Coverage, warnings and advice (calibrated cameras only).
+    quality: Option<(Coverage, Quality)>,
 }
 
 fn read_camera_yaml(path: &Path) -> anyhow::Result<CameraYaml> {
@@ -237,7 +339,10 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         let path = PathBuf::from(file);
         known.insert(name.to_string(), (path.clone(), read_camera_yaml(&path)?));
     }
-    let mut found = discover(&dir)?;
+    if let Some(out) = &a.out {
+        check_writable(out, "--out")?;
+    }
+    let mut found = discover(&dir, a.camera.as_deref())?;
     let order: Vec<String> = if a.cameras.is_empty() {
         found.keys().cloned().collect()
     } else {
@@ -263,7 +368,20 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         let mut size: Option<(u32, u32, PathBuf)> = None;
         let mut views = Vec::new();
         for (key, file) in files {
-            let img = load_gray(&file)?;
+            let img = match load_gray(&file) {
+                Ok(img) => img,
+                Err(e) => {
+                    let reason = format!("cannot read the image: {}", root_cause(&e));
+                    eprintln!("{:<28} skipped: {reason}", file_name(&file));
+                    views.push(ViewResult {
+                        key,
+                        file,
+                        corners: Err(reason),
+                        rms_px: None,
+                    });
+                    continue;
+                }
+            };
             let (w, h) = (img.width as u32, img.height as u32);
             match &size {
                 None => size = Some((w, h, file.clone())),
@@ -277,9 +395,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             let corners = find_chessboard(&img, board, &params).map_err(|e| e.to_string());
             eprintln!(
                 "{:<28} {}",
-                file.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
+                file_name(&file),
                 match &corners {
                     Ok(_) => "found".to_string(),
                     Err(e) => format!("rejected: {e}"),
@@ -293,12 +409,24 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             });
         }
         let Some((width, height, _)) = size else {
-            bail!("camera `{name}`: no images");
+            let why = views
+                .first()
+                .and_then(|v| v.corners.as_ref().err().cloned())
+                .unwrap_or_default();
+            bail!(
+                "camera `{name}`: none of its {} images could be read (e.g. {}: {why})",
+                views.len(),
+                views
+                    .first()
+                    .map(|v| v.file.display().to_string())
+                    .unwrap_or_default()
+            );
         };
         let good: Vec<Vec<Point2<f64>>> = views
             .iter()
             .filter_map(|v| v.corners.as_ref().ok().cloned())
             .collect();
+        let mut quality = None;
         let (calib, intrinsics, source) = if let Some((path, y)) = known.get(name) {
             if (y.intrinsics.width, y.intrinsics.height) != (width, height) {
                 bail!(
@@ -353,6 +481,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
                 v.rms_px = c.per_view_rms_px.get(k).copied();
             }
             let i = c.intrinsics;
+            quality = Some(assess(&c, &good, views.len()));
             (Some(c), i, "calibrated".to_string())
         };
         cams.push(CamResult {
@@ -363,6 +492,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             calib,
             intrinsics,
             source,
+            quality,
         });
     }
 
@@ -391,10 +521,27 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         if let Some(k) = &c.calib {
             let i = &k.intrinsics;
             let s = &k.intrinsics_std;
+            let d = &i.distortion;
             eprintln!(
-                "  rms {:.3} px; fx {:.2}±{:.2} fy {:.2}±{:.2} cx {:.2}±{:.2} cy {:.2}±{:.2}; distortion {:?}",
-                k.rms_px, i.fx, s[0], i.fy, s[1], i.cx, s[2], i.cy, s[3], i.distortion
+                "  rms {:.3} px; fx {:.2}±{:.2} fy {:.2}±{:.2} cx {:.2}±{:.2} cy {:.2}±{:.2} (±1σ from the residuals)",
+                k.rms_px, i.fx, s[0], i.fy, s[1], i.cx, s[2], i.cy, s[3]
             );
+            eprintln!(
+                "  distortion k1 {:.5}±{:.5} k2 {:.5}±{:.5} p1 {:.6}±{:.6} p2 {:.6}±{:.6} k3 {:.5}±{:.5}",
+                d[0], s[4], d[1], s[5], d[2], s[6], d[3], s[7], d[4], s[8]
+            );
+        }
+        if let Some((_, q)) = &c.quality {
+            eprintln!(
+                "  corners cover {:.0} % of the image; largest board tilt {:.0}°",
+                q.coverage_pct, q.max_tilt_deg
+            );
+            for w in &q.warnings {
+                eprintln!("  warning: {w}");
+            }
+            for a in &q.advice {
+                eprintln!("  advice: {a}");
+            }
         }
     }
 
@@ -402,12 +549,14 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
     let mut cam_from_ref = vec![Isometry3::identity(); cams.len()];
     let mut intrinsics: Vec<Intrinsics> = cams.iter().map(|c| c.intrinsics).collect();
     let mut stereo_json = Vec::new();
+    let mut rejected_json: Vec<Value> = Vec::new();
     if cams.len() >= 2 {
         let keys: std::collections::BTreeSet<&String> = cams
             .iter()
             .flat_map(|c| c.views.iter().map(|v| &v.key))
             .collect();
         let mut obs = Vec::new();
+        let mut obs_keys = Vec::new();
         for key in keys {
             let row: Vec<Option<Vec<Point2<f64>>>> = cams
                 .iter()
@@ -420,6 +569,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
                 .collect();
             if row.iter().filter(|o| o.is_some()).count() >= 2 {
                 obs.push(row);
+                obs_keys.push(key.clone());
             }
         }
         for (ci, c) in cams.iter().enumerate().skip(1) {
@@ -445,6 +595,32 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         .context("rig (stereo) calibration failed")?;
         cam_from_ref = rig.cam_from_ref.clone();
         intrinsics = rig.intrinsics.clone();
+        for r in &rig.rejected {
+            let key = &obs_keys[r.view];
+            let file = |ci: usize| {
+                cams[ci]
+                    .views
+                    .iter()
+                    .find(|v| &v.key == key)
+                    .map(|v| file_name(&v.file))
+                    .unwrap_or_default()
+            };
+            let msg = format!(
+                "view {key}: {} and {} disagree on where the board is (transfer RMS {:.1} px through the other views' extrinsics): not the same board, or its corners numbered from the other end; {} left out of the extrinsics",
+                file(0),
+                file(r.camera),
+                r.transfer_rms_px,
+                file(r.camera)
+            );
+            eprintln!("warning: {msg}");
+            rejected_json.push(json!({
+                "view": key,
+                "camera": cams[r.camera].name,
+                "file": file(r.camera),
+                "reference_file": file(0),
+                "transfer_rms_px": r.transfer_rms_px,
+            }));
+        }
         eprintln!(
             "\nrig: {} multi-camera views, rms {:.3} px",
             obs.len(),
@@ -454,7 +630,8 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             let p = &cam_from_ref[ci];
             let r = p.rotation.to_rotation_matrix().into_inner();
             let t = p.translation.vector;
-            let views_used = obs.iter().filter(|o| o[ci].is_some()).count();
+            let views_used = obs.iter().filter(|o| o[ci].is_some()).count()
+                - rig.rejected.iter().filter(|r| r.camera == ci).count();
             // RMS over this pair's observations (camera 0 and camera ci), OpenCV
             // stereoCalibrate's definition; for a two-camera rig it is the rig RMS.
             let n0 = obs.iter().filter(|o| o[0].is_some()).count() as f64;
@@ -507,8 +684,19 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
     kestrel_config::parse_rig(&text, "generated rig")
         .context("internal: the generated rig does not parse")?;
     if let Some(out) = &a.out {
-        kestrel_io::write_atomic(out, text.as_bytes())?;
+        write_file(out, text.as_bytes(), "rig")?;
         eprintln!("\nwrote {}", out.display());
+    } else {
+        eprintln!("\nno --out given: the rig was not written (add --out rig.toml to keep it)");
+    }
+    let mut notes = Vec::new();
+    if cams.len() == 1 {
+        let n = "one camera calibrated (intrinsics only): `kestrel track` needs a rig of two or more cameras; calibrate them together (one sub-folder per camera) to get the extrinsics".to_string();
+        eprintln!("note: {n}");
+        notes.push(n);
+    }
+    if let Some(dir) = &a.report {
+        write_report(dir, &cams)?;
     }
     for (dir_opt, ros) in [(&a.opencv_yaml, false), (&a.ros_yaml, true)] {
         let Some(d) = dir_opt else { continue };
@@ -525,7 +713,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
                 write_opencv_yaml(&y)
             };
             let p = d.join(format!("{}.yaml", s.name));
-            kestrel_io::write_atomic(&p, body.as_bytes())?;
+            write_file(&p, body.as_bytes(), "camera YAML")?;
             eprintln!("wrote {}", p.display());
         }
     }
@@ -550,7 +738,14 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
                         "fx": k.intrinsics_std[0], "fy": k.intrinsics_std[1],
                         "cx": k.intrinsics_std[2], "cy": k.intrinsics_std[3],
                         "distortion": &k.intrinsics_std[4..],
+                        "k1": k.intrinsics_std[4], "k2": k.intrinsics_std[5],
+                        "p1": k.intrinsics_std[6], "p2": k.intrinsics_std[7],
+                        "k3": k.intrinsics_std[8],
                     })),
+                    "coverage_pct": c.quality.as_ref().map(|q| q.1.coverage_pct),
+                    "max_tilt_deg": c.quality.as_ref().map(|q| q.1.max_tilt_deg),
+                    "warnings": c.quality.as_ref().map(|q| q.1.warnings.clone()).unwrap_or_default(),
+                    "advice": c.quality.as_ref().map(|q| q.1.advice.clone()).unwrap_or_default(),
                     "views": c.views.iter().map(|v| json!({
                         "file": v.file.display().to_string(),
                         "found": v.corners.is_ok(),
@@ -564,6 +759,8 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             "board": {"cols": board.cols, "rows": board.rows, "square_m": square_m},
             "cameras": cameras,
             "stereo": stereo_json,
+            "rejected_views": rejected_json,
+            "notes": notes,
             "out": a.out.as_ref().map(|p| p.display().to_string()),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -571,104 +768,135 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Mean of poses: sign-aligned quaternion mean and mean translation; also the largest
-/// deviation of any pose from it (metres, radians).
-fn mean_pose(poses: &[Isometry3<f64>]) -> (Isometry3<f64>, f64, f64) {
-    let q0 = poses[0].rotation.into_inner().coords;
-    let mut qs = Vector4::zeros();
-    let mut t = Vector3::zeros();
-    for p in poses {
-        let q = p.rotation.into_inner().coords;
-        qs += if q.dot(&q0) < 0.0 { -q } else { q };
-        t += p.translation.vector;
+/// The quality report of `--report DIR`: per calibrated camera a coverage map PNG and
+/// the per-view residuals as CSV.
+fn write_report(dir: &Path, cams: &[CamResult]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    for c in cams {
+        let mut csv = String::from("file,found,rms_px,reason\n");
+        for v in &c.views {
+            let reason = v.corners.as_ref().err().cloned().unwrap_or_default();
+            csv.push_str(&format!(
+                "{},{},{},\"{}\"\n",
+                file_name(&v.file),
+                v.corners.is_ok(),
+                v.rms_px.map(|r| format!("{r:.4}")).unwrap_or_default(),
+                reason.replace('"', "'")
+            ));
+        }
+        let p = dir.join(format!("{}_views.csv", c.name));
+        write_file(&p, csv.as_bytes(), "per-view residuals")?;
+        eprintln!("wrote {}", p.display());
+        let Some((cov, _)) = &c.quality else { continue };
+        let corners: Vec<Point2<f64>> = c
+            .views
+            .iter()
+            .filter_map(|v| v.corners.as_ref().ok())
+            .flatten()
+            .copied()
+            .collect();
+        let png = coverage_png(cov, &corners)?;
+        let p = dir.join(format!("{}_coverage.png", c.name));
+        write_file(&p, &png, "coverage map")?;
+        eprintln!("wrote {}", p.display());
     }
-    let mean = Isometry3::from_parts(
-        Translation3::from(t / poses.len() as f64),
-        UnitQuaternion::from_quaternion(Quaternion::from(qs)),
+    Ok(())
+}
+
+/// A coverage map: the image (at most 640 px wide) in cells shaded by how many corners
+/// were observed there (black: none, through blue to yellow: the most), observed
+/// corners as small white crosses, the cell grid in grey.
+fn coverage_png(cov: &Coverage, corners: &[Point2<f64>]) -> anyhow::Result<Vec<u8>> {
+    let scale = (640.0 / cov.width.max(1) as f64).min(1.0);
+    let (w, h) = (
+        ((cov.width as f64 * scale).round() as u32).max(1),
+        ((cov.height as f64 * scale).round() as u32).max(1),
     );
-    let (mut dt, mut dr) = (0.0f64, 0.0f64);
-    for p in poses {
-        dt = dt.max((p.translation.vector - mean.translation.vector).norm());
-        dr = dr.max(p.rotation.angle_to(&mean.rotation));
+    let max = cov.counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let mut img = image::RgbImage::new(w, h);
+    for (x, y, px) in img.enumerate_pixels_mut() {
+        let c = ((x as usize * cov.cols) / w as usize).min(cov.cols - 1);
+        let r = ((y as usize * cov.rows) / h as usize).min(cov.rows - 1);
+        let n = cov.counts[r * cov.cols + c];
+        let edge = (x as usize * cov.cols) % (w as usize) < cov.cols
+            || (y as usize * cov.rows) % (h as usize) < cov.rows;
+        *px = if edge {
+            image::Rgb([70, 70, 70])
+        } else if n == 0 {
+            image::Rgb([0, 0, 0])
+        } else {
+            let t = (n as f64).ln_1p() / max.ln_1p();
+            image::Rgb([
+                (40.0 + 215.0 * t) as u8,
+                (60.0 + 160.0 * t) as u8,
+                (160.0 * (1.0 - t)) as u8,
+            ])
+        };
     }
-    (mean, dt, dr)
+    for p in corners {
+        let (x, y) = ((p.x + 0.5) * scale, (p.y + 0.5) * scale);
+        // A small cross per observed corner.
+        for (dx, dy) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
+            let (xx, yy) = (x.floor() as i64 + dx, y.floor() as i64 + dy);
+            if xx >= 0 && yy >= 0 && xx < w as i64 && yy < h as i64 {
+                img.put_pixel(xx as u32, yy as u32, image::Rgb([255, 255, 255]));
+            }
+        }
+    }
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .context("internal: cannot encode the coverage map")?;
+    Ok(out.into_inner())
 }
 
 fn run_origin(a: OriginArgs) -> anyhow::Result<()> {
-    use kestrel_track::{Tracker, TrackerConfig};
+    use kestrel_pipeline::{PoseCollector, estimate_origin};
+    use kestrel_track::{GroundStation, StationConfig};
     let mut rig = kestrel_io::read_rig(&a.rig)?;
     let body = kestrel_io::read_body(&a.body)?;
-    let folder = kestrel_io::FrameFolder::open(&a.frames, &rig, a.fps)?;
-    let mut tracker = Tracker::new(&rig, &body, TrackerConfig::default())
-        .with_context(|| format!("{}: cannot track with this rig", a.rig.display()))?;
-    let mut poses = Vec::new();
-    let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
-    for index in 0..folder.frame_count {
-        let mut frames = Vec::with_capacity(rig.cameras.len());
-        for (cam, spec) in rig.cameras.iter().enumerate() {
-            frames.push(
-                folder
-                    .load(cam, index, spec.intrinsics.width, spec.intrinsics.height)
-                    .ok(),
-            );
-        }
-        let views: Vec<_> = frames
-            .iter()
-            .map(|f| f.as_ref().map(kestrel_types::Frame::view))
-            .collect();
-        let out = tracker.process(folder.t_ns[index], &views)?;
-        match out.pose {
-            Ok(p) => poses.push(p.ref_from_body),
-            Err(e) => *reasons.entry(e.to_string()).or_default() += 1,
-        }
-    }
-    if poses.is_empty() {
-        bail!(
-            "{}: no valid pose in {} frames ({}); the vehicle must be visible to the rig",
-            a.frames.display(),
-            folder.frame_count,
-            reasons
-                .iter()
-                .map(|(r, n)| format!("{n}× {r}"))
-                .collect::<Vec<_>>()
-                .join("; ")
-        );
-    }
-    let (origin, spread_m, spread_rad) = mean_pose(&poses);
-    if spread_m * 1e3 > a.max_spread_mm {
-        bail!(
-            "{}: the valid poses spread {:.1} mm around their mean (limit --max-spread-mm {}): the vehicle moved",
-            a.frames.display(),
-            spread_m * 1e3,
-            a.max_spread_mm
-        );
-    }
-    rig.ref_from_world = Some(origin);
     let out = a.out.clone().unwrap_or_else(|| a.rig.clone());
+    let folder = kestrel_io::FrameFolder::open(&a.frames, &rig, a.fps)?;
+    let frame_count = folder.frame_count;
+    let mut station = GroundStation::new(&rig, &body, StationConfig::default())
+        .with_context(|| format!("{}: cannot track with this rig", a.rig.display()))?;
+    let mut source = kestrel_io::FolderSource::new(folder, &rig);
+    let mut poses = PoseCollector::default();
+    let summary = kestrel_pipeline::run(
+        &mut source,
+        &mut station,
+        &mut [&mut poses],
+        &mut kestrel_track::NoClock,
+        &std::sync::atomic::AtomicBool::new(false),
+        &mut |_| {},
+    )?;
+    let m = estimate_origin(&poses.ref_from_body, &summary, a.max_spread_mm * 1e-3)
+        .with_context(|| format!("{}", a.frames.display()))?;
+    let origin = m.mean;
+    rig.ref_from_world = Some(origin);
     kestrel_io::write_atomic(&out, kestrel_config::rig_to_toml(&rig).as_bytes())?;
     let t = origin.translation.vector;
     let r = origin.rotation.to_rotation_matrix().into_inner();
     eprintln!(
         "world origin from {} of {} frames: position [{:.4}, {:.4}, {:.4}] m in camera 0, spread {:.2} mm / {:.3}°; wrote {}",
-        poses.len(),
-        folder.frame_count,
+        poses.ref_from_body.len(),
+        frame_count,
         t.x,
         t.y,
         t.z,
-        spread_m * 1e3,
-        spread_rad.to_degrees(),
+        m.max_offset_m * 1e3,
+        m.max_angle_rad.to_degrees(),
         out.display()
     );
     if a.json {
         let doc = json!({
-            "frames": folder.frame_count,
-            "valid_poses": poses.len(),
+            "frames": frame_count,
+            "valid_poses": poses.ref_from_body.len(),
             "ref_from_world": {
                 "rotation": (0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
                 "translation": [t.x, t.y, t.z],
             },
-            "spread_mm": spread_m * 1e3,
-            "spread_deg": spread_rad.to_degrees(),
+            "spread_mm": m.max_offset_m * 1e3,
+            "spread_deg": m.max_angle_rad.to_degrees(),
             "out": out.display().to_string(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);

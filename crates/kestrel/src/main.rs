@@ -6,6 +6,7 @@ mod cmd_calibrate;
 mod cmd_colours;
 mod cmd_demo;
 mod cmd_detect;
+mod cmd_eval;
 mod cmd_live;
 mod cmd_render;
 mod cmd_replay;
@@ -48,6 +49,9 @@ enum Command {
     /// Run the marker detector on one image (no rig): found markers, rejected candidates
     /// and why, and an optional overlay image.
     Detect(cmd_detect::Args),
+    /// Reproduce the paper's evaluation (Tables I–III, Fig. 7) on the simulator, beside
+    /// the paper's numbers.
+    Eval(cmd_eval::Args),
     /// Learn markers' colour boxes from one image by pointing at each LED once, and write
     /// them into a body file.
     Colours(cmd_colours::Args),
@@ -66,6 +70,7 @@ fn main() -> std::process::ExitCode {
         Command::Calibrate(a) => cmd_calibrate::run(a),
         Command::Detect(a) => cmd_detect::run(a),
         Command::Colours(a) => cmd_colours::run(a),
+        Command::Eval(a) => cmd_eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

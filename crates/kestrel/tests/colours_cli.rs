@@ -283,20 +283,7 @@ fn crc32(data: &[u8]) -> u32 {
 /// `../shared/data/real-leds` beside the workspace, or `None` (with a notice) when it is
 /// absent and `KESTREL_REQUIRE_SHARED` is not 1.
 fn real_leds() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real-leds");
-    if d.join("labels.json").is_file() {
-        return Some(d);
-    }
-    assert!(
-        std::env::var("KESTREL_REQUIRE_SHARED").as_deref() != Ok("1"),
-        "KESTREL_REQUIRE_SHARED=1 but {} is missing",
-        d.display()
-    );
-    eprintln!(
-        "SKIPPED: {} is missing (set KESTREL_REQUIRE_SHARED=1 to fail)",
-        d.display()
-    );
-    None
+    cli::shared_data("real-leds")
 }
 
 /// Teach on desk.png (pointing at the labelled centres), detect on the other two photos.

@@ -159,3 +159,72 @@ fn render_refuses_a_non_empty_folder_unless_forced() {
     assert!(stderr(&o).contains("notes.txt"), "{}", stderr(&o));
     assert!(frames.join("notes.txt").exists());
 }
+
+#[test]
+fn the_origin_check_takes_only_positive_limits_and_names_both_causes() {
+    // Given `calibrate origin --max-spread-mm nan|0|-1`, then the parser refuses it (nan
+    // switched the check off; 0 and -1 were reported as "the vehicle moved").
+    let rig = root().join("configs/paper_rig.toml");
+    let body = root().join("configs/quad.toml");
+    let dir = cli::tmp_dir("first-hour", "origin");
+    for value in ["nan", "0", "-1"] {
+        let o = kestrel(&[
+            "calibrate",
+            "origin",
+            "--rig",
+            s(&rig),
+            "--body",
+            s(&body),
+            "--frames",
+            s(&dir),
+            "--max-spread-mm",
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{value}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--max-spread-mm"), "{}", stderr(&o));
+    }
+    // Given frames of a moving vehicle, the refusal names both causes (the vehicle moved,
+    // or the rig does not fit the frames), not visibility.
+    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let poses = dir.join("moving.json");
+    std::fs::write(&poses, serde_json::to_string(&list[..4]).unwrap()).unwrap();
+    let frames = dir.join("frames");
+    let o = kestrel(&[
+        "render",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--poses",
+        s(&poses),
+        "--out",
+        s(&frames),
+        "--camera-model",
+        "ideal",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = kestrel(&[
+        "calibrate",
+        "origin",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("rig.toml")),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("the vehicle moved") && e.contains("rig's calibration"),
+        "{e}"
+    );
+    assert!(!e.contains("must be visible"), "{e}");
+    assert!(
+        !dir.join("rig.toml").exists(),
+        "nothing written on a refusal"
+    );
+}

@@ -12,25 +12,15 @@
 //! and largest position / rotation error.
 
 use kestrel_track::{Tracker, TrackerConfig};
+#[path = "support/cli.rs"]
+mod cli;
+
 use kestrel_types::{Frame, ImageView};
 use nalgebra::{Matrix3, Vector3};
 use std::path::{Path, PathBuf};
 
 fn data_dir() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/povray-dev");
-    if dir.is_dir() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("KESTREL_REQUIRE_SHARED").as_deref() != Ok("1"),
-        "KESTREL_REQUIRE_SHARED=1 but {} is missing",
-        dir.display()
-    );
-    eprintln!(
-        "NOTICE: {} not found; skipping the POV-Ray checks (set KESTREL_REQUIRE_SHARED=1 to fail instead)",
-        dir.display()
-    );
-    None
+    cli::shared_data("povray-dev")
 }
 
 struct Truth {

@@ -239,7 +239,14 @@ fn jpeg_matches_opencv_imencode_imdecode() {
             !require,
             "KESTREL_REQUIRE_OPENCV=1 but python3 with cv2 is not available"
         );
-        eprintln!("NOTICE: jpeg_matches_opencv_imencode_imdecode skipped: no python3 + cv2");
+        {
+            // Straight to stderr: the harness hides `eprintln!` of passing tests.
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "NOTICE: jpeg_matches_opencv_imencode_imdecode skipped: no python3 + cv2"
+            );
+        }
         return;
     }
     let (w, h) = (160, 112);

@@ -43,7 +43,11 @@ pub fn shared_data(name: &str) -> Option<PathBuf> {
         "KESTREL_REQUIRE_SHARED=1 but {} is missing",
         d.display()
     );
-    eprintln!(
+    // Straight to the stderr handle: the test harness captures `eprintln!` of passing
+    // tests, which would hide the notice.
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr(),
         "SKIPPED: {} is missing (set KESTREL_REQUIRE_SHARED=1 to fail)",
         d.display()
     );
