@@ -30,6 +30,12 @@ pub struct Args {
     /// Report poses relative to camera 0 or to the world frame.
     #[arg(long, value_enum, default_value_t = crate::cmd_track::Reference::Camera)]
     pub frame_of_reference: crate::cmd_track::Reference,
+    /// Send the poses to a vehicle over MAVLink 2, as `track --mavlink` does.
+    #[arg(long, value_name = "URL", value_parser = crate::cmd_track::parse_mavlink_url)]
+    pub mavlink: Option<kestrel_mavlink::LinkUrl>,
+    /// With --mavlink: VISION_POSITION_ESTIMATE + VISION_SPEED_ESTIMATE instead of ODOMETRY.
+    #[arg(long, requires = "mavlink")]
+    pub mavlink_vision_position_estimate: bool,
     /// Print the summary as one JSON document on stdout.
     #[arg(long)]
     pub json: bool,
@@ -102,7 +108,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut collector = PoseRecorder::default();
     let start = Instant::now();
     let stop = crate::cmd_live::stop_on_ctrl_c()?;
-    let mut sinks: Vec<&mut dyn Sink> = vec![&mut collector];
+    let mut mavlink = match &args.mavlink {
+        Some(url) => Some(crate::cmd_track::open_mavlink(
+            url,
+            args.mavlink_vision_position_estimate,
+            false,
+        )?),
+        None => None,
+    };
+    let mut sinks: Vec<&mut dyn Sink> = Vec::new();
+    if let Some(m) = mavlink.as_mut() {
+        sinks.push(m);
+    }
+    sinks.push(&mut collector);
     if let Some(p) = poses_out.as_mut() {
         sinks.push(p);
     }
@@ -138,6 +156,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         doc["poses_identical"] = json!(same);
         doc["poses_different"] = json!(differ);
         doc["wall_s"] = json!(start.elapsed().as_secs_f64());
+        if let Some(m) = &mavlink {
+            doc["mavlink"] = crate::cmd_track::mavlink_json(m);
+        }
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         eprintln!(

@@ -48,6 +48,14 @@ pub struct Args {
     /// (raise it for a rig whose calibration is rough).
     #[arg(long, default_value_t = kestrel_geometry::TriangulationConfig::default().max_residual_px, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub max_residual_px: f64,
+    /// Send the vehicle its pose over MAVLink 2 (PX4, ArduPilot): udpout:HOST:PORT (send
+    /// there) or udpin:HOST:PORT (listen, answer the last sender). serial: is not
+    /// supported yet (use a UDP bridge such as mavlink-router).
+    #[arg(long, value_name = "URL", value_parser = parse_mavlink_url)]
+    pub mavlink: Option<kestrel_mavlink::LinkUrl>,
+    /// With --mavlink: VISION_POSITION_ESTIMATE + VISION_SPEED_ESTIMATE instead of ODOMETRY.
+    #[arg(long, requires = "mavlink")]
+    pub mavlink_vision_position_estimate: bool,
     /// Live camera settings (with `--live`).
     #[command(flatten)]
     pub camera: LiveArgs,
@@ -140,7 +148,21 @@ fn track<S: FrameSource>(
         )?)),
         None => None,
     };
-    let mut sinks: Vec<&mut dyn Sink> = vec![&mut poses];
+    let mut mavlink = match &args.mavlink {
+        Some(url) => Some(open_mavlink(
+            url,
+            args.mavlink_vision_position_estimate,
+            args.live,
+        )?),
+        None => None,
+    };
+    // The vehicle link first: its latency excludes the file sinks, and the pose goes out
+    // before anything is written.
+    let mut sinks: Vec<&mut dyn Sink> = Vec::new();
+    if let Some(m) = mavlink.as_mut() {
+        sinks.push(m);
+    }
+    sinks.push(&mut poses);
     if let Some(r) = recording.as_mut() {
         sinks.push(r);
     }
@@ -166,6 +188,9 @@ fn track<S: FrameSource>(
             doc["recording"] = json!({"file": p.display().to_string(), "sets": r.sets,
                 "messages": r.messages, "bytes": r.bytes});
         }
+        if let Some(m) = &mavlink {
+            doc["mavlink"] = mavlink_json(m);
+        }
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         eprintln!(
@@ -183,9 +208,70 @@ fn track<S: FrameSource>(
                 p.display()
             );
         }
+        if let Some(m) = &mavlink {
+            let st = m.stats();
+            eprintln!(
+                "mavlink: {} sent, {} dropped; {}",
+                st.sent,
+                st.dropped,
+                m.status().line()
+            );
+        }
         eprint!("{}", summary.table());
     }
     Ok(summary)
+}
+
+/// `--mavlink URL` values.
+pub fn parse_mavlink_url(s: &str) -> Result<kestrel_mavlink::LinkUrl, String> {
+    kestrel_mavlink::LinkUrl::parse(s).map_err(|e| e.to_string())
+}
+
+/// The MAVLink sink with the binary's clock.
+pub type MavSink = kestrel_mavlink::MavlinkSink<kestrel_mavlink::UdpLink, Box<dyn FnMut() -> u64>>;
+
+/// Opens the vehicle link. TIMESYNC's "now" must be on the capture timeline: live V4L2
+/// frames are stamped on CLOCK_MONOTONIC, files with their own times.
+pub fn open_mavlink(
+    url: &kestrel_mavlink::LinkUrl,
+    vision_position: bool,
+    live: bool,
+) -> anyhow::Result<MavSink> {
+    use kestrel_mavlink::{MavlinkConfig, MavlinkSink, PoseMessages};
+    let link = kestrel_mavlink::open(url)?;
+    let config = MavlinkConfig {
+        messages: if vision_position {
+            PoseMessages::VisionPositionEstimate
+        } else {
+            PoseMessages::Odometry
+        },
+        ..MavlinkConfig::default()
+    };
+    #[cfg(feature = "v4l2")]
+    if live {
+        use kestrel_capture::Clock as _;
+        let clock: Box<dyn FnMut() -> u64> = Box::new(|| kestrel_capture::MonotonicClock.now_ns());
+        return Ok(MavlinkSink::new(link, clock, config));
+    }
+    let _ = live;
+    let t0 = Instant::now();
+    let clock: Box<dyn FnMut() -> u64> = Box::new(move || t0.elapsed().as_nanos() as u64);
+    Ok(MavlinkSink::new(link, clock, config))
+}
+
+/// The link's figures for `--json`.
+pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
+    let s = m.stats();
+    json!({
+        "sent": s.sent, "dropped": s.dropped, "poses": s.poses, "lost": s.lost,
+        "heartbeats": s.heartbeats, "resets": s.resets,
+        "latency_ms": m.latency().map(|l| l.to_json()),
+        "timesync": m.timesync().map(|e| json!({"offset_ms": e.offset_ns as f64 * 1e-6,
+            "rtt_ms": e.rtt_ns as f64 * 1e-6, "samples": e.samples, "converged": e.converged})),
+        "received": {"frames": s.received.frames, "bad_crc": s.received.bad_crc,
+            "unknown": s.received.unknown, "garbage_bytes": s.received.garbage_bytes},
+        "vehicle": m.status().line(),
+    })
 }
 
 /// A recorder for `rig`'s cameras, holding the rig and body files' text so that a replay

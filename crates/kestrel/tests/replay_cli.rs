@@ -88,3 +88,76 @@ fn a_replay_gives_the_recorded_poses_byte_for_byte() {
     assert_eq!(doc["poses_different"], 0);
     assert!(stderr(&o).contains("warning"), "{}", stderr(&o));
 }
+
+#[test]
+fn track_sends_the_vehicle_odometry_over_mavlink() {
+    // Given a UDP listener standing in for the vehicle, when a folder is tracked with
+    // --mavlink udpout:127.0.0.1:PORT, then one MAVLink 2 ODOMETRY (#331) arrives per frame
+    // set (valid or lost), and --json counts what was sent. (The message contents are
+    // checked against pymavlink in kestrel-mavlink's tests.)
+    let dir = cli::tmp_dir("kestrel-replay", "mavlink");
+    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let poses = dir.join("poses.json");
+    std::fs::write(&poses, serde_json::to_string(&list[..4]).unwrap()).unwrap();
+    let (rig, body) = (
+        root().join("configs/paper_rig.toml"),
+        root().join("configs/quad.toml"),
+    );
+    let frames = dir.join("frames");
+    let o = kestrel(&[
+        "render",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--poses",
+        s(&poses),
+        "--out",
+        s(&frames),
+        "--camera-model",
+        "ideal",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let url = format!("udpout:{}", vehicle.local_addr().unwrap());
+    let o = kestrel(&[
+        "track",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("p.jsonl")),
+        "--mavlink",
+        &url,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        doc["mavlink"]["poses"].as_u64().unwrap() + doc["mavlink"]["lost"].as_u64().unwrap(),
+        4,
+        "{doc}"
+    );
+    vehicle.set_nonblocking(true).unwrap();
+    let (mut odometry, mut buf) = (0, [0u8; 2048]);
+    while let Ok(n) = vehicle.recv(&mut buf) {
+        // MAVLink 2: STX 0xFD, len, incompat, compat, seq, sysid, compid, msgid (3 bytes LE).
+        let mut i = 0;
+        while i + 10 <= n {
+            if buf[i] != 0xFD {
+                i += 1;
+                continue;
+            }
+            let len = buf[i + 1] as usize;
+            let id =
+                u32::from(buf[i + 7]) | u32::from(buf[i + 8]) << 8 | u32::from(buf[i + 9]) << 16;
+            odometry += usize::from(id == 331);
+            i += 12 + len; // header 10 + payload + CRC 2 (no signature)
+        }
+    }
+    assert_eq!(odometry, 4, "ODOMETRY frames received");
+}
