@@ -430,7 +430,7 @@ impl Problem<'_> {
                 jx.row_mut(0).scale_mut(k[0]);
                 jx.row_mut(1).scale_mut(k[1]);
                 if let Some(off) = lay.extr_off[o.cam] {
-                    let jr = jx * (-skew(&rp));
+                    let jr = jx * (-kestrel_geometry::se3::hat(&rp));
                     for c in 0..3 {
                         jc.push(jr.column(c).into_owned());
                     }
@@ -441,7 +441,7 @@ impl Problem<'_> {
                 }
                 let off = lay.view_off[o.view];
                 let jt = jx * rc;
-                let jr = jt * (-skew(&rx));
+                let jr = jt * (-kestrel_geometry::se3::hat(&rx));
                 for c in 0..3 {
                     jc.push(jr.column(c).into_owned());
                 }
@@ -538,10 +538,6 @@ impl Problem<'_> {
             .ok_or(CalibError::Degenerate("normal equations at the solution"))?;
         Ok((it, cost, cov))
     }
-}
-
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 fn intr_array(i: &Intrinsics) -> [f64; 9] {

@@ -2,17 +2,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a_rad: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut a = a_rad % two_pi;
-    if a > std::f64::consts::PI {
-        a -= two_pi;
-    } else if a <= -std::f64::consts::PI {
-        a += two_pi;
-    }
-    a
-}
+/// Wraps an angle to (−π, π] (kestrel-geometry's, the one of the workspace).
+pub use kestrel_geometry::wrap_angle;
 
 /// Rotation about z by `yaw_rad` (world from yaw-free frame 0̄, `R_00̄`).
 pub fn rot_z(yaw_rad: f64) -> Matrix3<f64> {
@@ -46,17 +37,6 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
     use approx::assert_relative_eq;
-
-    #[test]
-    fn wrap_angle_maps_into_half_open_interval() {
-        // Given angles beyond ±π, when wrapped, then they land in (−π, π] with the same sine/cosine.
-        for a in [-10.0, -std::f64::consts::PI, 0.3, 4.0, 7.0, 100.0] {
-            let w = wrap_angle(a);
-            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
-            assert_relative_eq!(w.sin(), f64::sin(a), epsilon = 1e-12);
-            assert_relative_eq!(w.cos(), f64::cos(a), epsilon = 1e-12);
-        }
-    }
 
     #[test]
     fn level_accel_is_zero_at_rest_for_any_tilt() {

@@ -61,7 +61,7 @@ pub use camera::{
 pub use error::{DropReason, GeometryError};
 pub use se3::{
     MeanPose, hat, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log, so3_exp, so3_log,
-    vee, world_from_body,
+    vee, world_from_body, wrap_angle,
 };
 pub use triangulate::{
     Triangulated, TriangulationConfig, View, refine_point, triangulate, triangulate_linear,

@@ -120,6 +120,18 @@ pub fn se3_log(pose: &Isometry3<f64>) -> Vector6<f64> {
     Vector6::new(rho.x, rho.y, rho.z, omega.x, omega.y, omega.z)
 }
 
+/// Wraps an angle to (−π, π] (the one angle wrap of the workspace).
+pub fn wrap_angle(a_rad: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut a = a_rad % two_pi;
+    if a > std::f64::consts::PI {
+        a -= two_pi;
+    } else if a <= -std::f64::consts::PI {
+        a += two_pi;
+    }
+    a
+}
+
 /// The angle of the rotation taking `a` to `b` (`|log(a⁻¹·b)|`), radians in `[0, π]`.
 pub fn rotation_angle_rad(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
     so3_log(&(a.inverse() * b)).norm()
@@ -279,6 +291,29 @@ mod tests {
             prop_assert!(at_start.translation.vector.norm() < 1e-12);
             prop_assert!(rotation_angle_rad(&at_start.rotation, &UnitQuaternion::identity()) < 1e-12);
         }
+    }
+
+    #[test]
+    fn wrap_angle_maps_into_half_open_interval() {
+        // Given angles beyond ±π, when wrapped, then they land in (−π, π] with the same
+        // sine and cosine; π stays π and −π becomes π.
+        for a in [
+            -10.0,
+            -std::f64::consts::PI,
+            0.3,
+            4.0,
+            7.0,
+            100.0,
+            3.0 * std::f64::consts::PI,
+        ] {
+            let w = wrap_angle(a);
+            assert!(
+                w > -std::f64::consts::PI && w <= std::f64::consts::PI,
+                "{a} → {w}"
+            );
+            assert!((w.sin() - a.sin()).abs() < 1e-12 && (w.cos() - a.cos()).abs() < 1e-12);
+        }
+        assert_eq!(wrap_angle(-std::f64::consts::PI), std::f64::consts::PI);
     }
 
     #[test]

@@ -26,6 +26,7 @@
 //! ≈ 0.065 s and < 1 % overshoot (ideal sensors). Yaw: Kp_ψ = 0.9, Kd_ψ = 0.14.
 
 use crate::dynamics::VehicleParams;
+use kestrel_geometry::wrap_angle;
 use kestrel_types::rng::Rng;
 use kestrel_types::{AttitudeCommand, AttitudeEstimate, ImuSample};
 use nalgebra::Vector3;
@@ -180,10 +181,10 @@ impl LowLevel {
             let roll_acc = (-f.y).atan2(-f.z);
             let pitch_acc = f.x.atan2((f.y * f.y + f.z * f.z).sqrt());
             let k = (dt / self.cfg.accel_correction_tau_s).min(1.0);
-            self.roll += k * wrap_pi(roll_acc - self.roll);
+            self.roll += k * wrap_angle(roll_acc - self.roll);
             self.pitch += k * (pitch_acc - self.pitch);
         }
-        self.roll = wrap_pi(self.roll);
+        self.roll = wrap_angle(self.roll);
         // Gauss–Markov bias: b ← b·e^{−dt/τ} + σ √(1 − e^{−2dt/τ}) n.
         let s = self.cfg.bias_std_deg.to_radians();
         if s > 0.0 && dt > 0.0 {
@@ -248,17 +249,6 @@ pub fn mix(thrust_n: f64, torque: &Vector3<f64>, arm_m: f64, k_m: f64) -> [f64; 
     [t4 + y + z, t4 - x - z, t4 - y + z, t4 + x - z]
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_pi(a: f64) -> f64 {
-    let mut x = a % std::f64::consts::TAU;
-    if x > std::f64::consts::PI {
-        x -= std::f64::consts::TAU;
-    } else if x <= -std::f64::consts::PI {
-        x += std::f64::consts::TAU;
-    }
-    x
-}
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -310,7 +300,7 @@ mod tests {
 
     #[test]
     fn wrap() {
-        assert!((wrap_pi(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
-        assert!((wrap_pi(-0.5) + 0.5).abs() < 1e-15);
+        assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-15);
     }
 }

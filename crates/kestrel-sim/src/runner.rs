@@ -29,13 +29,14 @@ use crate::SimError;
 use crate::dynamics::{StepInputs, Vehicle, VehicleState};
 use crate::imu::Imu;
 use crate::link::DelayLine;
-use crate::lowlevel::{LowLevel, wrap_pi};
+use crate::lowlevel::LowLevel;
 use crate::recording::{
     BlobRecord, CameraMeta, CommandRecord, DetectionRecord, EstimateRecord, FORMAT, ImuRecord,
     LinkRecord, Meta, PoseJson, PoseRecord, Recording, RunEnd, Summary, TruthRecord,
 };
 use crate::render::{MarkerRenderer, RenderConfig, VehicleModel};
 use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
+use kestrel_geometry::wrap_angle;
 use kestrel_track::{
     FrameOfReference, GroundStation as TrackStation, NoClock, StationConfig, WorldFrame,
 };
@@ -537,7 +538,7 @@ impl FlightController for LinkPdController {
             t_ns: t,
             roll_rad: (ay / g).clamp(-lim, lim),
             pitch_rad: (-ax / g).clamp(-lim, lim),
-            yaw_rate_rad_s: (self.k_yaw * wrap_pi(sp.yaw_rad - self.yaw)).clamp(-1.0, 1.0),
+            yaw_rate_rad_s: (self.k_yaw * wrap_angle(sp.yaw_rad - self.yaw)).clamp(-1.0, 1.0),
             thrust_n: (self.mass_kg * (g - a.z)).clamp(0.0, 3.0 * self.mass_kg * g),
         }
     }
