@@ -20,8 +20,8 @@ pub struct MarkerLine {
     pub rejected: Option<String>,
 }
 
-/// One line of `poses.jsonl`, the one layout every command writes (`track`, `replay`,
-/// `sim`, `demo`; format in `docs/formats.md`).
+/// One line of `poses.jsonl`, the layout of every command that tracks frames (`track`,
+/// `track --live`, `replay`; format in `docs/formats.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseLine {
     /// Frame (set) index in its source.
@@ -58,16 +58,6 @@ pub struct PoseLine {
     /// Why the frame is invalid.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub reason: Option<String>,
-    /// When the ground station sent the pose to the vehicle, ns (closed-loop runs).
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub t_sent_ns: Option<u64>,
-    /// The true pose at the capture time in the line's frame of reference, when known
-    /// (simulator runs): translation, metres.
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub true_position_m: Option<[f64; 3]>,
-    /// The true pose's rotation, rows.
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub true_rotation: Option<[[f64; 3]; 3]>,
 }
 
 impl PoseLine {

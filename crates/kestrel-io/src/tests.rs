@@ -183,9 +183,6 @@ fn pose_lines_round_trip() {
         markers: Default::default(),
         residual_m: None,
         reason: Some("only 2 marker(s)".into()),
-        t_sent_ns: None,
-        true_position_m: None,
-        true_rotation: None,
     };
     let text = to_line(&line);
     assert!(

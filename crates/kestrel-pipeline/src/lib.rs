@@ -14,7 +14,7 @@ mod record;
 mod summary;
 
 pub use origin::{OriginError, PoseCollector, estimate_origin};
-pub use poses::{PoseLineBuilder, PosesJsonl, set_true_pose};
+pub use poses::{PoseLineBuilder, PosesJsonl};
 pub use record::{McapSink, pose_record};
 pub use summary::{LatencyStats, TrackSummary};
 

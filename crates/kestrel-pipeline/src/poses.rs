@@ -99,9 +99,6 @@ impl PoseLineBuilder {
             markers,
             residual_m: None,
             reason: None,
-            t_sent_ns: None,
-            true_position_m: None,
-            true_rotation: None,
         };
         match (&out.pose, &out.pose_in_frame) {
             (Ok(p), Some(q)) => {
@@ -141,13 +138,6 @@ fn set_pose(line: &mut PoseLine, pose: &Isometry3<f64>) {
     line.position_m = Some(pose.translation.vector.into());
     line.rotation = Some(rows(&r));
     line.yaw_pitch_roll_deg = Some(yaw_pitch_roll(&r).map(f64::to_degrees));
-}
-
-/// Sets a line's true pose (simulator runs), in the line's frame.
-pub fn set_true_pose(line: &mut PoseLine, pose: &Isometry3<f64>) {
-    let r = pose.rotation.to_rotation_matrix().into_inner();
-    line.true_position_m = Some(pose.translation.vector.into());
-    line.true_rotation = Some(rows(&r));
 }
 
 /// The `poses.jsonl` sink: a line per set, streamed to `W` (flushed at the end).

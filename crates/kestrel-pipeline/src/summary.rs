@@ -192,26 +192,43 @@ impl TrackSummary {
         LatencyStats::from_ns(&self.latency_ns)
     }
 
+    /// Per stage that was measured: its name and `[mean, median, max, total]` over the
+    /// sets, milliseconds.
+    pub fn stage_stats_ms(&self) -> Vec<(&'static str, [f64; 4])> {
+        STAGES
+            .iter()
+            .zip(&self.stage_ns)
+            .filter(|(_, xs)| !xs.is_empty())
+            .map(|(name, xs)| {
+                let mut v = xs.clone();
+                v.sort_unstable();
+                let total: u64 = v.iter().sum();
+                let ms = |ns: u64| ns as f64 * 1e-6;
+                (
+                    *name,
+                    [
+                        ms(total) / v.len() as f64,
+                        ms(v[v.len() / 2]),
+                        ms(v[v.len() - 1]),
+                        ms(total),
+                    ],
+                )
+            })
+            .collect()
+    }
+
     /// `{"stage": {"mean", "median", "max", "total"}}` in milliseconds.
     pub fn stage_json(&self) -> Value {
-        let mut m = serde_json::Map::new();
-        for (name, xs) in STAGES.iter().zip(&self.stage_ns) {
-            if xs.is_empty() {
-                continue;
-            }
-            let mut v = xs.clone();
-            v.sort_unstable();
-            let total: u64 = v.iter().sum();
-            m.insert(
-                name.to_string(),
-                json!({
-                    "mean": total as f64 * 1e-6 / v.len() as f64,
-                    "median": v[v.len() / 2] as f64 * 1e-6,
-                    "max": v[v.len() - 1] as f64 * 1e-6,
-                    "total": total as f64 * 1e-6,
-                }),
-            );
-        }
+        let m: serde_json::Map<String, Value> = self
+            .stage_stats_ms()
+            .into_iter()
+            .map(|(name, [mean, median, max, total])| {
+                (
+                    name.to_string(),
+                    json!({"mean": mean, "median": median, "max": max, "total": total}),
+                )
+            })
+            .collect();
         Value::Object(m)
     }
 
@@ -282,19 +299,9 @@ impl TrackSummary {
             "{:<12} {:>9} {:>9} {:>9}\n",
             "stage", "mean ms", "median", "max"
         ));
-        for (name, xs) in STAGES.iter().zip(&self.stage_ns) {
-            if xs.is_empty() {
-                continue;
-            }
-            let mut v = xs.clone();
-            v.sort_unstable();
-            let mean = v.iter().sum::<u64>() as f64 * 1e-6 / v.len() as f64;
+        for (name, [mean, median, max, _]) in self.stage_stats_ms() {
             s.push_str(&format!(
-                "{:<12} {:>9.3} {:>9.3} {:>9.3}\n",
-                name,
-                mean,
-                v[v.len() / 2] as f64 * 1e-6,
-                v[v.len() - 1] as f64 * 1e-6
+                "{name:<12} {mean:>9.3} {median:>9.3} {max:>9.3}\n"
             ));
         }
         if let Some(l) = self.latency() {

@@ -8,9 +8,7 @@
 
 pub mod station;
 
-pub use station::{
-    GroundStation, NoClock, SetpointSchedule, StageClock, StageTimes, StationConfig, StationOutput,
-};
+pub use station::{GroundStation, NoClock, StageClock, StageTimes, StationConfig, StationOutput};
 
 use kestrel_geometry::{Camera, GeometryError, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};

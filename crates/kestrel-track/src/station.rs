@@ -1,10 +1,11 @@
-//! The ground station: the tracker, the world frame and the setpoint schedule, run once per
+//! The ground station: the tracker and the world frame, run once per
 //! frame set, whatever the source (frame folder, recording, live cameras, the simulator's
 //! rendered cameras). copper-rs is the model: sources and sinks change, this does not.
 //!
 //! Per frame set: the predicted search; a full-frame search when the prediction gave no
 //! pose; the refine pass where the pose puts markers it did not use; the pose in the
-//! chosen frame of reference; the message for the vehicle. Stage times come from an
+//! chosen frame of reference and in the world frame (what the vehicle is sent; the sinks,
+//! e.g. `kestrel-mavlink`, turn it into messages). Stage times come from an
 //! injected [`StageClock`] (the binary passes a wall clock; the simulator and the tests
 //! pass [`NoClock`]): nothing here reads the clock itself.
 
@@ -12,9 +13,7 @@ use crate::{
     CameraMiss, FrameOfReference, InvalidPose, TrackError, Tracker, TrackerConfig, Triangulation,
     WorldFrame,
 };
-use kestrel_types::{
-    Body, BodyPose, Detections, FrameSet, ImageView, LinkMessage, Rig, Setpoint, TimeNs,
-};
+use kestrel_types::{Body, BodyPose, Detections, FrameSet, ImageView, Rig, TimeNs};
 use nalgebra::Isometry3;
 
 /// A source of timestamps for stage timings, nanoseconds on any monotonic clock.
@@ -42,19 +41,6 @@ pub struct StageTimes {
     pub triangulate_ns: u64,
     /// Pose.
     pub pose_ns: u64,
-}
-
-/// Where the setpoints for the vehicle come from.
-pub trait SetpointSchedule {
-    /// The setpoint in force at `t_ns` (world frame).
-    fn setpoint_at(&self, t_ns: TimeNs) -> Setpoint;
-}
-
-/// A constant setpoint (hold a position).
-impl SetpointSchedule for Setpoint {
-    fn setpoint_at(&self, _t_ns: TimeNs) -> Setpoint {
-        *self
-    }
 }
 
 /// Ground-station settings.
@@ -117,7 +103,6 @@ pub struct GroundStation {
     world: WorldFrame,
     /// The world frame for the vehicle (latches the first pose when no origin is stored).
     vehicle_world: WorldFrame,
-    schedule: Option<Box<dyn SetpointSchedule + Send>>,
 }
 
 impl GroundStation {
@@ -129,14 +114,7 @@ impl GroundStation {
             tracker,
             world: WorldFrame::new(config.frame_of_reference, rig.ref_from_world),
             vehicle_world: WorldFrame::new(FrameOfReference::World, rig.ref_from_world),
-            schedule: None,
         })
-    }
-
-    /// Sends setpoints from `schedule` with every message for the vehicle.
-    pub fn with_schedule(mut self, schedule: Box<dyn SetpointSchedule + Send>) -> Self {
-        self.schedule = Some(schedule);
-        self
     }
 
     /// The tracker (camera and marker names, prediction state).
@@ -147,11 +125,6 @@ impl GroundStation {
     /// The world frame converter (its origin once known).
     pub fn world(&self) -> &WorldFrame {
         &self.world
-    }
-
-    /// Forgets the tracking history (after a gap in the source, a replay from the start).
-    pub fn reset(&mut self) {
-        self.tracker.reset();
     }
 
     /// Runs the tracker on one frame set. `None` slots (no frame from that camera) are
@@ -196,20 +169,6 @@ impl GroundStation {
             world_from_body,
             full_search_retry: pass.full_search_retry,
             stage_times: pass.stage_times,
-        })
-    }
-
-    /// The message for the vehicle from one output, sent at `t_sent_ns`: the pose in the
-    /// world frame (whatever frame the station reports in) and the setpoint in force.
-    /// `None` without a schedule or for a set with no frame at all.
-    pub fn link_message(&self, out: &StationOutput, t_sent_ns: TimeNs) -> Option<LinkMessage> {
-        let schedule = self.schedule.as_ref()?;
-        let t_capture_ns = out.t_capture_ns?;
-        Some(LinkMessage {
-            t_capture_ns,
-            t_sent_ns,
-            world_from_body: out.world_from_body,
-            setpoint: schedule.setpoint_at(t_capture_ns),
         })
     }
 }
