@@ -103,27 +103,11 @@ fn render_refuses_a_non_empty_folder_unless_forced() {
     let rig = root().join("configs/paper_rig.toml");
     let body = root().join("configs/quad.toml");
     let dir = cli::tmp_dir("first-hour", "render-force");
-    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let frames = dir.join("frames");
     let render = |n: usize, extra: &[&str]| {
-        let poses = dir.join(format!("poses{n}.json"));
-        std::fs::write(&poses, serde_json::to_string(&list[..n]).unwrap()).unwrap();
-        let frames = dir.join("frames");
-        let mut args = vec![
-            "render",
-            "--rig",
-            s(&rig),
-            "--body",
-            s(&body),
-            "--poses",
-            s(&poses),
-            "--out",
-            s(&frames),
-            "--camera-model",
-            "ideal",
-        ];
+        let mut args = vec!["--camera-model", "ideal"];
         args.extend_from_slice(extra);
-        kestrel(&args)
+        cli::render_example(&dir, &frames, n, &args)
     };
     assert!(render(3, &[]).status.success());
     let o = render(2, &[]);
@@ -135,7 +119,6 @@ fn render_refuses_a_non_empty_folder_unless_forced() {
     );
     let o = render(2, &["--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let frames = dir.join("frames");
     assert_eq!(std::fs::read_dir(frames.join("left")).unwrap().count(), 2);
     let o = kestrel(&[
         "track",
@@ -185,24 +168,8 @@ fn the_origin_check_takes_only_positive_limits_and_names_both_causes() {
     }
     // Given frames of a moving vehicle, the refusal names both causes (the vehicle moved,
     // or the rig does not fit the frames), not visibility.
-    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let poses = dir.join("moving.json");
-    std::fs::write(&poses, serde_json::to_string(&list[..4]).unwrap()).unwrap();
     let frames = dir.join("frames");
-    let o = kestrel(&[
-        "render",
-        "--rig",
-        s(&rig),
-        "--body",
-        s(&body),
-        "--poses",
-        s(&poses),
-        "--out",
-        s(&frames),
-        "--camera-model",
-        "ideal",
-    ]);
+    let o = cli::render_example(&dir, &frames, 4, &["--camera-model", "ideal"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = kestrel(&[
         "calibrate",

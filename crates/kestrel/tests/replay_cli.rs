@@ -14,27 +14,13 @@ fn stderr(o: &std::process::Output) -> String {
 #[test]
 fn a_replay_gives_the_recorded_poses_byte_for_byte() {
     let dir = cli::tmp_dir("kestrel-replay", "roundtrip");
-    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let poses = dir.join("poses.json");
-    std::fs::write(&poses, serde_json::to_string(&list[..6]).unwrap()).unwrap();
     let (rig, body) = (
         root().join("configs/paper_rig.toml"),
         root().join("configs/quad.toml"),
     );
     let frames = dir.join("frames");
     // The webcam model: MJPEG-like compression and noise, so bit-exactness is not trivial.
-    let o = kestrel(&[
-        "render",
-        "--rig",
-        s(&rig),
-        "--body",
-        s(&body),
-        "--poses",
-        s(&poses),
-        "--out",
-        s(&frames),
-    ]);
+    let o = cli::render_example(&dir, &frames, 6, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (live, rec) = (dir.join("live.jsonl"), dir.join("run.mcap"));
     let o = kestrel(&[
@@ -96,28 +82,12 @@ fn track_sends_the_vehicle_odometry_over_mavlink() {
     // set (valid or lost), and --json counts what was sent. (The message contents are
     // checked against pymavlink in kestrel-mavlink's tests.)
     let dir = cli::tmp_dir("kestrel-replay", "mavlink");
-    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let poses = dir.join("poses.json");
-    std::fs::write(&poses, serde_json::to_string(&list[..4]).unwrap()).unwrap();
     let (rig, body) = (
         root().join("configs/paper_rig.toml"),
         root().join("configs/quad.toml"),
     );
     let frames = dir.join("frames");
-    let o = kestrel(&[
-        "render",
-        "--rig",
-        s(&rig),
-        "--body",
-        s(&body),
-        "--poses",
-        s(&poses),
-        "--out",
-        s(&frames),
-        "--camera-model",
-        "ideal",
-    ]);
+    let o = cli::render_example(&dir, &frames, 4, &["--camera-model", "ideal"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let url = format!("udpout:{}", vehicle.local_addr().unwrap());

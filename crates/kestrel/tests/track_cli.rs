@@ -17,9 +17,16 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Renders the first `n` poses of the example circle into `dir/frames`.
 fn render(dir: &Path, n: usize) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    render_poses(dir, &serde_json::to_string(&list[..n]).unwrap())
+    let frames = dir.join("frames");
+    // The CLI contract on clean images (the bounds below are issue 2's sub-mm tracking);
+    // the webcam preset's accuracy is measured by track_accuracy.
+    let out = cli::render_example(dir, &frames, n, &["--seed", "3", "--camera-model", "ideal"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    frames
 }
 
 /// Renders a pose list (JSON text) into `dir/frames` with `kestrel render`.

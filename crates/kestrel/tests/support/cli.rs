@@ -53,3 +53,31 @@ pub fn shared_data(name: &str) -> Option<PathBuf> {
     );
     None
 }
+
+/// Renders the first `n` poses of the example circle (`configs/example_poses.json`) with
+/// the paper rig and the quad body into the frame folder `frames` (`kestrel render`, plus
+/// `extra` flags); the pose list is written as `dir/poses<n>.json`. Returns the run's
+/// output (callers assert on it).
+pub fn render_example(dir: &Path, frames: &Path, n: usize, extra: &[&str]) -> Output {
+    let text = std::fs::read_to_string(root().join("configs/example_poses.json")).unwrap();
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let poses = dir.join(format!("poses{n}.json"));
+    std::fs::write(&poses, serde_json::to_string(&list[..n]).unwrap()).unwrap();
+    let (rig, body) = (
+        root().join("configs/paper_rig.toml"),
+        root().join("configs/quad.toml"),
+    );
+    let mut args = vec![
+        "render",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--poses",
+        s(&poses),
+        "--out",
+        s(frames),
+    ];
+    args.extend_from_slice(extra);
+    kestrel(&args)
+}
