@@ -43,6 +43,7 @@
 pub mod align;
 pub mod camera;
 pub mod error;
+pub mod reproject;
 pub mod rigs;
 pub mod se3;
 pub mod triangulate;
@@ -59,6 +60,9 @@ pub use camera::{
     undistort_normalized, validate_intrinsics,
 };
 pub use error::{DropReason, GeometryError};
+pub use reproject::{
+    PixelObservation, ReprojectionFit, pose_from_axis_and_views, refine_body_pose,
+};
 pub use se3::{
     MeanPose, hat, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log, so3_exp, so3_log,
     vee, world_from_body, wrap_angle,

@@ -2,6 +2,16 @@
 //! correspondence by marker colour, N-view triangulation with a correspondence check,
 //! pose by Umeyama with the helper point, and the world frame (eqs. 15–16).
 //!
+//! Beyond the paper, the pose is then fitted to the pixels
+//! ([`kestrel_geometry::refine_body_pose`], see [`TrackerConfig::pixel_fit`]): every
+//! view of every marker, including markers only one camera saw, weighed by what the
+//! cameras measure rather than by the triangulated points' depth-dominated errors.
+//! Views more than [`TriangulationConfig::max_residual_px`] from where the pose puts
+//! them are dropped (at most two, keeping two triangulated markers and three in all);
+//! two triangulated markers plus single views of a third give a pose too. Blobs the
+//! detector refused only for their outline (a glow bent by the background) reach the
+//! tracker as alternates and are used when the other camera and the body confirm them.
+//!
 //! The stages are separate methods ([`Tracker::detect`], [`Tracker::triangulate`],
 //! [`Tracker::solve_pose`]) so a caller can time each; [`Tracker::process`] runs all
 //! three. Nothing here reads files or the clock: frames arrive with their capture time.
@@ -10,7 +20,7 @@ pub mod station;
 
 pub use station::{GroundStation, NoClock, StageClock, StageTimes, StationConfig, StationOutput};
 
-use kestrel_geometry::{Camera, GeometryError, TriangulationConfig, View};
+use kestrel_geometry::{Camera, GeometryError, PixelObservation, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};
 use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search, VisionError};
 use nalgebra::{Isometry3, Point3};
@@ -77,6 +87,14 @@ pub enum InvalidPose {
         /// The limit, metres.
         limit_m: f64,
     },
+    /// The pose that fits the triangulated markers does not reproject onto what the
+    /// cameras saw (a marker's view off by more than the limit, and no marker to spare),
+    /// or, from two triangulated markers and single views, the turn about them is
+    /// ambiguous.
+    BadReprojection {
+        /// What did not fit.
+        what: String,
+    },
     /// The pose solver refused the markers (degenerate geometry).
     Solver(String),
 }
@@ -103,6 +121,9 @@ impl std::fmt::Display for InvalidPose {
                 residual_m * 1e3,
                 limit_m * 1e3
             ),
+            InvalidPose::BadReprojection { what } => {
+                write!(f, "markers do not fit the images: {what}")
+            }
             InvalidPose::Solver(s) => write!(f, "pose solver: {s}"),
         }
     }
@@ -140,6 +161,11 @@ pub struct TrackerConfig {
     /// centres are off by ≳ 1 px, instead of using them biased. Blobs the detector
     /// recovered carry the fitted radius and are bounded by its visible fraction instead.
     pub min_radius_ratio: f64,
+    /// Fit the pose to the pixels (multi-camera PnP over every view, single-camera views
+    /// of untriangulated markers included) after the helper-point fit. Default true. The
+    /// per-view limit is [`TriangulationConfig::max_residual_px`]: the same detector
+    /// noise, calibration error and camera skew as a two-view correspondence.
+    pub pixel_fit: bool,
 }
 
 impl Default for TrackerConfig {
@@ -151,6 +177,7 @@ impl Default for TrackerConfig {
             max_distance_m: 6.0,
             max_fit_residual_m: 0.015,
             min_radius_ratio: 0.75,
+            pixel_fit: true,
         }
     }
 }
@@ -175,6 +202,32 @@ pub struct TrackOutput {
 /// Most alternate 3-D hypotheses kept per marker.
 pub const MAX_HYPOTHESES: usize = 4;
 
+/// Levenberg–Marquardt iterations of the pixel fit (it converges in 3–6 from the
+/// helper-point pose).
+const POSE_ITERATIONS: usize = 30;
+
+/// Two turns about the line through two triangulated markers that both fit the single
+/// views are told apart when they differ by more than this (radians, 2°); closer ones
+/// are one minimum found twice.
+const AMBIGUOUS_TURN_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
+
+/// Most views the pixel fit drops before it gives up on a frame. One or two bad views
+/// (a biased centre of a partly hidden ball, a lookalike in one camera) are what a
+/// frame of good data holds; more mean the start pose itself was wrong, and a fit that
+/// keeps dropping until what is left agrees can agree on a wrong pose (seen: a
+/// 170° flip from one triangulated marker and two single views).
+const MAX_DROPPED_VIEWS: usize = 2;
+
+/// One view for the pixel fit.
+#[derive(Clone, Copy)]
+struct Obs<'a> {
+    marker: usize,
+    camera: usize,
+    /// Not (or no longer) part of a triangulated marker.
+    single: bool,
+    view: PixelObservation<'a>,
+}
+
 /// What stage 2 produced for one rig frame.
 #[derive(Debug, Clone, Default)]
 pub struct Triangulation {
@@ -188,6 +241,9 @@ pub struct Triangulation {
     pub rejected: Vec<MarkerRejection>,
     /// Markers whose blobs proved inconsistent (their ROIs are dropped).
     pub inconsistent: Vec<usize>,
+    /// Markers chosen in exactly one camera and not triangulated: `(marker, camera,
+    /// blob)`. The pixel fit can use them.
+    pub single_views: Vec<(usize, usize, Blob2)>,
 }
 
 impl Triangulation {
@@ -473,12 +529,22 @@ impl Tracker {
                     Err(_) => Vec::new(),
                 })
                 .collect();
+            // Whether camera `cam` has a chosen blob of this marker (then it is
+            // `cands[cam][0]`, and everything after it is a runner-up).
+            let has_primary: Vec<bool> = detections
+                .iter()
+                .map(|d| d.as_ref().is_ok_and(|d| blob_of(d, marker).is_some()))
+                .collect();
             let primary: Vec<(usize, Blob2)> = cands
                 .iter()
                 .enumerate()
+                .filter(|(cam, _)| has_primary[*cam])
                 .filter_map(|(cam, c)| c.first().map(|b| (cam, b.clone())))
                 .collect();
-            let has_alternates = cands.iter().any(|c| c.len() > 1);
+            let has_alternates = cands
+                .iter()
+                .zip(&has_primary)
+                .any(|(c, &p)| c.len() > usize::from(p));
             if primary.is_empty() && !has_alternates {
                 continue;
             }
@@ -488,6 +554,8 @@ impl Tracker {
                     marker,
                     reason: format!("seen only by camera {:?}", self.camera_names[primary[0].0]),
                 });
+                tri.single_views
+                    .push((marker, primary[0].0, primary[0].1.clone()));
                 continue;
             }
             if primary.len() >= 2 {
@@ -520,8 +588,11 @@ impl Tracker {
                         .enumerate()
                         .filter_map(|(cam, &i)| cands[cam].get(i).map(|b| (cam, b.clone())))
                         .collect();
-                    let uses_alternate =
-                        pick.iter().zip(&cands).any(|(&i, c)| i >= 1 && i < c.len());
+                    let uses_alternate = pick
+                        .iter()
+                        .zip(&cands)
+                        .zip(&has_primary)
+                        .any(|((&i, c), &p)| i >= usize::from(p) && i < c.len());
                     if views.len() >= 2
                         && uses_alternate
                         && let Ok((h, _)) = self.hypothesis(marker, &views, &exhaustive)
@@ -559,6 +630,9 @@ impl Tracker {
             }
             if chosen.is_none() {
                 tri.inconsistent.push(marker);
+                if let [(cam, b)] = primary.as_slice() {
+                    tri.single_views.push((marker, *cam, b.clone()));
+                }
             }
             if let Some(h) = chosen {
                 tri.markers.push(h.marker);
@@ -728,6 +802,12 @@ impl Tracker {
             .map(|(i, _)| self.marker_names[i].clone())
             .collect();
         if found.len() < 3 {
+            if self.config.pixel_fit
+                && found.len() == 2
+                && let Some(init) = self.pose_from_two(tri)?
+            {
+                return self.pixel_pose(t_ns, tri, &init);
+            }
             return Err(InvalidPose::TooFewMarkers { found });
         }
         let fit = |meas: &[Option<Point3<f64>>]| {
@@ -810,18 +890,260 @@ impl Tracker {
                 best = f;
             }
         }
-        if best.residual_m > limit {
+        if !self.config.pixel_fit {
+            if best.residual_m > limit {
+                return Err(InvalidPose::BadFit {
+                    residual_m: best.residual_m,
+                    limit_m: limit,
+                });
+            }
+            return Ok(BodyPose {
+                t_ns,
+                ref_from_body: best.ref_from_body,
+                residual_m: best.residual_m,
+                markers_used: best.markers_used,
+            });
+        }
+        // The 3-D residual is dominated by depth, which stereo measures worst; what the
+        // cameras saw decides (views that do not fit are dropped there). A point fit
+        // ten times over its limit gives the pixel fit no start worth refining.
+        if best.residual_m > 10.0 * limit {
             return Err(InvalidPose::BadFit {
                 residual_m: best.residual_m,
                 limit_m: limit,
             });
         }
-        Ok(BodyPose {
-            t_ns,
-            ref_from_body: best.ref_from_body,
-            residual_m: best.residual_m,
-            markers_used: best.markers_used,
-        })
+        match self.pixel_pose(t_ns, tri, &best.ref_from_body) {
+            Err(InvalidPose::Solver(_)) if best.residual_m > limit => Err(InvalidPose::BadFit {
+                residual_m: best.residual_m,
+                limit_m: limit,
+            }),
+            r => r,
+        }
+    }
+
+    /// With exactly two triangulated markers: the pose from them and the single-camera
+    /// views of the others ([`kestrel_geometry::pose_from_axis_and_views`]), or `None`
+    /// when no other marker was seen. Two turns that both reproject within the limit are
+    /// ambiguous, and an error.
+    fn pose_from_two(&self, tri: &Triangulation) -> Result<Option<Isometry3<f64>>, InvalidPose> {
+        let (Some(a), Some(b)) = (tri.markers.first(), tri.markers.get(1)) else {
+            return Ok(None);
+        };
+        let n = self.body_points.len();
+        if a.marker >= n || b.marker >= n {
+            return Ok(None);
+        }
+        let obs = self.observations(tri);
+        if !obs.iter().any(|o| o.single) {
+            return Ok(None);
+        }
+        let views: Vec<PixelObservation<'_>> = obs.iter().map(|o| o.view).collect();
+        let fits = kestrel_geometry::pose_from_axis_and_views(
+            (self.body_points[a.marker], self.body_points[b.marker]),
+            (a.point_in_ref_m, b.point_in_ref_m),
+            &views,
+            POSE_ITERATIONS,
+        )
+        .map_err(|e| InvalidPose::Solver(e.to_string()))?;
+        let limit = self.config.triangulation.max_residual_px;
+        let fits: Vec<_> = fits.into_iter().filter(|f| f.worst().1 <= limit).collect();
+        match fits.as_slice() {
+            [] => Ok(None),
+            [best, rest @ ..] => {
+                if let Some(other) = rest.iter().find(|f| {
+                    f.ref_from_body
+                        .rotation
+                        .angle_to(&best.ref_from_body.rotation)
+                        > AMBIGUOUS_TURN_RAD
+                }) {
+                    return Err(InvalidPose::BadReprojection {
+                        what: format!(
+                            "two triangulated markers and single views allow two turns {:.0}° \
+                             apart (RMS {:.2} and {:.2} px)",
+                            other
+                                .ref_from_body
+                                .rotation
+                                .angle_to(&best.ref_from_body.rotation)
+                                .to_degrees(),
+                            best.rms_px,
+                            other.rms_px
+                        ),
+                    });
+                }
+                Ok(Some(best.ref_from_body))
+            }
+        }
+    }
+
+    /// Every view the pixel fit can use: the views of the triangulated markers, then the
+    /// single-camera views.
+    fn observations<'a>(&'a self, tri: &Triangulation) -> Vec<Obs<'a>> {
+        let n = self.body_points.len();
+        let mut obs = Vec::new();
+        for (mk, blobs) in tri.markers.iter().zip(&tri.blobs) {
+            for (cam, b) in blobs {
+                if mk.marker < n && *cam < self.cameras.len() {
+                    obs.push(Obs {
+                        marker: mk.marker,
+                        camera: *cam,
+                        single: false,
+                        view: PixelObservation {
+                            camera: &self.cameras[*cam],
+                            point_in_body_m: self.body_points[mk.marker],
+                            center_px: b.center_px,
+                        },
+                    });
+                }
+            }
+        }
+        for (m, cam, b) in &tri.single_views {
+            if *m < n && *cam < self.cameras.len() {
+                obs.push(Obs {
+                    marker: *m,
+                    camera: *cam,
+                    single: true,
+                    view: PixelObservation {
+                        camera: &self.cameras[*cam],
+                        point_in_body_m: self.body_points[*m],
+                        center_px: b.center_px,
+                    },
+                });
+            }
+        }
+        obs
+    }
+
+    /// The pose fitted to the pixels from `init`: views farther than the limit from
+    /// where the pose puts their marker are dropped one at a time, worst first (a
+    /// triangulated marker left with one view becomes a single view), as long as three
+    /// markers remain; `tri` is updated to what the pose used.
+    fn pixel_pose(
+        &self,
+        t_ns: TimeNs,
+        tri: &mut Triangulation,
+        init: &Isometry3<f64>,
+    ) -> Result<BodyPose, InvalidPose> {
+        let limit = self.config.triangulation.max_residual_px;
+        let mut obs = self.observations(tri);
+        let mut init = *init;
+        let mut dropped = 0usize;
+        let mut dropped_views: Vec<Obs<'_>> = Vec::new();
+        loop {
+            let views: Vec<PixelObservation<'_>> = obs.iter().map(|o| o.view).collect();
+            let fit = kestrel_geometry::refine_body_pose(&views, &init, POSE_ITERATIONS)
+                .map_err(|e| InvalidPose::Solver(e.to_string()))?;
+            let (i, worst) = fit.worst();
+            let mut markers: Vec<usize> = obs.iter().map(|o| o.marker).collect();
+            markers.sort_unstable();
+            markers.dedup();
+            if worst <= limit {
+                let pose = fit.ref_from_body;
+                for d in &dropped_views {
+                    let off = d
+                        .view
+                        .camera
+                        .project(&(pose * d.view.point_in_body_m))
+                        .map_or(f64::INFINITY, |px| (px - d.view.center_px).norm());
+                    tri.rejected.push(MarkerRejection {
+                        marker: d.marker,
+                        reason: format!(
+                            "camera {:?}: {off:.1} px from where the pose puts it (limit \
+                             {limit} px); view dropped",
+                            self.camera_names.get(d.camera).map_or("?", String::as_str)
+                        ),
+                    });
+                }
+                // Single views the pose used are no longer "rejected".
+                tri.rejected.retain(|r| {
+                    !(obs.iter().any(|o| o.single && o.marker == r.marker)
+                        && !tri.markers.iter().any(|m| m.marker == r.marker)
+                        && r.reason.starts_with("seen only by camera"))
+                });
+                let sq: f64 = tri
+                    .markers
+                    .iter()
+                    .filter(|m| m.marker < self.body_points.len())
+                    .map(|m| (pose * self.body_points[m.marker] - m.point_in_ref_m).norm_squared())
+                    .sum();
+                let residual_m = if tri.markers.is_empty() {
+                    0.0
+                } else {
+                    (sq / tri.markers.len() as f64).sqrt()
+                };
+                return Ok(BodyPose {
+                    t_ns,
+                    ref_from_body: pose,
+                    residual_m,
+                    markers_used: markers,
+                });
+            }
+            let bad = obs.remove(i);
+            let name = |m: usize| self.marker_names.get(m).map_or("?", String::as_str);
+            let cam_name = self
+                .camera_names
+                .get(bad.camera)
+                .map_or("?", String::as_str);
+            dropped += 1;
+            let left = {
+                let mut m: Vec<usize> = obs.iter().map(|o| o.marker).collect();
+                m.sort_unstable();
+                m.dedup();
+                m.len()
+            };
+            // Markers still seen by two or more cameras (a view of `bad`'s marker may be
+            // gone).
+            let triangulated_left = tri
+                .markers
+                .iter()
+                .filter(|m| {
+                    obs.iter()
+                        .filter(|o| !o.single && o.marker == m.marker)
+                        .count()
+                        >= 2
+                })
+                .count();
+            if left < 3 || triangulated_left < 2 || dropped > MAX_DROPPED_VIEWS {
+                return Err(InvalidPose::BadReprojection {
+                    what: format!(
+                        "marker {:?} in camera {cam_name:?} is {worst:.1} px from where the \
+                         pose puts it (limit {limit} px) and no view can be spared",
+                        name(bad.marker)
+                    ),
+                });
+            }
+            dropped_views.push(bad);
+            if bad.single {
+                tri.single_views
+                    .retain(|(m, c, _)| !(*m == bad.marker && *c == bad.camera));
+            } else if let Some(k) = tri.markers.iter().position(|m| m.marker == bad.marker) {
+                tri.blobs[k].retain(|(c, _)| *c != bad.camera);
+                let rest = tri.blobs[k].clone();
+                let redone = (rest.len() >= 2)
+                    .then(|| {
+                        self.hypothesis(bad.marker, &rest, &self.config.triangulation)
+                            .ok()
+                    })
+                    .flatten();
+                match redone {
+                    Some((h, _)) => {
+                        tri.markers[k] = h.marker;
+                        tri.blobs[k] = h.blobs;
+                    }
+                    None => {
+                        tri.markers.remove(k);
+                        let blobs = tri.blobs.remove(k);
+                        for (c, b) in blobs {
+                            tri.single_views.push((bad.marker, c, b));
+                        }
+                        for o in obs.iter_mut().filter(|o| o.marker == bad.marker) {
+                            o.single = true;
+                        }
+                    }
+                }
+            }
+            init = fit.ref_from_body;
+        }
     }
 
     /// Points every detector's ROI at the blobs the tracker used, and makes it search
@@ -888,6 +1210,14 @@ impl Tracker {
                 continue;
             }
             searched = true;
+            // The blobs the pose used stay (runners-up and suspects among them: this
+            // search replaces the detector's alternates).
+            for (mk, bl) in tri.markers.iter().zip(&tri.blobs) {
+                if let Some((_, b)) = bl.iter().find(|(c, _)| *c == cam) {
+                    d.blobs.retain(|x| x.marker != mk.marker);
+                    d.blobs.push(b.clone());
+                }
+            }
             if let Ok(found) = self.detectors[cam].process_with(img, t_ns, &self.plan, false) {
                 for b in found.blobs {
                     d.blobs.retain(|x| x.marker != b.marker);

@@ -153,6 +153,62 @@ fn two_markers_are_not_a_pose() {
 }
 
 #[test]
+fn two_markers_and_a_single_view_are_a_pose() {
+    // Given front and right seen by both cameras and back by camera 0 only (left
+    // nowhere), when solving, then the pixel fit turns the pair about their line until
+    // back lands on its pixel: the exact pose, from three markers.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[0].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    dets[1].as_mut().unwrap().blobs.retain(|b| b.marker < 2);
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 2);
+    assert_eq!(tri.single_views.len(), 1);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, vec![0, 1, 2]);
+    assert!(
+        tri.rejected.iter().all(|r| r.marker != 2),
+        "the single view the pose used is not reported as rejected: {:?}",
+        tri.rejected
+    );
+}
+
+#[test]
+fn a_single_view_off_the_pose_is_dropped_with_its_reason() {
+    // Given front, right and back in both cameras and "left" in camera 1 only, 8 px
+    // from the truth (a lookalike), when solving, then that view is dropped with its
+    // distance and the pose is the exact one of the other three.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[0].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    let b = dets[1]
+        .as_mut()
+        .unwrap()
+        .blobs
+        .iter_mut()
+        .find(|b| b.marker == 3)
+        .unwrap();
+    b.center_px.x += 8.0;
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.single_views.len(), 1);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, vec![0, 1, 2]);
+    assert!(
+        tri.rejected
+            .iter()
+            .any(|r| r.marker == 3 && r.reason.contains("8.0 px from where the pose puts it")),
+        "{:?}",
+        tri.rejected
+    );
+}
+
+#[test]
 fn a_marker_seen_by_one_camera_is_reported() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
     let t = tracker();

@@ -42,7 +42,9 @@
 //! 5. **Choose** — at most one blob per marker: the candidate nearest the marker's last
 //!    position (which must lie inside its ROI), or with no history the most marker-like
 //!    (unrecovered before recovered, then roundest, then fill nearest π/4). Distinct
-//!    blobs are never merged.
+//!    blobs are never merged. The others are kept as alternates for the tracker, which
+//!    checks them against the other cameras and the body; round blobs that failed only
+//!    the outline test come last among them (see [`MarkerDetector::alternates`]).
 //! 6. **Track** — the next frame searches only ROIs around found markers (or where the
 //!    caller predicts them, [`MarkerDetector::process_with`] with a [`Search`] plan, e.g.
 //!    the 3-D pose projected into this camera; [`Search::Skip`] for markers this camera
@@ -736,7 +738,18 @@ pub struct PixelClasses {
 struct Candidate {
     blob: Blob2,
     score: f64,
+    /// Round by its moments but its outline failed the shape test
+    /// ([`RejectReason::NotCircular`], already listed in `rejected`): never chosen here,
+    /// kept as an alternate after the plausible runners-up so that the tracker can use it
+    /// when the other cameras and the body's geometry confirm it. An LED's glow over a
+    /// dark boom or a bright wall bends its colour outline by a pixel on one side, which
+    /// the shape test cannot tell from a polygon's corner.
+    suspect: bool,
 }
+
+/// Score added to a suspect candidate (see `Candidate::suspect`): it sorts after every
+/// runner-up of its marker (scores are pixel distances or shape terms ≲ 12).
+const SUSPECT_PENALTY: f64 = 1.0e6;
 
 /// Most runner-up candidates kept per marker (see [`MarkerDetector::alternates`]).
 pub const MAX_ALTERNATES: usize = 3;
@@ -1055,6 +1068,10 @@ impl MarkerDetector {
             if n <= MAX_ALTERNATES {
                 self.alternates.push(c.blob.clone());
             }
+            if c.suspect {
+                // Listed with its own reason already.
+                continue;
+            }
             self.rejected.push(Rejected {
                 marker: c.blob.marker,
                 center_px: c.blob.center_px,
@@ -1070,6 +1087,10 @@ impl MarkerDetector {
     /// lookalike won), best first per marker, at most [`MAX_ALTERNATES`] per marker. A
     /// single image cannot tell a same-size, same-colour lookalike from the marker; the
     /// tracker decides between them with the other cameras and the body's geometry.
+    /// After those come *suspects*: blobs round by their moments whose outline failed the
+    /// shape test (listed in [`MarkerDetector::rejected`] as
+    /// [`RejectReason::NotCircular`]), with the whole-disc centre; never chosen by the
+    /// detector itself.
     pub fn alternates(&self) -> &[Blob2] {
         &self.alternates
     }
@@ -1297,6 +1318,31 @@ impl MarkerDetector {
         }
     }
 
+    /// How well `blob` fits its marker (lower is better): the distance to the marker's
+    /// last image when it is tracked, else how marker-like it is (unrecovered before
+    /// recovered, then roundest, then fill nearest π/4).
+    fn score(&self, blob: &Blob2, fill: f64) -> f64 {
+        match self.tracks.get(blob.marker).copied().flatten() {
+            Some(t) => (blob.center_px.x - t.u).hypot(blob.center_px.y - t.v),
+            None => {
+                f64::from(u8::from(blob.recovered)) * 10.0
+                    + (1.0 - blob.roundness)
+                    + (fill - std::f64::consts::FRAC_PI_4).abs()
+            }
+        }
+    }
+
+    /// Keeps a blob that failed only the outline test as a suspect alternate (see
+    /// `Candidate::suspect`).
+    fn push_suspect(&mut self, blob: Blob2, fill: f64) {
+        let score = self.score(&blob, fill) + SUSPECT_PENALTY;
+        self.alt_scratch.push(Candidate {
+            blob,
+            score,
+            suspect: true,
+        });
+    }
+
     /// Round blobs can still miss a slice of their limb (a motor above the ball, a boom
     /// in front of it): few pixels, so the moments stay round, but the centroid moves by
     /// ≈ the hidden area × its lever. The limb fit (`refine::limb_fit`) finds the
@@ -1453,6 +1499,15 @@ impl MarkerDetector {
                 );
                 return;
             }
+            let visible = count / (std::f64::consts::PI * fit.r * fit.r);
+            let fitted = Blob2 {
+                marker: k,
+                center_px: Point2::new(fit.cu, fit.cv),
+                radius_px: fit.r,
+                pixel_count: comp.count,
+                roundness: visible.min(1.0),
+                recovered: true,
+            };
             // An occluder only removes pixels: hits well outside the circle mean the blob
             // is no circle at all (a diamond, a rectangle whose sides were fitted).
             let glow = outline_offset(lab, ci32, (fit.cu, fit.cv, fit.r), &mut self.offsets);
@@ -1470,10 +1525,11 @@ impl MarkerDetector {
                     fit.r,
                     RejectReason::NotCircular { outside },
                 );
+                if visible >= cfg.min_visible_fraction {
+                    self.push_suspect(fitted, fill);
+                }
                 return;
             }
-            let visible = count / (std::f64::consts::PI * fit.r * fit.r);
-
             if visible < cfg.min_visible_fraction {
                 reject(
                     self,
@@ -1487,14 +1543,7 @@ impl MarkerDetector {
                 return;
             }
             if visible < cfg.full_visible_fraction {
-                recovered = Some(Blob2 {
-                    marker: k,
-                    center_px: Point2::new(fit.cu, fit.cv),
-                    radius_px: fit.r,
-                    pixel_count: comp.count,
-                    roundness: visible.min(1.0),
-                    recovered: true,
-                });
+                recovered = Some(fitted);
             }
             // else: the circle says nothing is hidden (an irregular but whole disc):
             // the soft centroid below is more precise.
@@ -1620,6 +1669,8 @@ impl MarkerDetector {
                     };
                     if whole_out as f64 > max_out {
                         reject(self, (ou, ov), or, RejectReason::NotCircular { outside });
+                        // Round by its moments, or a whole disc by the circle fit.
+                        self.push_suspect(whole, fill);
                         return;
                     }
                     whole
@@ -1628,19 +1679,16 @@ impl MarkerDetector {
                 }
             }
         };
-        let score = match self.tracks[k] {
-            Some(t) => (blob.center_px.x - t.u).hypot(blob.center_px.y - t.v),
-            None => {
-                f64::from(u8::from(blob.recovered)) * 10.0
-                    + (1.0 - blob.roundness)
-                    + (fill - std::f64::consts::FRAC_PI_4).abs()
-            }
-        };
+        let score = self.score(&blob, fill);
         let better = match &self.best[k] {
             Some(c) => score < c.score,
             None => true,
         };
-        let cand = Candidate { blob, score };
+        let cand = Candidate {
+            blob,
+            score,
+            suspect: false,
+        };
         if better {
             if let Some(old) = self.best[k].replace(cand) {
                 self.alt_scratch.push(old);

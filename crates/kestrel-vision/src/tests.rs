@@ -1303,3 +1303,42 @@ fn known_radius_run() -> (f64, f64) {
     eprintln!("known radius, 30 % hidden, r 3.5–5 px: median {me:.3} px, max {worst:.3} px");
     (me, worst)
 }
+
+/// A ball whose colour outline bulges on one side (its glow over a dark boom, a
+/// neighbour's halo) fails the outline test and is not chosen, but it is kept as an
+/// alternate after the runners-up, with its whole-disc centre, for the tracker to
+/// confirm with the other cameras.
+#[test]
+fn a_ball_failing_only_the_outline_test_is_kept_as_an_alternate() {
+    let mut rng = Rng::new(11);
+    let (w, h) = (200usize, 120usize);
+    let class = class_for(BLUE, 4.0, 16.0);
+    let mut det = MarkerDetector::new(DetectorConfig::default(), vec![class], 200, 120).unwrap();
+    let (cu, cv) = (100.3, 60.4);
+    let mut c = Canvas::new(w, h, BG);
+    c.disc(cu, cv, 7.0, BLUE);
+    c.rect(cu + 1.0, cv + 8.0, 2.5, 1.5, 0.0, BLUE);
+    let data = c.to_rgb8(2.0, &mut rng);
+    let out = det
+        .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+        .unwrap();
+    assert!(out.blobs.is_empty(), "{:?}", out.blobs);
+    assert!(
+        det.rejected()
+            .iter()
+            .any(|r| matches!(r.reason, RejectReason::NotCircular { .. })),
+        "{:?}",
+        det.rejected()
+    );
+    let alt = det.alternates();
+    assert_eq!(alt.len(), 1, "{alt:?}");
+    // The bump (5 × 3 px, half of it outside the disc) pulls the centroid by ≈ its area
+    // outside × lever / disc area ≈ 8 px × 8 px / 154 px ≈ 0.4 px downwards.
+    assert!(err((cu, cv), alt[0].center_px) <= 1.0, "{:?}", alt[0]);
+    assert!(
+        det.rejected()
+            .iter()
+            .all(|r| r.reason != RejectReason::RunnerUp),
+        "a suspect is listed once, with its own reason"
+    );
+}

@@ -5,7 +5,9 @@
 //! Skips with a notice when `../shared` is absent, unless `KESTREL_REQUIRE_SHARED=1`
 //! (CI), then fails.
 //!
-//! Asserted: never a wrong pose (off by > 5 cm or 5°, the tracking issue's bound), and
+//! Asserted: never a wrong pose (off by > 5 cm or 5°, the tracking issue's bound); a
+//! pose for every frame whose truth has at least three markers half visible in both
+//! cameras (the figure, met since the pixel fit and the outline suspects); and
 //! tracking in sequence gives exactly the poses of a fresh tracker per frame on the
 //! independent poses of `static` (a vehicle that jumps is found in the same frame).
 //! Printed (`--nocapture`): per set, frames that should give a pose, poses given, median
@@ -117,9 +119,10 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 #[test]
-fn povray_sets_never_give_a_wrong_pose() {
+fn povray_sets_give_every_pose_and_never_a_wrong_one() {
     let Some(root) = data_dir() else { return };
     eprintln!("set      should  posed  extra  median_mm  max_mm  median_deg  max_deg");
+    let mut missed = Vec::new();
     for set in ["static", "webcam", "bright", "path"] {
         let (run, truth) = run_set(&root.join(set), false);
         let (mut pos, mut rot) = (Vec::new(), Vec::new());
@@ -149,7 +152,12 @@ fn povray_sets_never_give_a_wrong_pose() {
             median(&mut pos),
             median(&mut rot)
         );
+        missed.push((set, should - posed));
     }
+    assert!(
+        missed.iter().all(|(_, n)| *n == 0),
+        "frames with >= 3 well visible markers but no pose, per set: {missed:?}"
+    );
 }
 
 /// Independent poses (a vehicle that jumps every frame): tracked in sequence, exactly

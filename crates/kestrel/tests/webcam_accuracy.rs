@@ -795,7 +795,7 @@ fn webcam_rows() -> [&'static Row; 2] {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: 76 % of eligible frames posed (circle 67 %)"]
+#[ignore = "issue 8 target, not yet met: 96.9 % of eligible frames posed (circle 96.1 %)"]
 fn issue8_target_99_percent_of_eligible_frames_posed() {
     for r in webcam_rows() {
         assert!(
@@ -810,7 +810,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.7 mm (circle 2.1 mm)"]
+#[ignore = "issue 8 target, not yet met: median 1.43 mm (circle 2.05 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -819,7 +819,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 9.7 mm (circle 11.9 mm)"]
+#[ignore = "issue 8 target, not yet met: max 8.1 mm (circle 13.3 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
@@ -833,7 +833,7 @@ fn issue8_target_max_position_error_3_mm() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.105 px (circle 0.118 px)"]
+#[ignore = "issue 8 target, not yet met: median 0.108 px (circle 0.126 px)"]
 fn issue8_target_whole_marker_centres_0_05_px_median() {
     for r in webcam_rows() {
         let m = median(&r.whole_err_px);

@@ -1,0 +1,450 @@
+//! Body pose from pixels: the rigid pose that best reprojects the body's markers onto
+//! their detected image centres in every camera (a multi-camera PnP), refined by
+//! Levenberg–Marquardt.
+//!
+//! The helper-point alignment (paper §III-C, [`crate::body_pose_from_markers`]) fits
+//! triangulated 3-D points with equal weight in every direction, while a stereo point is
+//! ≈ `Z / B` times less certain along the viewing direction than across it (≈ 2–3× at
+//! 2–4 m with the paper's 1.4 m baseline). Fitting the pose to the pixels weighs every
+//! direction by what the cameras actually measure, and it can use a marker that only one
+//! camera sees: two triangulated markers fix the pose up to a turn about the line
+//! through them, which a third marker's single view decides
+//! ([`pose_from_axis_and_views`]).
+
+use nalgebra::{
+    Isometry3, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3, Vector6,
+};
+
+use crate::camera::Camera;
+use crate::error::GeometryError;
+use crate::se3::{hat, so3_exp};
+
+/// One marker seen by one camera.
+#[derive(Debug, Clone, Copy)]
+pub struct PixelObservation<'a> {
+    /// The camera that saw it.
+    pub camera: &'a Camera,
+    /// The marker's centre in the body frame, metres.
+    pub point_in_body_m: Point3<f64>,
+    /// Its detected (distorted) image centre, pixels.
+    pub center_px: Point2<f64>,
+}
+
+/// The result of [`refine_body_pose`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReprojectionFit {
+    /// The refined pose.
+    pub ref_from_body: Isometry3<f64>,
+    /// Per observation (input order): the distance between the detected centre and the
+    /// reprojected marker, pixels.
+    pub residuals_px: Vec<f64>,
+    /// RMS of `residuals_px`.
+    pub rms_px: f64,
+    /// Iterations run.
+    pub iterations: usize,
+}
+
+impl ReprojectionFit {
+    /// The largest residual and its observation index.
+    pub fn worst(&self) -> (usize, f64) {
+        self.residuals_px
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, 0.0), |a, (i, r)| if r > a.1 { (i, r) } else { a })
+    }
+}
+
+/// Sum of squared residuals of `obs` under `pose`; `None` when a marker lands behind a
+/// camera.
+fn cost(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>) -> Option<f64> {
+    let mut s = 0.0;
+    for o in obs {
+        let px = o.camera.project(&(pose * o.point_in_body_m))?;
+        s += (px - o.center_px).norm_squared();
+    }
+    Some(s)
+}
+
+/// Refines `initial` (ref_from_body) to minimise the squared reprojection error of `obs`
+/// (Levenberg–Marquardt on a left-multiplied rotation increment and the translation,
+/// analytic Jacobians). Needs at least 3 observations of at least 2 distinct body points
+/// (6 unknowns); the normal matrix must be invertible.
+///
+/// # Errors
+/// [`GeometryError::TooFewMarkers`] with fewer than 3 observations;
+/// [`GeometryError::PointBehindCamera`] when the initial pose puts a marker behind its
+/// camera; [`GeometryError::Degenerate`] when the observations do not fix the pose.
+pub fn refine_body_pose(
+    obs: &[PixelObservation<'_>],
+    initial: &Isometry3<f64>,
+    max_iterations: usize,
+) -> Result<ReprojectionFit, GeometryError> {
+    if obs.len() < 3 {
+        return Err(GeometryError::TooFewMarkers {
+            found: obs.len(),
+            needed: 3,
+        });
+    }
+    for (i, o) in obs.iter().enumerate() {
+        if !(o.center_px.x.is_finite() && o.center_px.y.is_finite()) {
+            return Err(GeometryError::NonFinite {
+                what: "observed marker centre",
+            });
+        }
+        let depth = o.camera.depth_of(&(initial * o.point_in_body_m));
+        if o.camera.project(&(initial * o.point_in_body_m)).is_none() {
+            return Err(GeometryError::PointBehindCamera {
+                view: i,
+                depth_m: depth,
+            });
+        }
+    }
+    let mut pose = *initial;
+    let mut current = cost(obs, &pose).ok_or(GeometryError::Degenerate {
+        what: "a marker projects behind its camera",
+    })?;
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    for _ in 0..max_iterations {
+        iterations += 1;
+        let mut jtj = Matrix6::<f64>::zeros();
+        let mut jtr = Vector6::<f64>::zeros();
+        for o in obs {
+            let q = pose.rotation * o.point_in_body_m.coords;
+            let p = Point3::from(q + pose.translation.vector);
+            let Some((px, j_p)) = o.camera.project_with_jacobian(&p) else {
+                return Err(GeometryError::Degenerate {
+                    what: "a marker projects behind its camera",
+                });
+            };
+            let r = px - o.center_px;
+            // p(ω, τ) = exp(ω)·R·b + t + τ: ∂p/∂ω = −[R·b]×, ∂p/∂τ = I.
+            let j_w = -(j_p * hat(&q));
+            let mut j = nalgebra::Matrix2x6::<f64>::zeros();
+            j.fixed_view_mut::<2, 3>(0, 0).copy_from(&j_w);
+            j.fixed_view_mut::<2, 3>(0, 3).copy_from(&j_p);
+            jtj += j.transpose() * j;
+            jtr += j.transpose() * r;
+        }
+        if iterations == 1 && !determined(&jtj) {
+            return Err(GeometryError::Degenerate {
+                what: "the observations do not fix the body pose",
+            });
+        }
+        let mut accepted = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            for d in 0..6 {
+                a[(d, d)] += lambda * jtj[(d, d)].max(1e-9);
+            }
+            let Some(chol) = a.cholesky() else {
+                return Err(GeometryError::Degenerate {
+                    what: "the observations do not fix the body pose",
+                });
+            };
+            let step = -chol.solve(&jtr);
+            let omega = Vector3::new(step[0], step[1], step[2]);
+            let tau = Vector3::new(step[3], step[4], step[5]);
+            let trial = Isometry3::from_parts(
+                Translation3::from(pose.translation.vector + tau),
+                so3_exp(&omega) * pose.rotation,
+            );
+            match cost(obs, &trial) {
+                Some(c) if c <= current => {
+                    let small = step.norm() < 1e-10;
+                    pose = trial;
+                    current = c;
+                    lambda = (lambda * 0.3).max(1e-9);
+                    accepted = true;
+                    if small {
+                        return Ok(finish(obs, pose, iterations));
+                    }
+                    break;
+                }
+                _ => lambda *= 10.0,
+            }
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Ok(finish(obs, pose, iterations))
+}
+
+/// Whether the normal matrix has full rank: its smallest eigenvalue after scaling to a
+/// unit diagonal (rotation and translation columns have different units) is not lost in
+/// rounding. A body seen only at two points (or one) leaves a turn (or more) free.
+fn determined(jtj: &Matrix6<f64>) -> bool {
+    let d = jtj.diagonal();
+    if d.iter().any(|&x| !(x.is_finite() && x > 0.0)) {
+        return false;
+    }
+    let s = d.map(|x| 1.0 / x.sqrt());
+    let n = Matrix6::from_diagonal(&s) * jtj * Matrix6::from_diagonal(&s);
+    let eig = n.symmetric_eigenvalues();
+    eig.min() > 1e-9 * eig.max()
+}
+
+fn finish(
+    obs: &[PixelObservation<'_>],
+    pose: Isometry3<f64>,
+    iterations: usize,
+) -> ReprojectionFit {
+    let residuals_px: Vec<f64> = obs
+        .iter()
+        .map(|o| {
+            o.camera
+                .project(&(pose * o.point_in_body_m))
+                .map_or(f64::INFINITY, |px| (px - o.center_px).norm())
+        })
+        .collect();
+    let rms_px =
+        (residuals_px.iter().map(|r| r * r).sum::<f64>() / residuals_px.len() as f64).sqrt();
+    ReprojectionFit {
+        ref_from_body: pose,
+        residuals_px,
+        rms_px,
+        iterations,
+    }
+}
+
+/// Candidate poses when only two markers could be triangulated: the body's points
+/// `a_body`, `b_body` sit at the measured `a_ref`, `b_ref` (their midpoint exactly, the
+/// direction between them), and the turn about that line is chosen by the reprojection
+/// error of `obs` (which should include single-camera views of the other markers, or
+/// it decides nothing). The turn is swept in 5° steps; every local minimum is refined
+/// with [`refine_body_pose`] over `obs`, and the fits are returned best first.
+///
+/// # Errors
+/// [`GeometryError::Degenerate`] when the two points coincide (in the body or as
+/// measured); errors of [`refine_body_pose`] when no candidate could be refined.
+pub fn pose_from_axis_and_views(
+    (a_body, b_body): (Point3<f64>, Point3<f64>),
+    (a_ref, b_ref): (Point3<f64>, Point3<f64>),
+    obs: &[PixelObservation<'_>],
+    max_iterations: usize,
+) -> Result<Vec<ReprojectionFit>, GeometryError> {
+    let d_body = b_body - a_body;
+    let d_ref = b_ref - a_ref;
+    if d_body.norm() < 1e-9 || d_ref.norm() < 1e-9 {
+        return Err(GeometryError::Degenerate {
+            what: "the two triangulated markers coincide",
+        });
+    }
+    let align = UnitQuaternion::rotation_between(&d_body, &d_ref).unwrap_or_else(|| {
+        // Opposite directions: any half turn about an axis normal to them.
+        let n = d_body.cross(&Vector3::x());
+        let n = if n.norm() < 1e-6 {
+            d_body.cross(&Vector3::y())
+        } else {
+            n
+        };
+        UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(n), std::f64::consts::PI)
+    });
+    let axis = nalgebra::Unit::new_normalize(d_ref);
+    let mid_body = nalgebra::center(&a_body, &b_body);
+    let mid_ref = nalgebra::center(&a_ref, &b_ref);
+    const STEPS: usize = 72;
+    let pose_at = |k: usize| {
+        let turn =
+            UnitQuaternion::from_axis_angle(&axis, k as f64 * std::f64::consts::TAU / STEPS as f64);
+        let r = turn * align;
+        Isometry3::from_parts(Translation3::from(mid_ref.coords - r * mid_body.coords), r)
+    };
+    let costs: Vec<f64> = (0..STEPS)
+        .map(|k| cost(obs, &pose_at(k)).unwrap_or(f64::INFINITY))
+        .collect();
+    let mut fits: Vec<ReprojectionFit> = Vec::new();
+    let mut last_err = None;
+    for k in 0..STEPS {
+        let (prev, next) = (costs[(k + STEPS - 1) % STEPS], costs[(k + 1) % STEPS]);
+        if !(costs[k].is_finite() && costs[k] <= prev && costs[k] < next) {
+            continue;
+        }
+        match refine_body_pose(obs, &pose_at(k), max_iterations) {
+            Ok(f) => fits.push(f),
+            Err(e) => last_err = Some(e),
+        }
+    }
+    if fits.is_empty() {
+        return Err(last_err.unwrap_or(GeometryError::Degenerate {
+            what: "no turn about the two triangulated markers puts the others in front of the cameras",
+        }));
+    }
+    fits.sort_by(|a, b| a.rms_px.total_cmp(&b.rms_px));
+    Ok(fits)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use crate::rigs::{paper_rig_convergence_point, paper_stereo_rig, quad_markers_in_body};
+    use proptest::prelude::*;
+
+    fn truth(roll: f64, pitch: f64, yaw: f64, offset: Vector3<f64>) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::from(paper_rig_convergence_point().coords + offset),
+            UnitQuaternion::from_euler_angles(roll, pitch, yaw),
+        )
+    }
+
+    fn observe<'a>(
+        cams: &'a [Camera],
+        body: &[Point3<f64>],
+        pose: &Isometry3<f64>,
+        skip: &[(usize, usize)],
+    ) -> Vec<PixelObservation<'a>> {
+        let mut obs = Vec::new();
+        for (ci, c) in cams.iter().enumerate() {
+            for (mi, p) in body.iter().enumerate() {
+                if skip.contains(&(ci, mi)) {
+                    continue;
+                }
+                obs.push(PixelObservation {
+                    camera: c,
+                    point_in_body_m: *p,
+                    center_px: c.project(&(pose * p)).unwrap(),
+                });
+            }
+        }
+        obs
+    }
+
+    fn pose_gap(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+        (
+            (a.translation.vector - b.translation.vector).norm(),
+            a.rotation.angle_to(&b.rotation),
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, rng_seed: proptest::test_runner::RngSeed::Fixed(8), ..ProptestConfig::default() })]
+        /// Exact pixels: from a start up to 5 cm and ≈ 9° off, the refinement lands on
+        /// the true pose (to the solver's tolerance) with zero residuals.
+        #[test]
+        fn exact_pixels_give_the_true_pose(
+            r in -0.5f64..0.5, p in -0.5f64..0.5, y in -3.1f64..3.1,
+            dx in -0.3f64..0.3, dz in -0.5f64..0.5,
+            er in -0.09f64..0.09, ep in -0.09f64..0.09, ey in -0.09f64..0.09,
+            ex in -0.05f64..0.05, ez in -0.05f64..0.05,
+        ) {
+            let cams = paper_stereo_rig();
+            let body = quad_markers_in_body(0.17);
+            let t = truth(r, p, y, Vector3::new(dx, 0.0, dz));
+            let obs = observe(&cams, &body, &t, &[]);
+            let start = Isometry3::from_parts(
+                Translation3::from(t.translation.vector + Vector3::new(ex, 0.02, ez)),
+                UnitQuaternion::from_euler_angles(er, ep, ey) * t.rotation,
+            );
+            let fit = refine_body_pose(&obs, &start, 30).unwrap();
+            let (dt, da) = pose_gap(&fit.ref_from_body, &t);
+            prop_assert!(dt < 1e-7 && da < 1e-7, "{dt} m {da} rad after {} iterations", fit.iterations);
+            prop_assert!(fit.rms_px < 1e-5);
+        }
+
+        /// Two triangulated markers and one marker seen by a single camera determine the
+        /// pose: the best candidate is the truth.
+        #[test]
+        fn two_markers_and_one_single_view_give_the_true_pose(
+            r in -0.3f64..0.3, p in -0.3f64..0.3, y in -3.1f64..3.1,
+            dx in -0.3f64..0.3, dz in -0.5f64..0.5,
+        ) {
+            let cams = paper_stereo_rig();
+            let body = quad_markers_in_body(0.17);
+            let t = truth(r, p, y, Vector3::new(dx, 0.0, dz));
+            // Markers 0 and 2 (front, back) in both cameras, marker 1 in camera 0 only,
+            // marker 3 nowhere.
+            let obs = observe(&cams, &body, &t, &[(1, 1), (0, 3), (1, 3)]);
+            let fits = pose_from_axis_and_views(
+                (body[0], body[2]),
+                (t * body[0], t * body[2]),
+                &obs,
+                30,
+            )
+            .unwrap();
+            let (dt, da) = pose_gap(&fits[0].ref_from_body, &t);
+            prop_assert!(dt < 1e-7 && da < 1e-7, "{dt} m {da} rad");
+        }
+    }
+
+    /// Pixel noise of σ = 0.2 px on both cameras (seeded): the pixel fit is at least as
+    /// close to the truth as the helper-point fit of the triangulated points, summed
+    /// over many poses (it is the maximum-likelihood pose under isotropic pixel noise).
+    #[test]
+    fn pixel_fit_beats_the_point_fit_under_pixel_noise() {
+        use crate::{TriangulationConfig, View, body_pose_from_markers, triangulate};
+        let cams = paper_stereo_rig();
+        let body = quad_markers_in_body(0.17);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut gauss = move || {
+            // Box–Muller on a xorshift stream.
+            let mut u = || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let (a, b) = (u().max(1e-12), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let (mut e_point, mut e_pixel) = (0.0, 0.0);
+        for k in 0..200 {
+            let t = truth(0.1, -0.2, k as f64 * 0.31, Vector3::new(0.0, 0.0, 0.5));
+            let mut obs = observe(&cams, &body, &t, &[]);
+            for o in &mut obs {
+                o.center_px += nalgebra::Vector2::new(0.2 * gauss(), 0.2 * gauss());
+            }
+            let measured: Vec<Option<Point3<f64>>> = (0..body.len())
+                .map(|m| {
+                    let views: Vec<View<'_>> = obs
+                        .iter()
+                        .filter(|o| o.point_in_body_m == body[m])
+                        .map(|o| View {
+                            camera: o.camera,
+                            center_px: o.center_px,
+                        })
+                        .collect();
+                    triangulate(&views, &TriangulationConfig::default())
+                        .ok()
+                        .map(|t| t.point_in_ref)
+                })
+                .collect();
+            let point_fit = body_pose_from_markers(&body, &measured).unwrap();
+            let pixel_fit = refine_body_pose(&obs, &point_fit.ref_from_body, 30).unwrap();
+            e_point += pose_gap(&point_fit.ref_from_body, &t).0;
+            e_pixel += pose_gap(&pixel_fit.ref_from_body, &t).0;
+        }
+        assert!(
+            e_pixel <= e_point,
+            "mean error: pixel fit {:.3} mm, point fit {:.3} mm",
+            e_pixel / 0.2,
+            e_point / 0.2
+        );
+        eprintln!(
+            "mean position error over 200 poses, σ 0.2 px: pixel fit {:.3} mm, point fit {:.3} mm",
+            e_pixel / 0.2,
+            e_point / 0.2
+        );
+    }
+
+    #[test]
+    fn too_few_or_degenerate_observations_are_errors() {
+        let cams = paper_stereo_rig();
+        let body = quad_markers_in_body(0.17);
+        let t = truth(0.0, 0.0, 0.0, Vector3::zeros());
+        let obs = observe(&cams, &body[..1], &t, &[]);
+        assert!(matches!(
+            refine_body_pose(&obs, &t, 10),
+            Err(GeometryError::TooFewMarkers { .. })
+        ));
+        // One body point seen three times (twice by camera 0): rotation undetermined.
+        let mut obs = observe(&cams, &body[..1], &t, &[]);
+        obs.push(obs[0]);
+        assert!(refine_body_pose(&obs, &t, 10).is_err());
+        let same =
+            pose_from_axis_and_views((body[0], body[0]), (t * body[0], t * body[2]), &obs, 10);
+        assert!(matches!(same, Err(GeometryError::Degenerate { .. })));
+    }
+}
