@@ -202,21 +202,85 @@ impl Default for SubPixParams {
 /// zone): each corner `q` solves `Σ w·g gᵀ (q − p) = 0` over the window, iterated.
 /// A corner that moves more than `half_win` from its start keeps its start (as OpenCV).
 pub fn corner_subpix(img: &GrayImage, corners: &mut [Point2<f64>], params: &SubPixParams) {
-    let hw = params.half_win.max(1) as isize;
-    let win = (2 * hw + 1) as usize;
-    let pw = win + 2;
-    let mut mask = vec![0.0f64; win * win];
-    for i in 0..win {
-        let y = (i as f64 - hw as f64) / hw as f64;
-        for j in 0..win {
-            let x = (j as f64 - hw as f64) / hw as f64;
-            mask[i * win + j] = (-y * y).exp() * (-x * x).exp();
-        }
+    corner_subpix_each(img, corners, params, |_| params.half_win);
+}
+
+/// [`corner_subpix`] on the corners of a found grid, each with a window that holds no
+/// other corner: half the distance to its nearest neighbour in the grid (rounded down,
+/// at least 2 px), and at most `params.half_win`. With a fixed window larger than that
+/// (OpenCV's 11 × 11 on squares under ≈ 22 px: a board 2–3.5 m from a VGA webcam) the
+/// window takes in the far edges of the neighbouring squares, whose gradients do not
+/// pass through the corner, and the solution slides along an edge by several pixels
+/// (measured: 2–7 px on 6 of 88 simulated boards, all with squares of 8–20 px).
+pub fn grid_subpix(
+    img: &GrayImage,
+    corners: &mut [Point2<f64>],
+    board: BoardSize,
+    params: &SubPixParams,
+) {
+    let (w, r) = (board.cols, board.rows);
+    if corners.len() != w * r {
+        corner_subpix(img, corners, params);
+        return;
     }
-    let mut patch = vec![0.0f64; pw * pw];
+    let half: Vec<usize> = (0..corners.len())
+        .map(|k| {
+            let (row, col) = (k / w, k % w);
+            let mut d = f64::INFINITY;
+            let mut near = |rr: usize, cc: usize| {
+                d = d.min((corners[rr * w + cc] - corners[k]).norm());
+            };
+            if col > 0 {
+                near(row, col - 1);
+            }
+            if col + 1 < w {
+                near(row, col + 1);
+            }
+            if row > 0 {
+                near(row - 1, col);
+            }
+            if row + 1 < r {
+                near(row + 1, col);
+            }
+            let hw = if d.is_finite() {
+                (0.5 * d).floor() as usize
+            } else {
+                params.half_win
+            };
+            hw.clamp(2, params.half_win.max(2))
+        })
+        .collect();
+    corner_subpix_each(img, corners, params, |k| half[k]);
+}
+
+/// [`corner_subpix`] with the half window of corner `k` given by `half_win_of(k)`.
+fn corner_subpix_each(
+    img: &GrayImage,
+    corners: &mut [Point2<f64>],
+    params: &SubPixParams,
+    half_win_of: impl Fn(usize) -> usize,
+) {
+    let mut mask: Vec<f64> = Vec::new();
+    let mut mask_hw = 0isize;
+    let mut patch: Vec<f64> = Vec::new();
     let eps2 = params.eps * params.eps;
     let max_iter = params.max_iter.clamp(1, 100);
-    for c in corners.iter_mut() {
+    for (k, c) in corners.iter_mut().enumerate() {
+        let hw = half_win_of(k).max(1) as isize;
+        let win = (2 * hw + 1) as usize;
+        let pw = win + 2;
+        if hw != mask_hw {
+            mask.clear();
+            for i in 0..win {
+                let y = (i as f64 - hw as f64) / hw as f64;
+                for j in 0..win {
+                    let x = (j as f64 - hw as f64) / hw as f64;
+                    mask.push((-y * y).exp() * (-x * x).exp());
+                }
+            }
+            patch.resize(pw * pw, 0.0);
+            mask_hw = hw;
+        }
         let start = *c;
         let mut ci = start;
         let mut iter = 0;
@@ -829,12 +893,12 @@ pub fn find_chessboard(
                     ..params.subpix
                 };
                 for l in (1..=level).rev() {
-                    corner_subpix(&pyramid[l - 1], &mut corners, &coarse);
+                    grid_subpix(&pyramid[l - 1], &mut corners, board, &coarse);
                     for c in corners.iter_mut() {
                         *c = Point2::new(2.0 * c.x + 0.5, 2.0 * c.y + 0.5);
                     }
                 }
-                corner_subpix(img, &mut corners, &params.subpix);
+                grid_subpix(img, &mut corners, board, &params.subpix);
                 if x_corners_ok(img, &corners, board) {
                     return Ok(corners);
                 }
@@ -863,7 +927,7 @@ pub fn find_chessboard(
             ..*params
         };
         if let Ok(mut corners) = find_on_level(img, board, &coarse) {
-            corner_subpix(img, &mut corners, &params.subpix);
+            grid_subpix(img, &mut corners, board, &params.subpix);
             if x_corners_ok(img, &corners, board) {
                 return Ok(corners);
             }

@@ -18,7 +18,7 @@ pub use calibrate::{
     calibrate_rig, homography, planar_pose, reproject, zhang_intrinsics,
 };
 pub use corners::{
-    BoardSize, DetectParams, GrayImage, SubPixParams, corner_subpix, find_chessboard,
+    BoardSize, DetectParams, GrayImage, SubPixParams, corner_subpix, find_chessboard, grid_subpix,
 };
 pub use formats::{
     CameraYaml, parse_opencv_yaml, parse_ros_camera_info, write_opencv_yaml, write_ros_camera_info,

@@ -5,6 +5,7 @@ use crate::EvalError;
 use crate::accuracy::{Alignment, CaseResult, PathRun};
 use crate::calibration::CalibrationReport;
 use crate::paper;
+use crate::stats::AbsMean;
 use crate::timing::TimingReport;
 use plotters::prelude::*;
 use serde_json::{Value, json};
@@ -703,30 +704,7 @@ pub fn markdown_report(
          including 15 % for the camera drivers).\n",
         timing.cpu_pct[0], timing.cpu_pct[1]
     ));
-    s.push_str(
-        "\n## Findings\n\n\
-         - The issue's targets for the paper's rig (converging): Δx, Δy ≤ 5 mm at D = 2 m \
-           and ≤ 15 mm at 4 m, δ ≤ 1 mm at 2 m — met (see Tables II, III). Δyaw ≤ 0.3° — \
-           not met at D = 2 m (≈ 0.4°); the budget shows self-occlusion is most of it \
-           (0.09° without it).\n\
-         - Converging does not beat parallel here, unlike in the paper. With parallel \
-           axes at D = 2 m the table's corners are outside one camera's view (a 1.4 m \
-           baseline and 60° HFOV overlap only ±0.2 m at 1.6 m), so only the central part \
-           of the rectangle is tracked (valid %) — the part nearest both optical axes — \
-           and the 50 mm steps along y are tracked only there (14 of 24); at D = 4 m \
-           both alignments see everything and agree within the noise. The paper's gap \
-           between them (its Table II is dominated by systematic errors of a real \
-           set-up) does not appear in an exact simulation.\n\
-         - Error budget: at D = 2 m the markers' partial occlusion by the vehicle's own \
-           booms, motors and hub dominates Δ (3.3 → 0.5 mm without it). At D = 4 m \
-           (markers ≈ 5.5 px across) switching *off* blur or all sources makes Δ worse \
-           (2.5 → 4.8 and 8.0 mm): the centre of a small, sharp disc is biased toward the \
-           pixel grid, and the webcam's blur and noise dither it away.\n\
-         - Calibration: `kestrel_calib::find_chessboard` sometimes returns a board whose \
-           corners are misplaced by 6–16 px (and no error) when \
-           the squares are 11–25 px wide (a board 2–3.5 m away); the views' own RMS \
-           exposes them and they are dropped, which leaves 5–9 of the 12 shared views.\n",
-    );
+    s.push_str(&findings(results, cals, budget));
     s.push_str(
         "\n## Not reproduced here\n\n\
          - Figs. 9–11 (hover, disturbances, trajectory): `kestrel demo` flies those \
@@ -739,5 +717,114 @@ pub fn markdown_report(
            paper's Table II is dominated by such systematic errors (its δ, the relative \
            accuracy, is within a few × of ours).\n",
     );
+    s
+}
+
+/// The case of `results` with this alignment and distance.
+fn case_of<'a>(
+    results: &'a [CaseResult],
+    alignment: &str,
+    distance_m: f64,
+) -> Option<&'a CaseResult> {
+    results.iter().find(|r| {
+        r.case.alignment.name() == alignment && (r.case.distance_m - distance_m).abs() < 1e-9
+    })
+}
+
+/// The findings section, every figure taken from the results it sums up.
+fn findings(results: &[CaseResult], cals: &[CalibrationReport], budget: &[BudgetRow]) -> String {
+    let mut s = String::from("\n## Findings\n\n");
+    let met = |ok: bool| if ok { "met" } else { "**not met**" };
+    let num = |v: Option<f64>, d: usize| v.map_or("n/a".to_string(), |v| format!("{v:.d$}"));
+    let c2 = case_of(results, "converging", 2.0);
+    let c4 = case_of(results, "converging", 4.0);
+    let abs = |r: Option<&CaseResult>| r.and_then(|r| r.abs);
+    let (a2, a4) = (abs(c2), abs(c4));
+    let delta_ok = |a: Option<AbsMean>, lim: f64| a.is_some_and(|a| a.x_mm <= lim && a.y_mm <= lim);
+    let step2 = c2.and_then(|r| Some(r.step_x.as_ref()?.mean_mm.max(r.step_y.as_ref()?.mean_mm)));
+    s.push_str(&format!(
+        "- The issue's targets for the paper's rig (converging): Δx, Δy ≤ 5 mm at D = 2 m \
+         ({} / {} mm: {}) and ≤ 15 mm at 4 m ({} / {} mm: {}); δ ≤ 1 mm at 2 m (worst axis \
+         {} mm: {}); Δyaw ≤ 0.3° at 2 m ({}°: {}).\n",
+        num(a2.map(|a| a.x_mm), 1),
+        num(a2.map(|a| a.y_mm), 1),
+        met(delta_ok(a2, 5.0)),
+        num(a4.map(|a| a.x_mm), 1),
+        num(a4.map(|a| a.y_mm), 1),
+        met(delta_ok(a4, 15.0)),
+        num(step2, 2),
+        met(step2.is_some_and(|v| v <= 1.0)),
+        num(a2.map(|a| a.yaw_deg), 2),
+        met(a2.is_some_and(|a| a.yaw_deg <= 0.3)),
+    ));
+    if let Some(p2) = case_of(results, "parallel", 2.0) {
+        s.push_str(&format!(
+            "- With parallel axes at D = 2 m the table's corners are outside one camera's \
+             view (a 1.4 m baseline and 60° HFOV overlap only ±0.2 m at 1.6 m): {:.0} % of \
+             the rectangle is tracked, the part nearest both optical axes, and {} of the \
+             24 steps along y. At D = 4 m both alignments see everything. The paper's gap \
+             between the alignments (its Table II is dominated by systematic errors of a \
+             real set-up) is not something an exact simulation reproduces.\n",
+            p2.rectangle.valid_pct(),
+            p2.step_y.as_ref().map_or(0, |st| st.steps_mm.len())
+        ));
+    }
+    let budget_abs = |name: &str, d: f64| {
+        budget
+            .iter()
+            .find(|(n, _)| n == name)
+            .and_then(|(_, rs)| case_of(rs, "converging", d))
+            .and_then(|r| r.abs)
+    };
+    let on2 = budget_abs("all sources on", 2.0);
+    let on4 = budget_abs("all sources on", 4.0);
+    let blur4 = budget_abs("no blur", 4.0);
+    let off4 = budget_abs("all sources off", 4.0);
+    // The sources by what switching each off alone gains at D = 2 m.
+    let mut alone: Vec<(&str, AbsMean)> = budget
+        .iter()
+        .filter_map(|(n, _)| {
+            let name = n.strip_prefix("no ")?;
+            Some((name, budget_abs(n, 2.0)?))
+        })
+        .collect();
+    alone.sort_by(|a, b| a.1.x_mm.total_cmp(&b.1.x_mm));
+    let ranked: Vec<String> = alone
+        .iter()
+        .take(3)
+        .map(|(n, a)| format!("{n} ({:.2} mm, {:.2}° without it)", a.x_mm, a.yaw_deg))
+        .collect();
+    s.push_str(&format!(
+        "- Error budget, converging: at D = 2 m (Δx {} mm, Δyaw {}° with every source on) \
+         the sources that matter most, each switched off alone: {}. At D = 4 m (markers \
+         ≈ 5.5 px across) switching *off* blur or all sources makes Δx worse ({} → {} and \
+         {} mm): the centre of a small, sharp disc is biased toward the pixel grid, and the \
+         webcam's blur and noise dither it away.\n",
+        num(on2.map(|a| a.x_mm), 2),
+        num(on2.map(|a| a.yaw_deg), 2),
+        if ranked.is_empty() {
+            "n/a".to_string()
+        } else {
+            ranked.join(", ")
+        },
+        num(on4.map(|a| a.x_mm), 2),
+        num(blur4.map(|a| a.x_mm), 2),
+        num(off4.map(|a| a.x_mm), 2),
+    ));
+    for c in cals {
+        s.push_str(&format!(
+            "- Calibration ({}): the board was found in {} of {} views per camera (views \
+             both cameras found: {}); reprojection RMS {:.3} px.\n",
+            c.alignment,
+            c.views_found
+                .iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(" / "),
+            c.views_rendered,
+            c.stereo_views,
+            c.rms_px
+        ));
+    }
     s
 }
