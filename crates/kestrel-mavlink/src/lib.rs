@@ -2,7 +2,7 @@
 //! the vehicle's status read back, as a sink of the pipeline ([`MavlinkSink`]).
 //!
 //! The framing is written here ([`wire`]: CRC-16/MCRF4XX with each message's
-//! `CRC_EXTRA`, payload truncation, a resynchronising parser) for the nine messages
+//! `CRC_EXTRA`, payload truncation, a resynchronising parser) for the twelve messages
 //! Kestrel needs ([`messages`]); pymavlink checks it from outside in the tests. The
 //! `mavlink` crate (0.21, minimal features) costs about 28 s of CPU and 580 MB of memory
 //! to build for the same: a short module was cheaper.
@@ -82,12 +82,14 @@
 //! ```
 
 pub mod messages;
+pub mod offboard;
 mod sink;
 pub mod status;
 pub mod timesync;
 pub mod transport;
 pub mod wire;
 
+pub use offboard::{Offboard, OffboardConfig, OffboardStats, Phase, Tracking};
 pub use sink::{
     COVARIANCE_DIAGONAL, Clock, CovarianceModel, LinkStats, MavlinkConfig, MavlinkSink,
     PoseMessages, PoseSigma, TimeBase, pose_sigma, quality_from_residual,

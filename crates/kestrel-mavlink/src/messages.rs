@@ -27,6 +27,18 @@ pub const MAV_MODE_FLAG_SAFETY_ARMED: u8 = 128;
 pub const MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: u8 = 1;
 /// `MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY`.
 pub const MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY: u8 = 197;
+/// `MAV_FRAME_LOCAL_NED`: the vehicle's local frame (with vision as its reference, the
+/// vision frame).
+pub const MAV_FRAME_LOCAL_NED: u8 = 1;
+/// `MAV_CMD_NAV_LAND`.
+pub const MAV_CMD_NAV_LAND: u16 = 21;
+/// `MAV_CMD_DO_SET_MODE`.
+pub const MAV_CMD_DO_SET_MODE: u16 = 176;
+/// `MAV_CMD_COMPONENT_ARM_DISARM`.
+pub const MAV_CMD_COMPONENT_ARM_DISARM: u16 = 400;
+/// `POSITION_TARGET_TYPEMASK` for a position and yaw setpoint: velocity (bits 3–5),
+/// acceleration (6–8) and yaw rate (11) ignored.
+pub const TYPE_MASK_POSITION_YAW: u16 = 0b0000_1001_1111_1000;
 
 /// Message ids.
 pub mod id {
@@ -36,6 +48,12 @@ pub mod id {
     pub const ATTITUDE: u32 = 30;
     /// `LOCAL_POSITION_NED`.
     pub const LOCAL_POSITION_NED: u32 = 32;
+    /// `COMMAND_LONG`.
+    pub const COMMAND_LONG: u32 = 76;
+    /// `COMMAND_ACK`.
+    pub const COMMAND_ACK: u32 = 77;
+    /// `SET_POSITION_TARGET_LOCAL_NED`.
+    pub const SET_POSITION_TARGET_LOCAL_NED: u32 = 84;
     /// `VISION_POSITION_ESTIMATE`.
     pub const VISION_POSITION_ESTIMATE: u32 = 102;
     /// `VISION_SPEED_ESTIMATE`.
@@ -219,6 +237,67 @@ pub struct StatusText {
     pub text: String,
 }
 
+/// `SET_POSITION_TARGET_LOCAL_NED` (#84).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetPositionTargetLocalNed {
+    /// Our time since boot, ms.
+    pub time_boot_ms: u32,
+    /// Position, m, in `coordinate_frame`.
+    pub x: f32,
+    /// Position, m.
+    pub y: f32,
+    /// Position, m (down).
+    pub z: f32,
+    /// Velocity, m/s (ignored with [`TYPE_MASK_POSITION_YAW`]).
+    pub vx: f32,
+    /// Velocity, m/s.
+    pub vy: f32,
+    /// Velocity, m/s.
+    pub vz: f32,
+    /// Acceleration, m/s² (ignored with [`TYPE_MASK_POSITION_YAW`]).
+    pub afx: f32,
+    /// Acceleration, m/s².
+    pub afy: f32,
+    /// Acceleration, m/s².
+    pub afz: f32,
+    /// Heading, rad.
+    pub yaw: f32,
+    /// Heading rate, rad/s (ignored with [`TYPE_MASK_POSITION_YAW`]).
+    pub yaw_rate: f32,
+    /// Which fields to ignore (`POSITION_TARGET_TYPEMASK`).
+    pub type_mask: u16,
+    /// The vehicle's system id.
+    pub target_system: u8,
+    /// The vehicle's component id.
+    pub target_component: u8,
+    /// `MAV_FRAME` of the position.
+    pub coordinate_frame: u8,
+}
+
+/// `COMMAND_LONG` (#76).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandLong {
+    /// Parameters 1–7.
+    pub params: [f32; 7],
+    /// `MAV_CMD`.
+    pub command: u16,
+    /// The vehicle's system id.
+    pub target_system: u8,
+    /// The vehicle's component id.
+    pub target_component: u8,
+    /// 0 for the first transmission, then 1, 2, … for repeats.
+    pub confirmation: u8,
+}
+
+/// `COMMAND_ACK` (#77).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CommandAck {
+    /// `MAV_CMD` acknowledged.
+    pub command: u16,
+    /// `MAV_RESULT` (0 accepted).
+    pub result: u8,
+}
+
 /// A decoded message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Message {
@@ -240,6 +319,12 @@ pub enum Message {
     HighresImu(HighresImu),
     /// `STATUSTEXT`.
     StatusText(StatusText),
+    /// `SET_POSITION_TARGET_LOCAL_NED`.
+    SetPositionTargetLocalNed(Box<SetPositionTargetLocalNed>),
+    /// `COMMAND_LONG`.
+    CommandLong(CommandLong),
+    /// `COMMAND_ACK`.
+    CommandAck(CommandAck),
 }
 
 struct W(Vec<u8>);
@@ -249,6 +334,9 @@ impl W {
         self.0.push(v);
     }
     fn i8(&mut self, v: i8) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u16(&mut self, v: u16) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
     fn u32(&mut self, v: u32) {
@@ -328,6 +416,9 @@ impl Message {
             Message::LocalPositionNed(_) => id::LOCAL_POSITION_NED,
             Message::HighresImu(_) => id::HIGHRES_IMU,
             Message::StatusText(_) => id::STATUSTEXT,
+            Message::SetPositionTargetLocalNed(_) => id::SET_POSITION_TARGET_LOCAL_NED,
+            Message::CommandLong(_) => id::COMMAND_LONG,
+            Message::CommandAck(_) => id::COMMAND_ACK,
         }
     }
 
@@ -396,6 +487,27 @@ impl Message {
                 w.f32s(&[0.0; 7]); // mag, pressures, altitude, temperature
                 w.0.extend_from_slice(&0x3Fu16.to_le_bytes()); // fields_updated: acc, gyro
                 w.u8(0);
+            }
+            Message::SetPositionTargetLocalNed(m) => {
+                w.u32(m.time_boot_ms);
+                w.f32s(&[
+                    m.x, m.y, m.z, m.vx, m.vy, m.vz, m.afx, m.afy, m.afz, m.yaw, m.yaw_rate,
+                ]);
+                w.u16(m.type_mask);
+                w.u8(m.target_system);
+                w.u8(m.target_component);
+                w.u8(m.coordinate_frame);
+            }
+            Message::CommandLong(m) => {
+                w.f32s(&m.params);
+                w.u16(m.command);
+                w.u8(m.target_system);
+                w.u8(m.target_component);
+                w.u8(m.confirmation);
+            }
+            Message::CommandAck(m) => {
+                w.u16(m.command);
+                w.u8(m.result);
             }
             Message::StatusText(m) => {
                 w.u8(m.severity);
@@ -535,6 +647,42 @@ impl Message {
                     text: String::from_utf8_lossy(&text[..n]).into_owned(),
                 })
             }
+            id::SET_POSITION_TARGET_LOCAL_NED => {
+                let time_boot_ms = r.u32();
+                let [x, y, z, vx, vy, vz, afx, afy, afz, yaw, yaw_rate] = r.f32s::<11>();
+                Message::SetPositionTargetLocalNed(Box::new(SetPositionTargetLocalNed {
+                    time_boot_ms,
+                    x,
+                    y,
+                    z,
+                    vx,
+                    vy,
+                    vz,
+                    afx,
+                    afy,
+                    afz,
+                    yaw,
+                    yaw_rate,
+                    type_mask: r.u16(),
+                    target_system: r.u8(),
+                    target_component: r.u8(),
+                    coordinate_frame: r.u8(),
+                }))
+            }
+            id::COMMAND_LONG => {
+                let params = r.f32s::<7>();
+                Message::CommandLong(CommandLong {
+                    params,
+                    command: r.u16(),
+                    target_system: r.u8(),
+                    target_component: r.u8(),
+                    confirmation: r.u8(),
+                })
+            }
+            id::COMMAND_ACK => Message::CommandAck(CommandAck {
+                command: r.u16(),
+                result: r.u8(),
+            }),
             _ => return None,
         })
     }

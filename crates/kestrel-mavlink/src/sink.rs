@@ -1,10 +1,11 @@
 //! [`MavlinkSink`]: the pipeline sink that sends the vehicle its pose.
 
 use crate::messages::{
-    MAV_AUTOPILOT_INVALID, MAV_ESTIMATOR_TYPE_VISION, MAV_FRAME_BODY_FRD, MAV_FRAME_LOCAL_FRD,
-    MAV_STATE_ACTIVE, MAV_TYPE_ONBOARD_CONTROLLER, Message, Odometry, Timesync,
-    VisionPositionEstimate, VisionSpeedEstimate,
+    CommandAck, Heartbeat, MAV_AUTOPILOT_INVALID, MAV_ESTIMATOR_TYPE_VISION, MAV_FRAME_BODY_FRD,
+    MAV_FRAME_LOCAL_FRD, MAV_STATE_ACTIVE, MAV_TYPE_ONBOARD_CONTROLLER, Message, Odometry,
+    Timesync, VisionPositionEstimate, VisionSpeedEstimate,
 };
+use crate::offboard::{Offboard, Tracking};
 use crate::status::{VehicleHeartbeat, VehicleStatus};
 use crate::timesync::{TimeSync, TimesyncConfig, TimesyncEstimate};
 use crate::transport::Datagram;
@@ -233,6 +234,10 @@ pub struct MavlinkSink<L: Datagram, C: Clock> {
     previous: Option<Previous>,
     last_time_usec: Option<u64>,
     latency_ns: Vec<u64>,
+    offboard: Option<Offboard>,
+    tracking: Tracking,
+    last_heartbeat_clock_ns: Option<u64>,
+    acks: Vec<CommandAck>,
 }
 
 impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
@@ -255,6 +260,76 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
             previous: None,
             last_time_usec: None,
             latency_ns: Vec::new(),
+            offboard: None,
+            tracking: Tracking::default(),
+            last_heartbeat_clock_ns: None,
+            acks: Vec::new(),
+        }
+    }
+
+    /// Adds setpoints for the vehicle ([`Offboard`], `kestrel fly`): they go out from
+    /// [`MavlinkSink::tick`] and with every frame set.
+    pub fn with_offboard(mut self, offboard: Offboard) -> Self {
+        self.offboard = Some(offboard);
+        self
+    }
+
+    /// The setpoint state machine, when there is one.
+    pub fn offboard(&self) -> Option<&Offboard> {
+        self.offboard.as_ref()
+    }
+
+    /// Hold from now on (Ctrl-C; see [`Offboard::stop`]).
+    pub fn stop_offboard(&mut self) {
+        if let Some(o) = self.offboard.as_mut() {
+            o.stop();
+        }
+    }
+
+    /// The vehicle's command acknowledgements so far (the last 16).
+    pub fn acks(&self) -> &[CommandAck] {
+        &self.acks
+    }
+
+    /// Work that does not wait for frames, called often (every 10 ms) from a timer:
+    /// reads the link, sends a heartbeat when none went out for a period on the sink's
+    /// clock (the cameras may be stalled), and the setpoints that are due.
+    pub fn tick(&mut self) {
+        self.poll();
+        let now = self.clock.now_ns();
+        if self
+            .last_heartbeat_clock_ns
+            .is_none_or(|t| now < t || now - t >= self.config.heartbeat_period_ns)
+        {
+            self.send_heartbeat(Some(now));
+        }
+        self.run_offboard(now);
+    }
+
+    fn run_offboard(&mut self, now: u64) {
+        let Some(o) = self.offboard.as_mut() else {
+            return;
+        };
+        let msgs = o.tick(now, &self.status, &self.tracking);
+        for m in &msgs {
+            self.send(m);
+        }
+    }
+
+    /// A heartbeat; `now` (the sink's clock) when sent from the timer.
+    fn send_heartbeat(&mut self, now: Option<u64>) {
+        let hb = Heartbeat {
+            mav_type: MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: MAV_AUTOPILOT_INVALID,
+            base_mode: 0,
+            custom_mode: 0,
+            system_status: MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        };
+        self.send(&Message::Heartbeat(hb));
+        self.stats.heartbeats += 1;
+        if now.is_some() {
+            self.last_heartbeat_clock_ns = now;
         }
     }
 
@@ -356,6 +431,12 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
             Message::LocalPositionNed(p) => self.status.local_position = Some(p),
             Message::HighresImu(i) => self.status.imu = Some(i),
             Message::StatusText(t) => self.status.push_text(t),
+            Message::CommandAck(a) => {
+                if self.acks.len() == 16 {
+                    self.acks.remove(0);
+                }
+                self.acks.push(a);
+            }
             _ => {}
         }
     }
@@ -549,21 +630,15 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
         pose: Option<(&BodyPose, &Isometry3<f64>)>,
         tri: &Triangulation,
     ) {
-        if Self::due(
-            &mut self.last_heartbeat_t,
-            t_ns,
-            self.config.heartbeat_period_ns,
-        ) {
-            let hb = crate::messages::Heartbeat {
-                mav_type: MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: MAV_AUTOPILOT_INVALID,
-                base_mode: 0,
-                custom_mode: 0,
-                system_status: MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            };
-            self.send(&Message::Heartbeat(hb));
-            self.stats.heartbeats += 1;
+        // With a timer ([`MavlinkSink::tick`]), heartbeats go on its clock instead.
+        if self.offboard.is_none()
+            && Self::due(
+                &mut self.last_heartbeat_t,
+                t_ns,
+                self.config.heartbeat_period_ns,
+            )
+        {
+            self.send_heartbeat(None);
         }
         if Self::due(
             &mut self.last_timesync_t,
@@ -609,6 +684,17 @@ impl<L: Datagram, C: Clock> Sink for MavlinkSink<L, C> {
             _ => None,
         };
         self.on_capture(t_ns, pose, &out.triangulation);
+        if self.offboard.is_some() {
+            let now = self.clock.now_ns();
+            if let Some((_, w)) = pose {
+                self.tracking = Tracking {
+                    last_pose_ns: Some(now),
+                    position_m: Some(w.translation.vector),
+                    yaw_rad: yaw_pitch_roll(w.rotation.to_rotation_matrix().matrix())[0],
+                };
+            }
+            self.run_offboard(now);
+        }
         if let Some(l) = ctx.latency_ns {
             let own = self.clock.now_ns().saturating_sub(t_enter);
             self.latency_ns.push(l.saturating_add(own));

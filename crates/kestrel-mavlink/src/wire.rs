@@ -32,6 +32,9 @@ pub fn crc_extra(msg_id: u32) -> Option<u8> {
         0 => 50,    // HEARTBEAT
         30 => 39,   // ATTITUDE
         32 => 185,  // LOCAL_POSITION_NED
+        76 => 152,  // COMMAND_LONG
+        77 => 143,  // COMMAND_ACK
+        84 => 143,  // SET_POSITION_TARGET_LOCAL_NED
         102 => 158, // VISION_POSITION_ESTIMATE
         103 => 208, // VISION_SPEED_ESTIMATE
         105 => 93,  // HIGHRES_IMU

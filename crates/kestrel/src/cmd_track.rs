@@ -75,6 +75,23 @@ pub enum Reference {
 
 /// Runs `kestrel track`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    run_with(args, None)
+}
+
+/// What `kestrel fly` adds to `kestrel track`: setpoints for the vehicle.
+pub struct FlyPlan {
+    /// The setpoint state machine's settings.
+    pub offboard: kestrel_mavlink::OffboardConfig,
+    /// Time since the stream began, s → setpoint (world frame).
+    pub schedule: Box<dyn FnMut(f64) -> kestrel_types::Setpoint + Send>,
+    /// Seconds the link stays up after the frames end (or after Ctrl-C, holding).
+    pub linger_s: f64,
+}
+
+/// `kestrel track`, or with `fly` `kestrel fly`: frame folders are then played at their
+/// capture times (the setpoints and the tracking-loss timers run on the wall clock), and
+/// the link is served from its own timer thread.
+pub fn run_with(args: Args, mut fly: Option<FlyPlan>) -> anyhow::Result<()> {
     let rig = kestrel_io::read_rig(&args.rig)?;
     let body = kestrel_io::read_body(&args.body)?;
     match &args.frames {
@@ -82,7 +99,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let folder = FrameFolder::open(dir, &rig, args.fps)?;
             let total = folder.frame_count;
             let source = FolderSource::new(folder, &rig).keep_png_bytes(args.record.is_some());
-            let summary = track(source, &rig, &body, &args, total)?;
+            let summary = if fly.is_some() {
+                track(Paced::new(source), &rig, &body, &args, total, fly.take())?
+            } else {
+                track(source, &rig, &body, &args, total, None)?
+            };
             if summary.sets_with_an_image == 0 {
                 return Err(crate::report::Exit {
                     code: crate::report::exit::NO_FRAME_READ,
@@ -103,7 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         None => {
             let live = crate::cmd_live::open_live(&rig, &args.camera)?;
-            track(StatusLine::new(live), &rig, &body, &args, 0).map(|_| ())
+            track(StatusLine::new(live), &rig, &body, &args, 0, fly.take()).map(|_| ())
         }
     }
 }
@@ -117,6 +138,7 @@ fn track<S: FrameSource>(
     body: &kestrel_types::Body,
     args: &Args,
     total: usize,
+    fly: Option<FlyPlan>,
 ) -> anyhow::Result<TrackSummary> {
     let mut config = StationConfig {
         frame_of_reference: match args.frame_of_reference {
@@ -148,18 +170,39 @@ fn track<S: FrameSource>(
         )?)),
         None => None,
     };
-    let mut mavlink = match &args.mavlink {
-        Some(url) => Some(open_mavlink(
-            url,
-            args.mavlink_vision_position_estimate,
-            args.live,
-        )?),
+    let linger_s = fly.as_ref().map_or(0.0, |f| f.linger_s);
+    let mavlink = match &args.mavlink {
+        Some(url) => {
+            let mut m = open_mavlink(url, args.mavlink_vision_position_estimate, args.live)?;
+            if let Some(f) = fly {
+                m = m.with_offboard(kestrel_mavlink::Offboard::new(f.offboard, f.schedule));
+            }
+            Some(std::sync::Arc::new(std::sync::Mutex::new(m)))
+        }
         None => None,
+    };
+    let mut link_sink = mavlink.clone().map(SharedSink);
+    // With setpoints, a timer serves the link between frames (heartbeats, setpoints, the
+    // vehicle's messages): the cameras may stall, the vehicle must not notice.
+    let ticker_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let ticker = match &mavlink {
+        Some(m) if m.lock().is_ok_and(|m| m.offboard().is_some()) => {
+            let (m, done) = (m.clone(), ticker_done.clone());
+            Some(std::thread::spawn(move || {
+                while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                    if let Ok(mut m) = m.lock() {
+                        m.tick();
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+            }))
+        }
+        _ => None,
     };
     // The vehicle link first: its latency excludes the file sinks, and the pose goes out
     // before anything is written.
     let mut sinks: Vec<&mut dyn Sink> = Vec::new();
-    if let Some(m) = mavlink.as_mut() {
+    if let Some(m) = link_sink.as_mut() {
         sinks.push(m);
     }
     sinks.push(&mut poses);
@@ -175,7 +218,27 @@ fn track<S: FrameSource>(
         &mut WallClock::new(),
         stop,
         &mut |n| progress(n as usize, total, start, "frames"),
-    )?;
+    );
+    drop(sinks);
+    if let Some(t) = ticker {
+        // Ctrl-C: hold where the vehicle is. The frames ran out: tracking is lost, and the
+        // state machine holds, then lands, as it would live.
+        if stop.load(std::sync::atomic::Ordering::Relaxed)
+            && let Some(m) = &mavlink
+            && let Ok(mut m) = m.lock()
+        {
+            m.stop_offboard();
+        }
+        if linger_s > 0.0 {
+            eprintln!("\nkeeping the vehicle link up for {linger_s} s");
+            std::thread::sleep(std::time::Duration::from_secs_f64(linger_s));
+        }
+        ticker_done.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = t.join();
+    }
+    drop(link_sink);
+    let summary = summary?;
+    let mavlink = mavlink.and_then(|m| std::sync::Arc::try_unwrap(m).ok()?.into_inner().ok());
     let wall_s = start.elapsed().as_secs_f64();
     let rec_summary = recording.as_ref().and_then(McapSink::summary);
 
@@ -228,7 +291,8 @@ pub fn parse_mavlink_url(s: &str) -> Result<kestrel_mavlink::LinkUrl, String> {
 }
 
 /// The MAVLink sink with the binary's clock.
-pub type MavSink = kestrel_mavlink::MavlinkSink<kestrel_mavlink::UdpLink, Box<dyn FnMut() -> u64>>;
+pub type MavSink =
+    kestrel_mavlink::MavlinkSink<kestrel_mavlink::UdpLink, Box<dyn FnMut() -> u64 + Send>>;
 
 /// Opens the vehicle link. TIMESYNC's "now" must be on the capture timeline: live V4L2
 /// frames are stamped on CLOCK_MONOTONIC, files with their own times.
@@ -250,19 +314,84 @@ pub fn open_mavlink(
     #[cfg(feature = "v4l2")]
     if live {
         use kestrel_capture::Clock as _;
-        let clock: Box<dyn FnMut() -> u64> = Box::new(|| kestrel_capture::MonotonicClock.now_ns());
+        let clock: Box<dyn FnMut() -> u64 + Send> =
+            Box::new(|| kestrel_capture::MonotonicClock.now_ns());
         return Ok(MavlinkSink::new(link, clock, config));
     }
     let _ = live;
     let t0 = Instant::now();
-    let clock: Box<dyn FnMut() -> u64> = Box::new(move || t0.elapsed().as_nanos() as u64);
+    let clock: Box<dyn FnMut() -> u64 + Send> = Box::new(move || t0.elapsed().as_nanos() as u64);
     Ok(MavlinkSink::new(link, clock, config))
+}
+
+/// The vehicle link shared with its timer thread.
+struct SharedSink(std::sync::Arc<std::sync::Mutex<MavSink>>);
+
+impl Sink for SharedSink {
+    fn on_set(
+        &mut self,
+        set: &FrameSet,
+        out: &kestrel_track::StationOutput,
+        ctx: &kestrel_pipeline::SetContext<'_>,
+    ) -> Result<(), kestrel_pipeline::PipelineError> {
+        match self.0.lock() {
+            Ok(mut m) => m.on_set(set, out, ctx),
+            // A panicked timer thread: the link is gone, the tracking goes on.
+            Err(_) => Ok(()),
+        }
+    }
+    fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
+        match self.0.lock() {
+            Ok(mut m) => m.finish(),
+            Err(_) => Ok(()),
+        }
+    }
+}
+
+/// A frame folder played at its capture times (`kestrel fly`): set k is handed over
+/// when `t_capture(k) − t_capture(0)` has passed on the wall clock.
+struct Paced<S> {
+    inner: S,
+    start: Option<(Instant, u64)>,
+}
+
+impl<S> Paced<S> {
+    fn new(inner: S) -> Self {
+        Paced { inner, start: None }
+    }
+}
+
+impl<S: FrameSource> FrameSource for Paced<S> {
+    type Error = S::Error;
+    fn camera_count(&self) -> usize {
+        self.inner.camera_count()
+    }
+    fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, Self::Error> {
+        let more = self.inner.next_set(set)?;
+        if let Some(t) = set.t_capture_ns() {
+            let (wall0, t0) = *self.start.get_or_insert((Instant::now(), t));
+            let due = std::time::Duration::from_nanos(t.saturating_sub(t0));
+            if let Some(wait) = due.checked_sub(wall0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        Ok(more)
+    }
 }
 
 /// The link's figures for `--json`.
 pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
     let s = m.stats();
+    let offboard = m.offboard().map(|o| {
+        let st = o.stats();
+        json!({"phase": o.phase().as_str(), "setpoints": st.setpoints,
+            "mode_commands": st.mode_commands, "arm_commands": st.arm_commands,
+            "land_commands": st.land_commands, "schedule_s": o.schedule_s(),
+            "acks": m.acks().iter().map(|a| json!({"command": a.command, "result": a.result}))
+                .collect::<Vec<_>>()})
+    });
     json!({
+        "offboard": offboard,
         "sent": s.sent, "dropped": s.dropped, "poses": s.poses, "lost": s.lost,
         "heartbeats": s.heartbeats, "resets": s.resets,
         "latency_ms": m.latency().map(|l| l.to_json()),

@@ -7,6 +7,7 @@ mod cmd_colours;
 mod cmd_demo;
 mod cmd_detect;
 mod cmd_eval;
+mod cmd_fly;
 mod cmd_live;
 mod cmd_render;
 mod cmd_replay;
@@ -30,6 +31,10 @@ enum Command {
     /// Run the tracking pipeline over a frame folder or live cameras and write
     /// poses.jsonl (and optionally an MCAP recording).
     Track(cmd_track::Args),
+    /// Track and send the vehicle setpoints from a scenario's schedule over MAVLink
+    /// (SET_POSITION_TARGET_LOCAL_NED); hold, then land, when tracking is lost. Arms and
+    /// switches modes only with --engage.
+    Fly(cmd_fly::Args),
     /// Run the tracking pipeline again on a recording and check that it gives the
     /// recorded poses bit for bit.
     Replay(cmd_replay::Args),
@@ -61,6 +66,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Track(a) => cmd_track::run(a),
+        Command::Fly(a) => cmd_fly::run(a),
         Command::Replay(a) => cmd_replay::run(a),
         Command::Cameras(a) => cmd_live::run_cameras(a),
         Command::Capture(a) => cmd_live::run_capture(a),

@@ -1,0 +1,188 @@
+//! `kestrel fly` (issue 10) against a vehicle played by pymavlink: nothing before the
+//! vehicle's heartbeat, setpoints from the scenario's schedule at ≥ 20 Hz in the local
+//! NED frame, addressed to the vehicle; when the frames end (tracking lost) the setpoint
+//! holds the last tracked position after 0.5 s, and after 3 s `MAV_CMD_NAV_LAND` goes
+//! out and the setpoints stop; no arming or mode switch without `--engage`.
+//!
+//! Needs python3 with `pymavlink` (PyPI, 2.4.50): without it the test prints `SKIPPED …`
+//! on stderr and passes, unless `KESTREL_REQUIRE_PYMAVLINK=1`.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+#[path = "support/cli.rs"]
+mod cli;
+use cli::{kestrel, root, s};
+use serde_json::Value;
+use std::io::{BufRead, Write};
+
+fn pymavlink(test: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import pymavlink.dialects.v20.common"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var("KESTREL_REQUIRE_PYMAVLINK").as_deref() != Ok("1"),
+            "{test}: python3 with pymavlink is required (KESTREL_REQUIRE_PYMAVLINK=1)"
+        );
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED {test}: python3 with pymavlink not found (pip install pymavlink==2.4.50)"
+        );
+    }
+    ok
+}
+
+const RAMP: &str = r#"name = "ramp"
+duration_s = 20.0
+
+[[setpoint]]
+t_s = 0.0
+position_m = [0.0, 0.0, -1.0]
+
+[[setpoint]]
+t_s = 10.0
+position_m = [1.0, 0.0, -1.0]
+ramp = true
+"#;
+
+#[test]
+fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
+    if !pymavlink("fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost") {
+        return;
+    }
+    let dir = cli::tmp_dir("kestrel-fly", "ramp");
+    let (rig, body) = (
+        root().join("configs/paper_rig.toml"),
+        root().join("configs/quad.toml"),
+    );
+    // Given 45 frame sets (1.5 s at 30 FPS) and a schedule ramping x at 0.1 m/s,
+    let frames = dir.join("frames");
+    let o = cli::render_example(&dir, &frames, 45, &["--camera-model", "ideal"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scenario = dir.join("ramp.toml");
+    std::fs::write(&scenario, RAMP).unwrap();
+    // and a vehicle that answers 0.5 s after our first datagram,
+    let script = root().join("crates/kestrel/tests/support/fly_vehicle.py");
+    let mut vehicle = std::process::Command::new("python3")
+        .arg(script)
+        .args(["7.5", "0.5"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
+    let port = lines.next().unwrap().unwrap();
+    // when flying it, with the link kept up 4 s after the frames end,
+    let poses = dir.join("p.jsonl");
+    let o = kestrel(&[
+        "fly",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&poses),
+        "--mavlink",
+        &format!("udpout:127.0.0.1:{port}"),
+        "--scenario",
+        s(&scenario),
+        "--linger-s",
+        "4",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["mavlink"]["offboard"]["phase"], "landing", "{doc}");
+    let msgs: Vec<Value> = lines
+        .map(|l| serde_json::from_str(&l.unwrap()).unwrap())
+        .collect();
+    assert!(vehicle.wait().unwrap().success());
+    let first_hb = msgs.last().unwrap()["first_heartbeat_t"].as_f64().unwrap();
+    let msgs = &msgs[..msgs.len() - 1];
+
+    // then every message is valid MAVLink 2 (pymavlink's CRC check),
+    assert!(msgs.iter().all(|m| m["crc_ok"] == true), "a bad frame");
+    let of = |t: &str| -> Vec<&Value> { msgs.iter().filter(|m| m["type"] == t).collect() };
+    let sp = of("SET_POSITION_TARGET_LOCAL_NED");
+    let cmds = of("COMMAND_LONG");
+    // no setpoint before the vehicle's first heartbeat (0.5 s),
+    assert!(!sp.is_empty());
+    assert!(
+        sp[0]["t"].as_f64().unwrap() >= first_hb,
+        "setpoint before the heartbeat"
+    );
+    for m in &sp {
+        let f = &m["fields"];
+        assert_eq!(f["coordinate_frame"], 1, "MAV_FRAME_LOCAL_NED");
+        assert_eq!(
+            (f["target_system"].as_u64(), f["target_component"].as_u64()),
+            (Some(1), Some(1))
+        );
+    }
+    // only the land command (no arming or mode switch without --engage),
+    assert!(!cmds.is_empty(), "no MAV_CMD_NAV_LAND");
+    assert!(
+        cmds.iter().all(|c| c["fields"]["command"] == 21),
+        "{cmds:?}"
+    );
+    let t_land = cmds[0]["t"].as_f64().unwrap();
+    // and no setpoint after it.
+    assert!(sp.iter().all(|m| m["t"].as_f64().unwrap() < t_land));
+
+    // The last tracked position (world frame) is what the hold holds.
+    let last_pose: Value = std::fs::read_to_string(&poses)
+        .unwrap()
+        .lines()
+        .rev()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .find(|p| p["valid"] == true)
+        .unwrap();
+    let hold: Vec<f64> = (0..3)
+        .map(|i| last_pose["position_m"][i].as_f64().unwrap())
+        .collect();
+    let xyz = |m: &Value| -> [f64; 3] {
+        let f = &m["fields"];
+        [
+            f["x"].as_f64().unwrap(),
+            f["y"].as_f64().unwrap(),
+            f["z"].as_f64().unwrap(),
+        ]
+    };
+    let (streamed, held): (Vec<&&Value>, Vec<&&Value>) = sp.iter().partition(|m| {
+        let p = xyz(m);
+        (p[1].abs() < 1e-6) && ((p[2] + 1.0).abs() < 1e-6)
+    });
+    // Streaming: on the ramp (x = 0.1 m/s × time since the first setpoint, to the
+    // receiver's timing jitter of a few ms), at ≥ 20 Hz on average.
+    assert!(
+        streamed.len() >= 10,
+        "{} streamed setpoints",
+        streamed.len()
+    );
+    let t0 = streamed[0]["t"].as_f64().unwrap();
+    for m in &streamed {
+        let dt = m["t"].as_f64().unwrap() - t0;
+        let x = xyz(m)[0];
+        assert!((x - 0.1 * dt).abs() < 0.01, "x {x} at {dt:.3} s");
+    }
+    let span = streamed.last().unwrap()["t"].as_f64().unwrap() - t0;
+    let rate = (streamed.len() - 1) as f64 / span;
+    assert!(rate >= 20.0, "{rate:.1} setpoints per second");
+    // Holding: exactly the last tracked pose, until the land command ≈ 3 s after it.
+    assert!(!held.is_empty(), "no hold setpoints");
+    for m in &held {
+        let p = xyz(m);
+        for i in 0..3 {
+            assert!(
+                (p[i] - hold[i]).abs() < 1e-4,
+                "held {p:?}, last pose {hold:?}"
+            );
+        }
+    }
+    let t_hold = held[0]["t"].as_f64().unwrap();
+    assert!(
+        (2.0..4.0).contains(&(t_land - t_hold)),
+        "hold {t_hold:.2} s, land {t_land:.2} s"
+    );
+}

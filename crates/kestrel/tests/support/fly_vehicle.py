@@ -1,0 +1,83 @@
+"""A vehicle for `kestrel fly`'s test, written with pymavlink (an implementation nobody
+here wrote): binds a UDP port on 127.0.0.1 and prints it, waits for Kestrel's first
+datagram, answers with PX4 heartbeats (a quadrotor, disarmed, POSCTL) from DELAY seconds
+after it, every 0.25 s, and decodes everything Kestrel sends for SECONDS. Prints one JSON
+line per message: {"t": seconds since Kestrel's first datagram, "type", "crc_ok",
+"fields"}, then {"first_heartbeat_t": ...}.
+
+usage: fly_vehicle.py SECONDS DELAY
+"""
+import json
+import math
+import socket
+import sys
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+
+class Out:
+    def __init__(self, sock):
+        self.sock = sock
+        self.addr = None
+
+    def write(self, b):
+        if self.addr is not None:
+            self.sock.sendto(b, self.addr)
+
+
+def clean(v):
+    if isinstance(v, float) and math.isnan(v):
+        return "NaN"
+    if isinstance(v, (list, tuple)):
+        return [clean(x) for x in v]
+    if isinstance(v, bytes):
+        return v.decode("utf-8", "replace")
+    return v
+
+
+def main():
+    seconds, delay = float(sys.argv[1]), float(sys.argv[2])
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    print(sock.getsockname()[1], flush=True)
+    out = Out(sock)
+    mav = mavlink2.MAVLink(out, srcSystem=1, srcComponent=1)
+    rx = mavlink2.MAVLink(None)
+    rx.robust_parsing = True
+    sock.settimeout(30.0)
+    data, addr = sock.recvfrom(65536)
+    t0 = time.monotonic()
+    out.addr = addr
+    sock.settimeout(0.01)
+    first_hb = None
+    next_hb = t0 + delay
+    pending = [data]
+    while time.monotonic() - t0 < seconds:
+        now = time.monotonic()
+        if now >= next_hb:
+            mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4,
+                               mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3 << 16,
+                               mavlink2.MAV_STATE_STANDBY)
+            if first_hb is None:
+                first_hb = now - t0
+            next_hb += 0.25
+        try:
+            d, _ = sock.recvfrom(65536)
+            pending.append(d)
+        except socket.timeout:
+            pass
+        for d in pending:
+            t = time.monotonic() - t0
+            for m in rx.parse_buffer(d) or []:
+                typ = m.get_type()
+                line = {"t": t, "type": typ, "crc_ok": typ != "BAD_DATA"}
+                if typ != "BAD_DATA":
+                    line["fields"] = {k: clean(v) for k, v in m.to_dict().items()
+                                      if k != "mavpackettype"}
+                print(json.dumps(line))
+        pending = []
+    print(json.dumps({"first_heartbeat_t": first_hb}), flush=True)
+
+
+main()
