@@ -279,6 +279,12 @@ fn track<S: FrameSource>(
                 st.dropped,
                 m.status().line()
             );
+            if let Some(d) = suggested_delay_ms(m) {
+                eprintln!(
+                    "mavlink: capture → wire {d:.1} ms with half the round trip: the least \
+                     EKF2_EV_DELAY / VISO_DELAY_MS (add the camera's own delay, docs/fly.md)"
+                );
+            }
         }
         eprint!("{}", summary.table());
     }
@@ -379,6 +385,16 @@ impl<S: FrameSource> FrameSource for Paced<S> {
     }
 }
 
+/// A lower bound for `EKF2_EV_DELAY` / `VISO_DELAY_MS`: frame set available → message
+/// on the wire (median) plus half the time-sync round trip (the link), ms; `None` before
+/// both are known. The camera's own exposure-to-timestamp delay comes on top (see
+/// docs/fly.md).
+fn suggested_delay_ms(m: &MavSink) -> Option<f64> {
+    let l = m.latency()?;
+    let t = m.timesync()?;
+    Some(l.median_ms + 0.5 * t.rtt_ns as f64 * 1e-6)
+}
+
 /// The link's figures for `--json`.
 pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
     let s = m.stats();
@@ -395,6 +411,7 @@ pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
         "sent": s.sent, "dropped": s.dropped, "poses": s.poses, "lost": s.lost,
         "heartbeats": s.heartbeats, "resets": s.resets,
         "latency_ms": m.latency().map(|l| l.to_json()),
+        "suggested_ev_delay_ms": suggested_delay_ms(m),
         "timesync": m.timesync().map(|e| json!({"offset_ms": e.offset_ns as f64 * 1e-6,
             "rtt_ms": e.rtt_ns as f64 * 1e-6, "samples": e.samples, "converged": e.converged})),
         "received": {"frames": s.received.frames, "bad_crc": s.received.bad_crc,

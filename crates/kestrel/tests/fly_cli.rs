@@ -94,6 +94,10 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["mavlink"]["offboard"]["phase"], "landing", "{doc}");
+    // The vehicle answered our TIMESYNC: the least delay to configure is reported
+    // (capture → wire plus half a loopback round trip: well under 50 ms).
+    let delay = doc["mavlink"]["suggested_ev_delay_ms"].as_f64().unwrap();
+    assert!(delay > 0.0 && delay < 50.0, "{doc}");
     let msgs: Vec<Value> = lines
         .map(|l| serde_json::from_str(&l.unwrap()).unwrap())
         .collect();

@@ -1,7 +1,7 @@
 """A vehicle for `kestrel fly`'s test, written with pymavlink (an implementation nobody
 here wrote): binds a UDP port on 127.0.0.1 and prints it, waits for Kestrel's first
 datagram, answers with PX4 heartbeats (a quadrotor, disarmed, POSCTL) from DELAY seconds
-after it, every 0.25 s, and decodes everything Kestrel sends for SECONDS. Prints one JSON
+after it, every 0.25 s (and answers TIMESYNC requests from then on), and decodes everything Kestrel sends for SECONDS. Prints one JSON
 line per message: {"t": seconds since Kestrel's first datagram, "type", "crc_ok",
 "fields"}, then {"first_heartbeat_t": ...}.
 
@@ -76,6 +76,9 @@ def main():
                     line["fields"] = {k: clean(v) for k, v in m.to_dict().items()
                                       if k != "mavpackettype"}
                 print(json.dumps(line))
+                # Answer time-sync requests as PX4 does (tc1 = our clock, ns).
+                if typ == "TIMESYNC" and m.tc1 == 0 and first_hb is not None:
+                    mav.timesync_send(time.monotonic_ns(), m.ts1)
         pending = []
     print(json.dumps({"first_heartbeat_t": first_hb}), flush=True)
 
