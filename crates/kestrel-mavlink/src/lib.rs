@@ -83,6 +83,7 @@
 
 pub mod messages;
 pub mod offboard;
+pub mod serial;
 mod sink;
 pub mod status;
 pub mod timesync;
@@ -90,13 +91,14 @@ pub mod transport;
 pub mod wire;
 
 pub use offboard::{Offboard, OffboardConfig, OffboardStats, Phase, Tracking};
+pub use serial::SerialLink;
 pub use sink::{
     COVARIANCE_DIAGONAL, Clock, CovarianceModel, LinkStats, MavlinkConfig, MavlinkSink,
     PoseMessages, PoseSigma, TimeBase, pose_sigma, quality_from_residual,
 };
 pub use status::{VehicleHeartbeat, VehicleStatus};
 pub use timesync::{TimeSync, TimesyncConfig, TimesyncEstimate};
-pub use transport::{Datagram, LinkUrl, UdpLink, open};
+pub use transport::{Datagram, Link, LinkUrl, UdpLink, open};
 
 /// Everything that can go wrong on the MAVLink side.
 #[derive(Debug, thiserror::Error)]

@@ -4,7 +4,7 @@
 //!   back to it): the ground station calls a companion or SITL.
 //! - `udpin:HOST:PORT` — bind HOST:PORT and send to whoever sent last (nothing is sent
 //!   before the first datagram arrives): the vehicle or a router calls us.
-//! - `serial:DEVICE:BAUD` — parsed, but not supported yet (see [`LinkUrl::Serial`]).
+//! - `serial:DEVICE:BAUD` — a serial port, raw 8N1 ([`crate::serial::SerialLink`]).
 //!
 //! Sockets are non-blocking: a send that would block is a dropped message, never a
 //! stalled tracker.
@@ -19,10 +19,7 @@ pub enum LinkUrl {
     UdpOut(SocketAddr),
     /// `udpin:HOST:PORT`.
     UdpIn(SocketAddr),
-    /// `serial:DEVICE:BAUD`: parsed, refused by [`open`] for now — a serial port needs
-    /// termios settings (raw mode, baud rate) that safe Rust's standard library does not
-    /// set, and the `serialport` crate (without libudev, `default-features = false`) is
-    /// not a dependency yet.
+    /// `serial:DEVICE:BAUD`.
     Serial {
         /// The device, e.g. `/dev/ttyUSB0`.
         device: String,
@@ -193,15 +190,41 @@ impl Datagram for UdpLink {
     }
 }
 
-/// Opens the link a URL names.
-pub fn open(url: &LinkUrl) -> Result<UdpLink, MavlinkError> {
-    match url {
-        LinkUrl::UdpOut(addr) => UdpLink::udpout(*addr),
-        LinkUrl::UdpIn(addr) => UdpLink::udpin(*addr),
-        LinkUrl::Serial { device, baud } => Err(MavlinkError::Unsupported(format!(
-            "serial:{device}:{baud}: serial links are not supported yet; use a UDP bridge \
-             (e.g. mavlink-router or MAVProxy: --master={device},{baud} --out=udp:127.0.0.1:14550) \
-             and --mavlink udpin:127.0.0.1:14550"
-        ))),
+/// Any link a `--mavlink` URL names.
+#[derive(Debug)]
+pub enum Link {
+    /// `udpout:` or `udpin:`.
+    Udp(UdpLink),
+    /// `serial:`.
+    Serial(crate::serial::SerialLink),
+}
+
+impl Datagram for Link {
+    fn send(&mut self, bytes: &[u8]) -> Result<bool, MavlinkError> {
+        match self {
+            Link::Udp(l) => l.send(bytes),
+            Link::Serial(l) => l.send(bytes),
+        }
     }
+    fn recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>, MavlinkError> {
+        match self {
+            Link::Udp(l) => l.recv(buf),
+            Link::Serial(l) => l.recv(buf),
+        }
+    }
+}
+
+/// Opens the link a URL names.
+///
+/// # Errors
+/// A socket that cannot be bound, or a serial device that cannot be opened or set up
+/// (missing, busy, not a terminal, a baud rate the system lacks), named in the message.
+pub fn open(url: &LinkUrl) -> Result<Link, MavlinkError> {
+    Ok(match url {
+        LinkUrl::UdpOut(addr) => Link::Udp(UdpLink::udpout(*addr)?),
+        LinkUrl::UdpIn(addr) => Link::Udp(UdpLink::udpin(*addr)?),
+        LinkUrl::Serial { device, baud } => {
+            Link::Serial(crate::serial::SerialLink::open(device, *baud)?)
+        }
+    })
 }

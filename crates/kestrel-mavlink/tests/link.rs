@@ -426,10 +426,11 @@ fn urls_parse_or_say_what_is_wrong() {
         assert!(err.contains(says), "{url}: {err}");
         assert!(err.contains(url), "{url}: the message names the URL: {err}");
     }
-    let err =
-        kestrel_mavlink::open(&LinkUrl::parse("serial:/dev/ttyUSB0:921600").unwrap()).unwrap_err();
-    assert!(matches!(err, MavlinkError::Unsupported(_)));
-    assert!(err.to_string().contains("not supported yet"));
+    // A serial device that is not there: an error naming it (no panic, no silent link).
+    let err = kestrel_mavlink::open(&LinkUrl::parse("serial:/dev/kestrel-missing:921600").unwrap())
+        .unwrap_err();
+    assert!(matches!(err, MavlinkError::Io { .. }), "{err:?}");
+    assert!(err.to_string().contains("/dev/kestrel-missing"), "{err}");
 }
 
 /// Given seeded garbage between valid frames, fed to the stream parser in random

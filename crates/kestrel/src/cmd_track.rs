@@ -49,8 +49,9 @@ pub struct Args {
     #[arg(long, default_value_t = kestrel_geometry::TriangulationConfig::default().max_residual_px, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub max_residual_px: f64,
     /// Send the vehicle its pose over MAVLink 2 (PX4, ArduPilot): udpout:HOST:PORT (send
-    /// there) or udpin:HOST:PORT (listen, answer the last sender). serial: is not
-    /// supported yet (use a UDP bridge such as mavlink-router).
+    /// there), udpin:HOST:PORT (listen, answer the last sender) or serial:DEVICE:BAUD
+    /// (a telemetry radio or the flight controller's USB port, e.g.
+    /// serial:/dev/ttyUSB0:921600).
     #[arg(long, value_name = "URL", value_parser = parse_mavlink_url)]
     pub mavlink: Option<kestrel_mavlink::LinkUrl>,
     /// With --mavlink: VISION_POSITION_ESTIMATE + VISION_SPEED_ESTIMATE instead of ODOMETRY.
@@ -298,7 +299,7 @@ pub fn parse_mavlink_url(s: &str) -> Result<kestrel_mavlink::LinkUrl, String> {
 
 /// The MAVLink sink with the binary's clock.
 pub type MavSink =
-    kestrel_mavlink::MavlinkSink<kestrel_mavlink::UdpLink, Box<dyn FnMut() -> u64 + Send>>;
+    kestrel_mavlink::MavlinkSink<kestrel_mavlink::Link, Box<dyn FnMut() -> u64 + Send>>;
 
 /// Opens the vehicle link. TIMESYNC's "now" must be on the capture timeline: live V4L2
 /// frames are stamped on CLOCK_MONOTONIC, files with their own times.
