@@ -1,7 +1,8 @@
-//! The paper's evaluation (§IV, Tables I–III, Fig. 7) reproduced on the simulator and set
-//! beside the published numbers.
+//! The paper's evaluation (§IV, Tables I–III, Fig. 7; §V-C, Figs. 9–11) reproduced on the
+//! simulator and set beside the published numbers.
 //!
-//! - [`paper`]: the published figures (Tables I–III), the one place they are typed in.
+//! - [`paper`]: the published figures (Tables I–III, Figs. 9–11), the one place they are
+//!   typed in.
 //! - [`stats`]: the statistics of Tables II and III on timed samples (pure functions).
 //! - [`calibration`]: a rig calibration obtained the way a user gets one — simulated
 //!   chessboard views with the webcam's blur and noise, corners found and the rig
@@ -12,6 +13,11 @@
 //! - [`timing`]: Table I's statistics from per-frame stage times (the clock is injected;
 //!   nothing here reads it).
 //! - [`report`]: tables (text and Markdown, ours beside the paper's), JSON and PNG plots.
+//! - [`flight`]: the flight experiments (hover, disturbances, trajectory) flown on the
+//!   closed loop with each estimator — the controllers, their gains, the worker pool —
+//!   shared by `kestrel demo` and `kestrel eval flight`; [`flight_metrics`]: their
+//!   figures (which window, which pushes), [`flight_report`]: their tables, JSON and
+//!   plots.
 //!
 //! Table axes (the simulator's and, we argue, the paper's): the table's x points away
 //! from the cameras (along the viewing direction, 600 mm of travel), y to the right
@@ -22,6 +28,9 @@
 
 pub mod accuracy;
 pub mod calibration;
+pub mod flight;
+pub mod flight_metrics;
+pub mod flight_report;
 pub mod paper;
 pub mod report;
 pub mod stats;
@@ -55,6 +64,17 @@ pub enum EvalError {
     /// The tracking pipeline failed.
     #[error("pipeline: {0}")]
     Pipeline(String),
+    /// A flight controller could not be built from its configuration.
+    #[error("controller: {0}")]
+    Control(#[from] kestrel_control::ControlError),
+    /// A setting is out of its valid range.
+    #[error("{name}: {message}")]
+    Setting {
+        /// The setting (as the command line names it, without `--`).
+        name: String,
+        /// What was expected.
+        message: String,
+    },
     /// A report file could not be written.
     #[error("{path}: {message}")]
     Write {

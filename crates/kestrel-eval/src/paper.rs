@@ -1,4 +1,4 @@
-//! The paper's published numbers (§IV, Tables I–III), typed in once.
+//! The paper's published numbers (§IV, Tables I–III; §V-C, Figs. 9–11), typed in once.
 
 /// One row of Table II: mean absolute deviations from the programmed rectangle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,3 +131,24 @@ pub const TABLE1: [PaperTiming; 8] = [
 pub const LATENCY_MEAN_MS: f64 = 71.0;
 /// See [`LATENCY_MEAN_MS`].
 pub const LATENCY_WORST_MS: f64 = 169.0;
+
+/// Fig. 9, stationary hovering (§V-C): "Only slow oscillation with an amplitude of
+/// ≈ 15 cm occur." The amplitude of the horizontal wobble, m.
+pub const HOVER_AMPLITUDE_M: f64 = 0.15;
+
+/// Fig. 9 as a peak-to-peak figure (our `p2p_xy_cm`): an oscillation of amplitude A
+/// swings over 2A, so ≈ 30 cm (derived from [`HOVER_AMPLITUDE_M`], §V-C).
+pub const HOVER_P2P_XY_M: f64 = 2.0 * HOVER_AMPLITUDE_M;
+
+/// Fig. 10, disturbances (§V-C): "The large disturbance of the y-axis for example could
+/// be compensated within 5 s." An upper bound on the recovery time, s. (The paper's
+/// pushes came at t = 3.5 s along y and 12.5 s along x; how large they were, and what
+/// counted as compensated, it does not say.)
+pub const DISTURBANCE_RECOVERY_MAX_S: f64 = 5.0;
+
+/// Capture of a frame → its pose arriving at the vehicle, mean, ms, derived from Table I
+/// and §IV-A: the camera delay of 86.9 ms "included an interframe delay of 33 ms on
+/// average" (the wait for the next frame, before the capture), plus half the 55.1 ms
+/// communication round trip; the processing times in between are "negligible" (§IV-A).
+/// 86.9 − 33 + 55.1 / 2 = 81.45 ms: what our `delay_ts` (and `delay_est`) measure.
+pub const CAPTURE_TO_VEHICLE_MS: f64 = 86.9 - 33.0 + 55.1 / 2.0;

@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 //! The committed report cannot drift from the code: its Table II and III rows for the
-//! paper's own rig (converging, D = 2 m) are recomputed here with the committed seed and
-//! must match character for character (every random stream is seeded, so a run is
+//! paper's own rig (converging, D = 2 m), and its flight row of the EKF hovering (Fig. 9),
+//! are recomputed here with the committed seeds and must match character for character (every random stream is seeded, so a run is
 //! bit-identical whatever the machine or thread count). When the renderer, the tracker
 //! or the calibration change on purpose, regenerate the report (command in its first
 //! lines and in docs/eval/README.md).
@@ -48,4 +48,27 @@ fn the_committed_tables_are_what_the_code_produces() {
             "{what}: the committed report has no row\n{row}\nregenerate docs/eval (see docs/eval/README.md)"
         );
     }
+}
+
+#[test]
+fn the_committed_flight_row_is_what_the_code_produces() {
+    // The hover scenario flown with the EKF on the scenario's own seed, as `kestrel demo`
+    // and the report fly it.
+    use kestrel_eval::flight::{Estimator, FlightJob, FlightScenario, FlightSettings, fly};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/eval/report.md");
+    let committed = std::fs::read_to_string(path).unwrap();
+    let job = FlightJob {
+        scenario: FlightScenario::Hover,
+        estimator: Estimator::Ekf,
+    };
+    let run = fly(job, &FlightSettings::default(), &mut |_| {}).unwrap();
+    let table = kestrel_eval::flight_report::flight_table(&[run], true);
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("| hover | ekf |"))
+        .unwrap();
+    assert!(
+        committed.lines().any(|l| l == row),
+        "flight: the committed report has no row\n{row}\nregenerate docs/eval (see docs/eval/README.md)"
+    );
 }

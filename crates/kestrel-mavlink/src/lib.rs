@@ -60,7 +60,7 @@
 
 //! # Wiring (what the CLI does)
 //!
-//! ```no_run
+//! ```ignore
 //! use kestrel_mavlink::{LinkUrl, MavlinkConfig, MavlinkSink, PoseMessages};
 //! use kestrel_pipeline::Sink;
 //! # fn main() -> Result<(), kestrel_mavlink::MavlinkError> {
@@ -84,6 +84,7 @@
 pub mod messages;
 pub mod offboard;
 pub mod serial;
+#[cfg(feature = "sink")]
 mod sink;
 pub mod status;
 pub mod timesync;
@@ -92,6 +93,7 @@ pub mod wire;
 
 pub use offboard::{Offboard, OffboardConfig, OffboardStats, Phase, Tracking};
 pub use serial::SerialLink;
+#[cfg(feature = "sink")]
 pub use sink::{
     COVARIANCE_DIAGONAL, Clock, CovarianceModel, LinkStats, MavlinkConfig, MavlinkSink,
     PoseMessages, PoseSigma, TimeBase, pose_sigma, quality_from_residual,

@@ -112,7 +112,8 @@ pub struct VehicleStatus {
 }
 
 impl VehicleStatus {
-    pub(crate) fn push_text(&mut self, t: StatusText) {
+    /// Adds a status text, keeping the last [`STATUS_TEXTS_KEPT`].
+    pub fn push_text(&mut self, t: StatusText) {
         self.status_texts.push(t);
         if self.status_texts.len() > STATUS_TEXTS_KEPT {
             self.status_texts.remove(0);

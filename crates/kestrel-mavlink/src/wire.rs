@@ -58,6 +58,30 @@ pub struct FrameHeader {
     pub msg_id: u32,
 }
 
+/// One message as a MAVLink 2 frame (`None` for a message id without a known
+/// `CRC_EXTRA`).
+pub fn encode(header: FrameHeader, msg: &crate::messages::Message) -> Option<Vec<u8>> {
+    let extra = crc_extra(header.msg_id)?;
+    let mut out = Vec::with_capacity(300);
+    pack_v2(&mut out, header, extra, &msg.payload());
+    Some(out)
+}
+
+/// Every message this crate decodes in `bytes` (a datagram or a stream chunk; garbage
+/// and unknown ids skipped).
+pub fn decode_all(bytes: &[u8]) -> Vec<(FrameHeader, crate::messages::Message)> {
+    let mut parser = Parser::new();
+    let mut out = Vec::new();
+    parser.push_datagram(bytes, &mut |p| {
+        if let Parsed::Frame(f) = p
+            && let Some(m) = crate::messages::Message::decode(&f)
+        {
+            out.push((f.header, m));
+        }
+    });
+    out
+}
+
 /// Appends one MAVLink 2 frame (unsigned) with `payload` to `out`. Trailing zero bytes
 /// of the payload are not sent (at least one byte is).
 pub fn pack_v2(out: &mut Vec<u8>, header: FrameHeader, crc_extra: u8, payload: &[u8]) {

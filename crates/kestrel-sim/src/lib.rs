@@ -42,6 +42,7 @@ pub mod dynamics;
 pub mod imu;
 pub mod link;
 pub mod lowlevel;
+pub mod mavlink_link;
 pub mod recording;
 pub mod render;
 pub mod runner;

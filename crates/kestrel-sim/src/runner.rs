@@ -665,7 +665,9 @@ pub fn run_with_vision(
     let mut cam_delay_rng = Rng::derive(seed, streams::CAMERA_DELAY);
     let mut proc_rng = Rng::derive(seed, streams::PROCESSING);
     let mut gust_rng = Rng::derive(seed, streams::GUST);
-    let mut link: DelayLine<LinkMessage> = DelayLine::new(
+    // The link carries the MAVLink 2 bytes a real ground station sends.
+    let mut link_encoder = crate::mavlink_link::LinkEncoder::default();
+    let mut link: DelayLine<Vec<u8>> = DelayLine::new(
         s.delays.link,
         s.delays.link_loss,
         Rng::derive(seed, streams::LINK),
@@ -770,8 +772,10 @@ pub fn run_with_vision(
         }
         if table.is_none() {
             // 1. Link messages that have arrived.
-            while let Some((_, msg)) = link.receive(t_ns) {
-                controller.on_link(t_ns, &msg);
+            while let Some((_, bytes)) = link.receive(t_ns) {
+                if let Some(msg) = crate::mavlink_link::decode(&bytes) {
+                    controller.on_link(t_ns, &msg);
+                }
             }
             // 2. Sensors, black box, controller.
             let ext = s.push_force_at(t_s) + gust;
@@ -959,7 +963,7 @@ pub fn run_with_vision(
                     world_from_body,
                     setpoint,
                 };
-                let arrival = link.send(sent, msg);
+                let arrival = link.send(sent, link_encoder.encode(&msg));
                 summary.link_sent += 1;
                 if arrival.is_none() {
                     summary.link_lost += 1;

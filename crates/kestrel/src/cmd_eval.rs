@@ -1,4 +1,4 @@
-//! `kestrel eval`: the paper's evaluation (§IV) on the simulator, beside the paper's
+//! `kestrel eval`: the paper's evaluation (§IV, §V-C) on the simulator, beside the paper's
 //! published numbers. The work lives in `kestrel-eval`; this is the wiring: arguments,
 //! the wall clock for the stage times, progress, files.
 
@@ -8,6 +8,8 @@ use kestrel_eval::accuracy::{
     run_jobs,
 };
 use kestrel_eval::calibration::{CalibSettings, CalibrationReport, calibrate_simulated};
+use kestrel_eval::flight::{Estimator, FlightRun, FlightScenario, FlightSettings, run_flights};
+use kestrel_eval::flight_report;
 use kestrel_eval::report::{self, BudgetRow};
 use kestrel_eval::timing::{self, TimingReport};
 use kestrel_types::Rig;
@@ -33,8 +35,11 @@ pub enum Sub {
     /// Table I: stage times of the running pipeline over rendered frame folders, the
     /// simulated delays and the end-to-end latency.
     Timing(TimingArgs),
-    /// Everything: writes DIR/report.md with every table (ours beside the paper's) and
-    /// the plots (alias: `all`).
+    /// Figs. 9–11: the demo's scenarios (hover, disturbances, trajectory) flown with each
+    /// estimator on the closed loop, the demo's figures beside the paper's.
+    Flight(FlightArgs),
+    /// Everything: writes DIR/report.md with every table and the flights (ours beside
+    /// the paper's) and the plots (alias: `all`).
     #[command(alias = "all")]
     Report(ReportArgs),
 }
@@ -78,6 +83,32 @@ pub struct TimingArgs {
     pub seed: u64,
 }
 
+/// Options of `kestrel eval flight`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FlightArgs {
+    /// Print one JSON document on stdout (tables go to stderr).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the table (flight.md) and the figures (fig9_hover.png, fig10_disturbance.png,
+    /// fig11_trajectory.png) into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Seed of every scenario (default: each scenario's own, as `kestrel demo` flies
+    /// them, so the figures are the demo's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Simulated seconds per run (default: the scenario's duration, 40 s).
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
+    pub seconds: Option<f64>,
+    /// Gains: auto (paper gains for vision-only, tuned for the IMU-fused estimators),
+    /// paper or tuned (as `kestrel demo --gains`).
+    #[arg(long, default_value = "auto")]
+    pub gains: String,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
 /// Options of `kestrel eval report`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {
@@ -104,6 +135,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Sub::Accuracy(a) => run_accuracy(&a),
         Sub::Budget(a) => run_budget(&a),
         Sub::Timing(a) => run_timing(&a),
+        Sub::Flight(a) => run_flight(&a),
         Sub::Report(a) => run_report(&a),
     }
 }
@@ -223,10 +255,14 @@ fn accuracy(
     ))
 }
 
+/// The error budget. `done`: cases already run with the same table settings and rig
+/// (the accuracy runs); a budget case among them is taken from there, not run again
+/// (every run is seeded, so it would give the same figures).
 fn budget(
     table: &TableSettings,
     cals: &[Calibrated],
     threads: usize,
+    done: &[CaseResult],
 ) -> anyhow::Result<Vec<BudgetRow>> {
     let rig = rig_for(cals, Alignment::Converging)?;
     let cases: Vec<_> = paper_cases()
@@ -234,24 +270,42 @@ fn budget(
         .filter(|c| c.alignment == Alignment::Converging)
         .collect();
     let rows = Sources::budget_rows();
+    let reuse = |case: &kestrel_eval::accuracy::Case, sources: &Sources| {
+        done.iter()
+            .find(|r| r.case == *case && r.sources == *sources)
+            .cloned()
+    };
     let mut jobs = Vec::new();
     for (_, sources) in &rows {
         for case in &cases {
-            jobs.extend(case_jobs(*case, *sources, rig));
+            if reuse(case, sources).is_none() {
+                jobs.extend(case_jobs(*case, *sources, rig));
+            }
         }
     }
-    eprintln!("error budget: {} runs on {threads} thread(s)", jobs.len());
-    let results = run_cases(jobs, table, threads)?;
-    let mut it = results.into_iter();
-    Ok(rows
-        .iter()
-        .map(|(name, _)| {
-            (
-                name.to_string(),
-                (&mut it).take(cases.len()).collect::<Vec<_>>(),
-            )
+    eprintln!(
+        "error budget: {} runs on {threads} thread(s){}",
+        jobs.len(),
+        if jobs.len() < rows.len() * cases.len() * 3 {
+            " (the rest from the accuracy runs)"
+        } else {
+            ""
+        }
+    );
+    let mut it = run_cases(jobs, table, threads)?.into_iter();
+    rows.iter()
+        .map(|(name, sources)| {
+            let results = cases
+                .iter()
+                .map(|case| {
+                    reuse(case, sources)
+                        .or_else(|| it.next())
+                        .context("an error-budget run is missing")
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Ok((name.to_string(), results))
         })
-        .collect())
+        .collect()
 }
 
 fn create_dir(dir: &Path) -> anyhow::Result<()> {
@@ -311,7 +365,7 @@ fn run_accuracy(a: &RunArgs) -> anyhow::Result<()> {
 fn run_budget(a: &RunArgs) -> anyhow::Result<()> {
     let (table, cal) = settings(a.quick, a.seed);
     let cals = calibrate(&cal)?;
-    let rows = budget(&table, &cals, threads(a.threads))?;
+    let rows = budget(&table, &cals, threads(a.threads), &[])?;
     eprintln!("\nerror budget (converging rig; each source off in turn):");
     eprint!("{}", report::budget_table(&rows, false));
     if let Some(dir) = &a.out {
@@ -441,10 +495,15 @@ fn run_report(a: &ReportArgs) -> anyhow::Result<()> {
     let (acc, cals) = accuracy(&table, &cal, n)?;
     print_accuracy(&acc);
     accuracy_plots(&a.out, &acc)?;
-    let rows = budget(&table, &cals, n)?;
+    let rows = budget(&table, &cals, n, &acc.results)?;
     for (i, d) in ["2", "4"].iter().enumerate() {
         report::plot_budget(&a.out.join(format!("budget_converging_{d}m.png")), &rows, i)?;
     }
+    // The flights on the scenarios' own seeds: the figures `kestrel demo` prints.
+    let flight_settings = FlightSettings::default();
+    let flights = flights(&flight_settings, n)?;
+    print_flights(&flights);
+    write_flight_figures(&a.out, &flights)?;
     let t = timing_run(a.frames, None, a.seed)?;
     print_timing(&t);
     let command = format!(
@@ -454,8 +513,82 @@ fn run_report(a: &ReportArgs) -> anyhow::Result<()> {
         a.seed,
         a.frames
     );
-    let md = report::markdown_report(&acc.results, &acc.cals, &rows, &t, &table, &command);
+    let flight_md = flight_report::flight_markdown(&flights, &flight_settings);
+    let md = report::markdown_report(
+        &acc.results,
+        &acc.cals,
+        &rows,
+        &t,
+        &table,
+        &flight_md,
+        &command,
+    );
     write(&a.out.join("report.md"), &md)?;
     eprintln!("eval report done in {:.0} s", t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Flies every scenario with every estimator, progress on stderr.
+fn flights(settings: &FlightSettings, threads: usize) -> anyhow::Result<Vec<FlightRun>> {
+    let t0 = Instant::now();
+    let jobs = kestrel_eval::flight::jobs(&FlightScenario::ALL, &Estimator::ALL);
+    eprintln!("flights: {} runs on {threads} thread(s)", jobs.len());
+    let runs = run_flights(
+        jobs.as_slice(),
+        settings,
+        threads,
+        &crate::cmd_demo::print_event,
+    )
+    .into_iter()
+    .zip(&jobs)
+    .map(|(r, job)| r.with_context(|| format!("flying {}", job.label())))
+    .collect::<anyhow::Result<Vec<_>>>()?;
+    eprintln!(
+        "flew {} runs in {:.1} s",
+        runs.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(runs)
+}
+
+fn print_flights(runs: &[FlightRun]) {
+    eprintln!(
+        "\nFigs. 9–11 — flight, every estimator (ours; the paper's row under each scenario):"
+    );
+    eprint!("{}", flight_report::flight_table(runs, false));
+    eprintln!("{}", flight_report::PAPER_ROW_NOTE);
+}
+
+fn write_flight_figures(dir: &Path, runs: &[FlightRun]) -> anyhow::Result<()> {
+    for p in flight_report::write_paper_figures(dir, runs)? {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn run_flight(a: &FlightArgs) -> anyhow::Result<()> {
+    let settings = FlightSettings {
+        seconds: a.seconds,
+        seed: a.seed,
+        gains: crate::cmd_demo::gains(&a.gains)?,
+        keep_recording: false,
+    };
+    settings.validate()?;
+    let runs = flights(&settings, threads(a.threads))?;
+    print_flights(&runs);
+    if let Some(dir) = &a.out {
+        create_dir(dir)?;
+        write_flight_figures(dir, &runs)?;
+        write(
+            &dir.join("flight.md"),
+            &flight_report::flight_markdown(&runs, &settings),
+        )?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&flight_report::flight_json(&runs, &settings))?
+        );
+    }
     Ok(())
 }

@@ -54,7 +54,7 @@ enum Command {
     /// Run the marker detector on one image (no rig): found markers, rejected candidates
     /// and why, and an optional overlay image.
     Detect(cmd_detect::Args),
-    /// Reproduce the paper's evaluation (Tables I–III, Fig. 7) on the simulator, beside
+    /// Reproduce the paper's evaluation (Tables I–III, Figs. 7, 9–11) on the simulator, beside
     /// the paper's numbers.
     Eval(cmd_eval::Args),
     /// Learn markers' colour boxes from one image by pointing at each LED once, and write
