@@ -8,7 +8,7 @@ use kestrel_mavlink::OffboardConfig;
 
 /// Arguments of `kestrel fly`.
 #[derive(clap::Args, Debug)]
-pub struct Args {
+pub struct FlyArgs {
     /// Everything `kestrel track` takes; `--mavlink` is required, and poses are in the
     /// world frame.
     #[command(flatten)]
@@ -37,7 +37,7 @@ pub struct Args {
 }
 
 /// Runs `kestrel fly`.
-pub fn run(mut args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: FlyArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.track.mavlink.is_some(),
         "kestrel fly needs --mavlink URL (the vehicle link)"

@@ -34,7 +34,7 @@ enum Command {
     /// Track and send the vehicle setpoints from a scenario's schedule over MAVLink
     /// (SET_POSITION_TARGET_LOCAL_NED); hold, then land, when tracking is lost. Arms and
     /// switches modes only with --engage.
-    Fly(cmd_fly::Args),
+    Fly(cmd_fly::FlyArgs),
     /// Run the tracking pipeline again on a recording and check that it gives the
     /// recorded poses bit for bit.
     Replay(cmd_replay::Args),
