@@ -8,7 +8,7 @@
 //!
 //! # Speed on any background: block rejection and a coarse RGB table
 //!
-//! The masks are computed exactly as described above; two shortcuts only avoid work
+//! The masks are computed exactly as described above; three shortcuts only avoid work
 //! where the answer is known to be 0 or known to be one mask, and each is exact:
 //!
 //! 1. **Block rejection** (RGB and YUYV). A row is processed in blocks of 64 pixels
@@ -42,8 +42,15 @@
 //!    take the exact per-pixel conversion ([`ColourLut::mask_rgb`]). A mask that
 //!    happens to equal [`MIXED`] (all 16 classes at once) is also stored as
 //!    [`MIXED`] and computed exactly, so the sentinel never costs exactness.
+//! 3. **Dark ends** (RGB and YUYV, before the block test). A 16-pixel chunk or a
+//!    64-pixel block none of whose bytes (YUYV: luma bytes) reaches the gate — the dark
+//!    reject above, for a whole chunk at once — is cut from either end of the row
+//!    segment; a short segment (a region of interest) is first tested whole. What is
+//!    left, between the first and the last lit chunk, goes through the block test, or,
+//!    when it is at most two chunks (a marker's row in its region of interest), pixel
+//!    by pixel. The row functions return the range that holds every hit.
 //!
-//! Both are exact by construction, and the tests in this module check them against
+//! All are exact by construction, and the tests in this module check them against
 //! [`ColourLut::mask_rgb`] on all 2²⁴ colours and on random rows and windows. Building
 //! the table costs one pass over the 32 768 cells with ≤ 9 lookups per channel
 //! (≈ 1 ms, once per [`ColourLut::new`]).
@@ -243,7 +250,8 @@ impl ColourLut {
                 *m |= a.saturating_sub(hi) | lo.saturating_sub(b);
             }
         }
-        miss.contains(&0)
+        // Some lane 0 (a min reduction: vector instructions, not a `memchr` call).
+        miss.iter().fold(u8::MAX, |a, &m| a.min(m)) == 0
     }
 
     /// Class mask of one RGB pixel through the coarse table, exact per pixel only in
@@ -302,12 +310,22 @@ pub(crate) const CHUNK_PX: usize = 16;
 /// Pixels per block of the block rejection (see the module docs).
 const BLOCK_PX: usize = 4 * CHUNK_PX;
 
+/// Longest row segment tested whole for darkness before the trimming (see
+/// [`any_lit`]): regions of interest (`2 (2 r + margin) + 1` px wide, ≈ 90 px for the
+/// default margin); in longer rows a lit pixel usually ends the trimming early.
+const SHORT_ROW_PX: usize = 4 * BLOCK_PX;
+
+/// Longest span [`classify_span_rgb`] and [`classify_span_yuyv`] classify pixel by
+/// pixel without the block test (two chunks: the bright middle of a marker's row).
+const SHORT_SPAN_PX: usize = 2 * CHUNK_PX;
+
 /// Blocks per extremes pass (a stack buffer of per-block lane extremes).
 const BATCH: usize = 16;
 
 /// Classifies pixels `x0..x1` of one RGB row into `mask[x - x0]`. Blocks of pixels
 /// that provably hit no class (see the module docs) are zero-filled without per-pixel
-/// work. Returns whether any pixel is a hit.
+/// work. Returns `Some((a, b))` when some pixel is a hit, every hit lying in
+/// `mask[a..b]`; `None` when no pixel is a hit.
 #[inline]
 pub(crate) fn classify_row_rgb(
     lut: &ColourLut,
@@ -315,9 +333,161 @@ pub(crate) fn classify_row_rgb(
     x0: usize,
     x1: usize,
     mask: &mut [u16],
-) -> bool {
+) -> Option<(usize, usize)> {
+    let hits = classify_hits_rgb(lut, row, x0, x1, mask);
+    fill_outside(hits, &mut mask[..x1 - x0]);
+    hits
+}
+
+/// Zeroes `mask` outside the hit range `hits` (all of it for `None`).
+#[inline(always)]
+fn fill_outside(hits: Option<(usize, usize)>, mask: &mut [u16]) {
+    let (a, b) = hits.unwrap_or((0, 0));
+    let n = mask.len();
+    mask[..a].fill(0);
+    mask[b.max(a)..n].fill(0);
+}
+
+/// [`classify_row_rgb`] for callers that only read the hit range: `mask[a..b]` is
+/// written, the rest of `mask[..x1 - x0]` is left as it was (all of it with `None`).
+///
+/// The dark ends of the row are trimmed first (see the module docs, and
+/// [`trim_dark`]): a chunk none of whose bytes reaches the gate has no hit. Only the
+/// rest goes through the block test, so a dark row of a region of interest costs a few
+/// vector compares.
+#[inline]
+pub(crate) fn classify_hits_rgb(
+    lut: &ColourLut,
+    row: &[u8],
+    x0: usize,
+    x1: usize,
+    mask: &mut [u16],
+) -> Option<(usize, usize)> {
     let px = &row[x0 * 3..x1 * 3];
-    let out = &mut mask[..x1 - x0];
+    let n = x1 - x0;
+    if n <= SHORT_ROW_PX && !any_lit::<3>(px, lut.gate) {
+        return None;
+    }
+    // Fixed-size chunks, so that the test compiles to a few vector instructions.
+    let dark = |a: usize, len: usize| {
+        let rest = &px[3 * a..];
+        let lit = if len == BLOCK_PX {
+            match rest.first_chunk::<{ 3 * BLOCK_PX }>() {
+                Some(c) => any_at_least(c, lut.gate),
+                None => any_at_least(rest, lut.gate),
+            }
+        } else {
+            match rest.first_chunk::<{ 3 * CHUNK_PX }>() {
+                Some(c) => any_at_least(c, lut.gate),
+                None => any_at_least(rest, lut.gate),
+            }
+        };
+        !lit
+    };
+    let (a, b) = trim_dark(n, dark);
+    if a == b {
+        return None;
+    }
+    classify_span_rgb(lut, &px[3 * a..3 * b], &mut mask[a..b]).then_some((a, b))
+}
+
+/// Whether any pixel of `px` (`BPP` bytes a pixel: 3 RGB, 2 YUYV) reaches the gate: for
+/// RGB any byte, for YUYV any luma byte (see [`any_at_least`], [`any_luma_at_least`]).
+/// One pass in fixed-size pieces without early exits (the last piece may overlap the
+/// one before), so that a dark row segment costs a few vector instructions and one
+/// branch. Meant for short segments (regions of interest), where the trimming would
+/// test as many pieces one branch at a time.
+#[inline(always)]
+fn any_lit<const BPP: usize>(px: &[u8], gate: u8) -> bool {
+    // Each test on a fixed-size array, so that it compiles to vector instructions.
+    #[inline(always)]
+    fn test<const BPP: usize, const N: usize>(c: &[u8; N], gate: u8) -> bool {
+        if BPP == 2 {
+            any_luma_at_least(c, gate)
+        } else {
+            any_at_least(c, gate)
+        }
+    }
+    let (blocks, rest) = px.as_chunks::<192>();
+    let mut lit = false;
+    for b in blocks {
+        lit |= test::<BPP, 192>(b, gate);
+    }
+    let (chunks, tail) = rest.as_chunks::<48>();
+    for c in chunks {
+        lit |= test::<BPP, 48>(c, gate);
+    }
+    if !tail.is_empty() {
+        // 48 bytes are whole pixels (pairs) of either format, so the last 48 bytes
+        // start on a pixel (pair) boundary.
+        lit |= match px.last_chunk::<48>() {
+            Some(c) => test::<BPP, 48>(c, gate),
+            None if BPP == 2 => any_luma_at_least(px, gate),
+            None => any_at_least(px, gate),
+        };
+    }
+    lit
+}
+
+/// The range `[a, b)` of `0..n` left when dark chunks are cut from the left end, then
+/// from the right end: one 16-pixel chunk, then whole 64-pixel blocks, then 16-pixel
+/// chunks. `dark(start, len)` (`len` 16 or 64) tells whether pixels
+/// `start..start + len` (or `start..n` when fewer remain) have no hit; a right-hand
+/// chunk is the 16 pixels ending at `b`, or `0..16` when `b < 16` (reaching left of
+/// `a`, into pixels already known dark, or beyond `b`: a dark superset leaves `0..b`
+/// dark). `a == b` when everything is dark.
+#[inline(always)]
+fn trim_dark(n: usize, dark: impl Fn(usize, usize) -> bool) -> (usize, usize) {
+    if n < CHUNK_PX {
+        return if dark(0, CHUNK_PX) { (0, 0) } else { (0, n) };
+    }
+    // One chunk first at either end: on a lit background that is all the trimming
+    // costs; dark stretches are then skipped a block at a time.
+    let mut a = 0;
+    if dark(0, CHUNK_PX) {
+        a = CHUNK_PX;
+        while a + BLOCK_PX <= n && dark(a, BLOCK_PX) {
+            a += BLOCK_PX;
+        }
+        while a + CHUNK_PX <= n && dark(a, CHUNK_PX) {
+            a += CHUNK_PX;
+        }
+    }
+    let mut b = n;
+    if b > a && dark(b - CHUNK_PX, CHUNK_PX) {
+        b = (b - CHUNK_PX).max(a);
+        while b >= a + BLOCK_PX && dark(b - BLOCK_PX, BLOCK_PX) {
+            b -= BLOCK_PX;
+        }
+        while b > a && dark(b.saturating_sub(CHUNK_PX), CHUNK_PX) {
+            b = b.saturating_sub(CHUNK_PX).max(a);
+        }
+    }
+    (a, b)
+}
+
+/// [`classify_row_rgb`] without the trimming: the masks of the RGB pixels `px` into
+/// `mask` (one entry a pixel); returns whether any pixel is a hit.
+#[inline(always)]
+fn classify_span_rgb(lut: &ColourLut, px: &[u8], mask: &mut [u16]) -> bool {
+    let out = &mut mask[..px.len() / 3];
+    let mut any = 0u16;
+    if out.len() <= SHORT_SPAN_PX {
+        // What the trimming left of a short row segment holds bright pixels at both
+        // ends: a marker's row, where the block test would only cost its extremes.
+        for (p, m) in px.as_chunks::<3>().0.iter().zip(out.iter_mut()) {
+            *m = lut.mask_rgb_cell(p[0], p[1], p[2]);
+            any |= *m;
+        }
+        return any != 0;
+    }
+    classify_blocks_rgb(lut, px, out)
+}
+
+/// [`classify_span_rgb`] of a long span: the block test (see the module docs). Out of
+/// line, so that this loop keeps the registers it had before the trimming joined it.
+#[inline(never)]
+fn classify_blocks_rgb(lut: &ColourLut, px: &[u8], out: &mut [u16]) -> bool {
     let mut any = 0u16;
     let mut ext = [[0u8; 6 * CHUNK_PX]; BATCH];
     let n_blocks = out.len() / BLOCK_PX * BLOCK_PX;
@@ -435,7 +605,8 @@ fn any_at_least(c: &[u8], gate: u8) -> bool {
     acc != 0
 }
 
-/// Classifies pixels `x0..x1` of one YUYV row (`x0` and `x1` even) into `mask[x - x0]`.
+/// Classifies pixels `x0..x1` of one YUYV row (`x0` and `x1` even) into `mask[x - x0]`;
+/// returns the range of the hits as [`classify_row_rgb`] does.
 ///
 /// YUYV carries one U, V pair per two pixels. Thresholding that pair for both pixels
 /// makes every blob's left and right edges 2-px steps (a small disc turns into a
@@ -450,9 +621,78 @@ pub(crate) fn classify_row_yuyv(
     x0: usize,
     x1: usize,
     mask: &mut [u16],
-) -> bool {
+) -> Option<(usize, usize)> {
+    let hits = classify_hits_yuyv(lut, row, x0, x1, mask);
+    fill_outside(hits, &mut mask[..x1 - x0]);
+    hits
+}
+
+/// [`classify_row_yuyv`] for callers that only read the hit range (as
+/// [`classify_hits_rgb`]). The dark ends are trimmed first as for RGB: 16-pixel chunks
+/// whose every `Y` is below the gate (the smallest `Y` any class admits) have no hit
+/// whatever their chroma.
+#[inline]
+pub(crate) fn classify_hits_yuyv(
+    lut: &ColourLut,
+    row: &[u8],
+    x0: usize,
+    x1: usize,
+    mask: &mut [u16],
+) -> Option<(usize, usize)> {
+    let n = x1 - x0;
+    let px = &row[2 * x0..2 * x1];
+    if n <= SHORT_ROW_PX && !any_lit::<2>(px, lut.gate) {
+        return None;
+    }
+    // Fixed-size chunks, so that the test compiles to a few vector instructions.
+    let dark = |a: usize, len: usize| {
+        let rest = &px[2 * a..];
+        let lit = if len == BLOCK_PX {
+            match rest.first_chunk::<{ 2 * BLOCK_PX }>() {
+                Some(c) => any_luma_at_least(c, lut.gate),
+                None => any_luma_at_least(rest, lut.gate),
+            }
+        } else {
+            match rest.first_chunk::<{ 2 * CHUNK_PX }>() {
+                Some(c) => any_luma_at_least(c, lut.gate),
+                None => any_luma_at_least(rest, lut.gate),
+            }
+        };
+        !lit
+    };
+    // Chunk starts stay even (pair-aligned): `n` and the chunk size are even.
+    let (a, b) = trim_dark(n, dark);
+    if a == b {
+        return None;
+    }
+    classify_span_yuyv(lut, row, x0 + a, x0 + b, &mut mask[a..b]).then_some((a, b))
+}
+
+/// Whether any luma byte (even offset) of the YUYV bytes `c` is ≥ `gate` (as
+/// [`any_at_least`], the chroma bytes masked out).
+#[inline(always)]
+fn any_luma_at_least(c: &[u8], gate: u8) -> bool {
+    if gate == 0 {
+        return true;
+    }
+    let g1 = gate - 1;
+    let mut acc = 0u8;
+    for (i, &b) in c.iter().enumerate() {
+        // 0xff at even offsets (luma), 0 at odd ones (chroma).
+        acc |= b.saturating_sub(g1) & ((i & 1) as u8).wrapping_sub(1);
+    }
+    acc != 0
+}
+
+/// [`classify_row_yuyv`] without the trimming; returns whether any pixel is a hit.
+#[inline(always)]
+fn classify_span_yuyv(lut: &ColourLut, row: &[u8], x0: usize, x1: usize, mask: &mut [u16]) -> bool {
     let mut any = 0u16;
     let out = &mut mask[..x1 - x0];
+    if out.len() <= SHORT_SPAN_PX {
+        // As for RGB: a marker's row, no block test.
+        return yuyv_pairs(lut, row, x0 / 2, out) != 0;
+    }
     let mut ext = [[0u8; 32]; BATCH];
     let n_blocks = out.len() / BLOCK_PX * BLOCK_PX;
     let n_chunks = out.len() / CHUNK_PX * CHUNK_PX;
@@ -631,7 +871,7 @@ mod tests {
                     for (i, p) in row.chunks_exact_mut(3).enumerate() {
                         p.copy_from_slice(&[r, (g0 + i / 256) as u8, (i % 256) as u8]);
                     }
-                    let any = classify_row_rgb(&lut, &row, 0, 4096, &mut mask);
+                    let any = classify_row_rgb(&lut, &row, 0, 4096, &mut mask).is_some();
                     let mut want_any = false;
                     for (p, &m) in row.chunks_exact(3).zip(&mask) {
                         let want = lut.mask_rgb(p[0], p[1], p[2]);
@@ -668,12 +908,78 @@ mod tests {
                 let x1 = x0 + (rng.uniform() * (w - x0 + 1) as f64) as usize;
                 let x1 = x1.min(w);
                 let mut mask = vec![0xAAAAu16; w];
-                classify_row_rgb(&lut, &row, x0, x1, &mut mask);
+                let hits = classify_row_rgb(&lut, &row, x0, x1, &mut mask);
                 for x in x0..x1 {
                     let p = &row[3 * x..3 * x + 3];
                     assert_eq!(mask[x - x0], lut.mask_rgb(p[0], p[1], p[2]), "x {x}");
                 }
+                check_hit_range(hits, &mask[..x1 - x0]);
             }
+        }
+    }
+
+    /// The range a row function returns holds every hit of `mask`, and is `None`
+    /// exactly when there is none.
+    fn check_hit_range(hits: Option<(usize, usize)>, mask: &[u16]) {
+        match hits {
+            None => assert!(mask.iter().all(|&m| m == 0), "hits but None"),
+            Some((a, b)) => {
+                assert!(a < b && b <= mask.len(), "range {a}..{b} of {}", mask.len());
+                assert!(mask[a..b].iter().any(|&m| m != 0), "empty range {a}..{b}");
+                assert!(
+                    mask[..a].iter().chain(&mask[b..]).all(|&m| m == 0),
+                    "hits outside {a}..{b}"
+                );
+            }
+        }
+    }
+
+    /// Dark rows (every byte below the gate) with a few marker-coloured pixels at random
+    /// places, in random windows: the whole-segment test and the trimming of dark
+    /// chunks at both ends of a row (including windows shorter than a chunk and chunks
+    /// overlapping at the right end) keep exactly the per-pixel masks.
+    #[test]
+    fn dark_rows_with_sparse_hits_equal_exact_masks() {
+        let mut rng = Rng::new(21);
+        let boxes = &box_sets()[3];
+        let lut = ColourLut::new(boxes);
+        assert!(lut.gate > 40);
+        let bright: [[u8; 3]; 3] = [[255, 40, 40], [40, 255, 60], [60, 100, 255]];
+        for _ in 0..3000 {
+            // Up to 400 px: short segments (tested whole first) and long ones.
+            let w = 2 * (1 + (rng.uniform() * 200.0) as usize);
+            let dark = |rng: &mut Rng| (rng.uniform() * 40.0) as u8;
+            let mut rgb: Vec<u8> = (0..3 * w).map(|_| dark(&mut rng)).collect();
+            let mut yuyv: Vec<u8> = (0..2 * w).map(|_| dark(&mut rng)).collect();
+            // Chroma of the dark YUYV pixels anywhere: only Y decides a dark chunk.
+            for k in 0..w / 2 {
+                yuyv[4 * k + 1] = (rng.uniform() * 256.0) as u8;
+                yuyv[4 * k + 3] = (rng.uniform() * 256.0) as u8;
+            }
+            for _ in 0..(rng.uniform() * 3.0) as usize {
+                let x = (rng.uniform() * w as f64) as usize;
+                let c = bright[(rng.uniform() * 3.0) as usize];
+                rgb[3 * x..3 * x + 3].copy_from_slice(&c);
+                let [y, u, v] = yuv_from_rgb_fixed(c[0], c[1], c[2]);
+                yuyv[2 * x] = y;
+                yuyv[4 * (x / 2) + 1] = u;
+                yuyv[4 * (x / 2) + 3] = v;
+            }
+            let x0 = 2 * (rng.uniform() * (w / 2) as f64) as usize;
+            let x1 = (x0 + 2 * (rng.uniform() * ((w - x0) / 2 + 1) as f64) as usize).min(w);
+            let mut mask = vec![0xAAAAu16; w];
+            let hits = classify_row_rgb(&lut, &rgb, x0, x1, &mut mask);
+            for x in x0..x1 {
+                let p = &rgb[3 * x..3 * x + 3];
+                assert_eq!(mask[x - x0], lut.mask_rgb(p[0], p[1], p[2]), "rgb x {x}");
+            }
+            check_hit_range(hits, &mask[..x1 - x0]);
+            let mut mask = vec![0xAAAAu16; w];
+            let hits = classify_row_yuyv(&lut, &yuyv, x0, x1, &mut mask);
+            for x in x0..x1 {
+                assert_eq!(mask[x - x0], yuyv_reference(&lut, &yuyv, x), "yuyv x {x}");
+            }
+            check_hit_range(hits, &mask[..x1 - x0]);
         }
     }
 
@@ -717,10 +1023,11 @@ mod tests {
                 let x0 = 2 * (rng.uniform() * (w / 2) as f64) as usize;
                 let x1 = (x0 + 2 * (rng.uniform() * ((w - x0) / 2 + 1) as f64) as usize).min(w);
                 let mut mask = vec![0xAAAAu16; w];
-                classify_row_yuyv(&lut, &row, x0, x1, &mut mask);
+                let hits = classify_row_yuyv(&lut, &row, x0, x1, &mut mask);
                 for x in x0..x1 {
                     assert_eq!(mask[x - x0], yuyv_reference(&lut, &row, x), "x {x}");
                 }
+                check_hit_range(hits, &mask[..x1 - x0]);
             }
         }
     }

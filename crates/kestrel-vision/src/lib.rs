@@ -71,6 +71,8 @@ pub mod learn;
 mod refine;
 
 #[cfg(test)]
+mod golden_tests;
+#[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod testutil;
@@ -1305,15 +1307,17 @@ impl MarkerDetector {
         let mask = &mut self.row_mask[..n];
         for y in rect.y0..rect.y1 {
             let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
-            let any = if src.yuyv {
-                classify::classify_row_yuyv(&self.lut, row, rect.x0, rect.x1, mask)
+            let hits = if src.yuyv {
+                classify::classify_hits_yuyv(&self.lut, row, rect.x0, rect.x1, mask)
             } else {
-                classify::classify_row_rgb(&self.lut, row, rect.x0, rect.x1, mask)
+                classify::classify_hits_rgb(&self.lut, row, rect.x0, rect.x1, mask)
             };
-            if any {
-                self.labeller.push_row(y as u32, rect.x0 as u32, mask);
-            } else {
-                self.labeller.break_rows();
+            match hits {
+                // Outside `a..b` the masks are 0: no runs there.
+                Some((a, b)) => self
+                    .labeller
+                    .push_row(y as u32, (rect.x0 + a) as u32, &mask[a..b]),
+                None => self.labeller.break_rows(),
             }
         }
     }

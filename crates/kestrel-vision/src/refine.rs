@@ -18,6 +18,20 @@ pub(crate) fn ffloor(x: f64) -> f64 {
     if t > x { t - 1.0 } else { t }
 }
 
+/// [`fceil`] as an integer (`x.ceil() as i64` for |x| < 2⁵³, as `fceil` then a cast).
+#[inline(always)]
+pub(crate) fn iceil(x: f64) -> i64 {
+    let t = x as i64;
+    t + i64::from((t as f64) < x)
+}
+
+/// [`ffloor`] as an integer (`x.floor() as i64` for |x| < 2⁵³).
+#[inline(always)]
+pub(crate) fn ifloor(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
+
 /// The pixels of one frame, for reading luma around a blob.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Src<'a> {
@@ -115,16 +129,22 @@ pub(crate) fn robust_cog<'r>(
 /// the marker's core.
 #[derive(Debug, Default)]
 pub(crate) struct SoftScratch {
-    /// Per-channel 256-bin histograms (channel k at `256 k..256 (k + 1)`): pixel values
-    /// are 8-bit, so the medians are a counting pass, not a selection.
-    ring: Vec<u32>,
-    core: Vec<u32>,
+    /// Per-channel histograms of the background ring and of the core.
+    ring: Hist3,
+    core: Hist3,
+    /// Coverage weights of the soft centroid's rows (see [`weigh_rows`]).
+    weights: Vec<f32>,
+    /// The rows of one soft-centroid pass: `(y, xa, xb)`.
+    rows: Vec<(usize, usize, usize)>,
+    /// The rows around the seed of [`soft_centroid`].
+    spans: Vec<RowSpans>,
     /// Coverage patch of the limb check.
     patch: Vec<f32>,
     /// Limb points and their fit state.
     pts: Vec<(f64, f64)>,
     res: Vec<f64>,
-    inlier: Vec<bool>,
+    /// The limb fit's per-point terms.
+    kasa: Vec<KasaTerms>,
     /// Unit directions of the limb rays, `LIMB_RAYS_MAX` evenly spaced.
     dirs: Vec<(f64, f64)>,
 }
@@ -133,8 +153,8 @@ impl SoftScratch {
     /// Allocates the histograms.
     pub fn new() -> Self {
         SoftScratch {
-            ring: vec![0; 3 * 256],
-            core: vec![0; 3 * 256],
+            ring: Hist3::new(),
+            core: Hist3::new(),
             dirs: (0..LIMB_RAYS_MAX)
                 .map(|i| {
                     let (s, c) =
@@ -146,24 +166,134 @@ impl SoftScratch {
         }
     }
 
-    /// Reserves the limb check's buffers for blobs of window side up to `win` px.
+    /// Reserves the soft centroid's and the limb check's buffers for blobs of window
+    /// side up to `win` px.
     pub fn reserve(&mut self, win: usize) {
+        self.weights.reserve((win + 2) * (win + ROW_GROUP + 2));
+        self.rows.reserve(win + 2);
+        self.spans.reserve(win + 4);
         self.patch.reserve(win * win);
         self.pts.reserve(LIMB_RAYS_MAX);
         self.res.reserve(LIMB_RAYS_MAX);
-        self.inlier.reserve(LIMB_RAYS_MAX);
+        self.kasa.reserve(LIMB_RAYS_MAX);
+    }
+}
+
+/// Pixel spans of one row around the soft centroid's seed: the disc reaching to the
+/// outer edge of the background ring, the window and the core (inclusive ranges).
+#[derive(Debug, Clone, Copy)]
+struct RowSpans {
+    y: usize,
+    outer: (usize, usize),
+    win: Option<(usize, usize)>,
+    core: Option<(usize, usize)>,
+}
+
+/// Three 256-bin histograms of 8-bit channel values, with the range of the values
+/// counted in each, so that a median scans only that range and [`Hist3::take_medians`]
+/// clears only it (the bins are all 0 between uses: no pass over 3 × 256 bins per
+/// blob). Pixels are counted alternately into two copies of the bins (summed by the
+/// median): runs of equal values, as a flat background gives, would otherwise make
+/// every increment wait for the one before.
+#[derive(Debug, Clone)]
+struct Hist3 {
+    bins: Vec<u32>,
+    lo: [u8; 3],
+    hi: [u8; 3],
+    n: u32,
+}
+
+/// Bins of one copy of a [`Hist3`].
+const HIST_COPY: usize = 3 * 256;
+
+impl Default for Hist3 {
+    fn default() -> Self {
+        Hist3::new()
+    }
+}
+
+impl Hist3 {
+    fn new() -> Self {
+        Hist3 {
+            bins: vec![0; 2 * HIST_COPY],
+            lo: [u8::MAX; 3],
+            hi: [0; 3],
+            n: 0,
+        }
+    }
+
+    /// Whether the bins are all 0 (the state between uses).
+    fn is_clear(&self) -> bool {
+        self.bins.len() == 2 * HIST_COPY
+            && self.n == 0
+            && self.lo == [u8::MAX; 3]
+            && self.hi == [0; 3]
+    }
+
+    /// Counts channels `0..CH` of the pixels of `bytes` (`BPP` bytes a pixel, the
+    /// channels first).
+    #[inline(always)]
+    fn push_bytes<const CH: usize, const BPP: usize>(&mut self, bytes: &[u8]) {
+        let (px, _) = bytes.as_chunks::<BPP>();
+        // A fixed-size view (every index below is in range) and the counters in locals
+        // (the increments cannot alias them).
+        let Some(bins) = self.bins.first_chunk_mut::<{ 2 * HIST_COPY }>() else {
+            return;
+        };
+        let (mut lo, mut hi, mut n) = (self.lo, self.hi, self.n);
+        for p in px {
+            let copy = (n & 1) as usize * HIST_COPY;
+            n += 1;
+            for k in 0..CH {
+                let v = p[k];
+                bins[copy + 256 * k + v as usize] += 1;
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+        (self.lo, self.hi, self.n) = (lo, hi, n);
+    }
+
+    /// The lower medians (as [`hist_median`]) of channels `0..CH` (0 for the others,
+    /// which were never counted: the YUYV colours' constant 0), or `None` when empty;
+    /// clears the histogram either way.
+    fn take_medians<const CH: usize>(&mut self) -> Option<[f64; 3]> {
+        let n = self.n;
+        let mut m = [0.0f64; 3];
+        let mut found = n > 0;
+        for k in 0..CH {
+            let (lo, hi) = (self.lo[k] as usize, self.hi[k] as usize);
+            if lo <= hi {
+                let (a, b) = self.bins.split_at_mut(HIST_COPY);
+                let (a, b) = (
+                    &mut a[256 * k + lo..=256 * k + hi],
+                    &mut b[256 * k + lo..=256 * k + hi],
+                );
+                match hist_median(a.iter().zip(b.iter()).map(|(x, y)| x + y), n) {
+                    Some(v) => m[k] = v + lo as f64,
+                    None => found = false,
+                }
+                a.fill(0);
+                b.fill(0);
+            }
+        }
+        self.lo = [u8::MAX; 3];
+        self.hi = [0; 3];
+        self.n = 0;
+        found.then_some(m)
     }
 }
 
 /// Lower median (the ⌊n/2⌋-th smallest value, as `select_nth_unstable(n / 2)`) of the
-/// `n` 8-bit values counted in `h` (256 bins), or `None` when it is empty.
-fn hist_median(h: &[u32], n: u32) -> Option<f64> {
+/// `n` 8-bit values counted in `h` (bin counts from value 0 on, or from the smallest
+/// value on, the result then relative to it), or `None` when it is empty.
+fn hist_median(h: impl Iterator<Item = u32>, n: u32) -> Option<f64> {
     if n == 0 {
         return None;
     }
     let k = n / 2;
     let mut acc = 0u32;
-    for (v, &c) in h.iter().enumerate() {
+    for (v, c) in h.enumerate() {
         acc += c;
         if acc > k {
             return Some(v as f64);
@@ -207,31 +337,15 @@ const FOREIGN_REL: f64 = 0.2;
 const FOREIGN_ABS_DN: f64 = 13.0;
 
 impl Src<'_> {
-    /// Calls `f(x, colour)` for pixels `xlo..=xhi` of row `y`: RGB as `[R, G, B]`; YUYV
-    /// as `[Y, 0, 0]` (its chroma is shared by pixel pairs, which would bias a centroid
-    /// by up to ½ px at the pairs' edges).
+    /// Colour of pixel `i = y · width + x`: RGB as `[R, G, B]`; YUYV as `[Y, 0, 0]` (its
+    /// chroma is shared by pixel pairs, which would bias a centroid by up to ½ px at the
+    /// pairs' edges).
     #[inline(always)]
-    fn colour_span(&self, y: usize, xlo: usize, xhi: usize, mut f: impl FnMut(usize, [f32; 3])) {
+    fn colour_at(&self, i: usize) -> [f32; 3] {
         if self.yuyv {
-            let row = &self.data[(y * self.width + xlo) * 2..(y * self.width + xhi + 1) * 2];
-            for (i, p) in row.chunks_exact(2).enumerate() {
-                f(xlo + i, [p[0] as f32, 0.0, 0.0]);
-            }
+            [self.data[i * 2] as f32, 0.0, 0.0]
         } else {
-            let row = &self.data[(y * self.width + xlo) * 3..(y * self.width + xhi + 1) * 3];
-            for (i, p) in row.chunks_exact(3).enumerate() {
-                f(xlo + i, [p[0] as f32, p[1] as f32, p[2] as f32]);
-            }
-        }
-    }
-
-    /// Colour of one pixel as [`Src::colour_span`] gives it.
-    #[inline(always)]
-    fn colour(&self, x: usize, y: usize) -> [f32; 3] {
-        if self.yuyv {
-            [self.data[(y * self.width + x) * 2] as f32, 0.0, 0.0]
-        } else {
-            let i = (y * self.width + x) * 3;
+            let i = i * 3;
             [
                 self.data[i] as f32,
                 self.data[i + 1] as f32,
@@ -249,8 +363,10 @@ impl Src<'_> {
             return None;
         }
         let s = s2.sqrt();
-        let lo = fceil(cu - s).max(0.0);
-        let hi = ffloor(cu + s).min(self.width as f64 - 1.0);
+        // In integers: the same bounds as `fceil(cu − s).max(0)` and
+        // `ffloor(cu + s).min(width − 1)`, without float max/min and casts.
+        let lo = iceil(cu - s).max(0);
+        let hi = ifloor(cu + s).min(self.width as i64 - 1);
         if hi < lo {
             return None;
         }
@@ -260,12 +376,12 @@ impl Src<'_> {
     /// Rows within distance `r` of `cv`, clipped to the image.
     #[inline(always)]
     fn disc_rows(&self, cv: f64, r: f64) -> std::ops::Range<usize> {
-        let lo = fceil(cv - r).max(0.0) as usize;
-        let hi = ffloor(cv + r).min(self.height as f64 - 1.0);
-        if hi < lo as f64 {
+        let lo = iceil(cv - r).max(0);
+        let hi = ifloor(cv + r).min(self.height as i64 - 1);
+        if hi < lo {
             return 0..0;
         }
-        lo..hi as usize + 1
+        lo as usize..hi as usize + 1
     }
 }
 
@@ -294,95 +410,127 @@ pub(crate) fn soft_centroid(
     pad: f64,
     s: &mut SoftScratch,
 ) -> Option<Soft> {
+    if src.yuyv {
+        soft_centroid_ch::<1>(src, seed, radius, pad, s)
+    } else {
+        soft_centroid_ch::<3>(src, seed, radius, pad, s)
+    }
+}
+
+/// [`soft_centroid`] for colours with `CH` meaningful channels (RGB 3; YUYV 1: its
+/// colours are `[Y, 0, 0]`, so the other two channels' medians are 0 and need no
+/// histogram).
+#[inline(always)]
+fn soft_centroid_ch<const CH: usize>(
+    src: &Src<'_>,
+    seed: (f64, f64),
+    radius: f64,
+    pad: f64,
+    s: &mut SoftScratch,
+) -> Option<Soft> {
     let win = radius + pad;
     let reach = win + 1.5;
     // Background (ring win < d ≤ reach) and plateau (core), once, around the seed.
-    if s.ring.len() != 3 * 256 || s.core.len() != 3 * 256 || s.dirs.len() != LIMB_RAYS_MAX {
+    if !s.ring.is_clear() || !s.core.is_clear() || s.dirs.len() != LIMB_RAYS_MAX {
         *s = SoftScratch::new();
     }
-    s.ring.fill(0);
-    s.core.fill(0);
     // The core: d ≤ 0.6 r, at most CORE_MAX_PX (≤ 29 px are plenty for a median).
     let core_r = (0.6 * radius).clamp(1.0, CORE_MAX_PX);
     let win2 = win * win;
     // Colour values are 8-bit integers (as f32), so they index the histograms exactly.
-    let (mut n_ring, mut n_core) = (0u32, 0u32);
-    let push = |h: &mut [u32], n: &mut u32, c: [f32; 3]| {
-        *n += 1;
-        h[c[0] as usize] += 1;
-        h[256 + c[1] as usize] += 1;
-        h[512 + c[2] as usize] += 1;
+    let (ring, core) = (&mut s.ring, &mut s.core);
+    // Pixels `a..=b` of row `y` into histogram `h`.
+    let count = |h: &mut Hist3, y: usize, a: usize, b: usize| {
+        let i = y * src.width;
+        if src.yuyv {
+            h.push_bytes::<CH, 2>(&src.data[2 * (i + a)..2 * (i + b + 1)]);
+        } else {
+            h.push_bytes::<CH, 3>(&src.data[3 * (i + a)..3 * (i + b + 1)]);
+        }
     };
+    // All spans first: the rows' square roots are independent and overlap.
+    s.spans.clear();
     for y in src.disc_rows(seed.1, reach) {
-        let Some((a, b)) = src.disc_span(seed.0, seed.1, reach, y) else {
-            continue;
-        };
+        if let Some(outer) = src.disc_span(seed.0, seed.1, reach, y) {
+            s.spans.push(RowSpans {
+                y,
+                outer,
+                win: src.disc_span(seed.0, seed.1, win, y),
+                core: src.disc_span(seed.0, seed.1, core_r, y),
+            });
+        }
+    }
+    for &RowSpans {
+        y,
+        outer: (a, b),
+        win: win_span,
+        core: core_span,
+    } in &s.spans
+    {
         let dy2 = (y as f64 - seed.1).powi(2);
-        match src.disc_span(seed.0, seed.1, win, y) {
+        match win_span {
             Some((ia, ib)) => {
                 if ia > a {
-                    src.colour_span(y, a, ia - 1, |_, c| push(&mut s.ring, &mut n_ring, c));
+                    count(ring, y, a, ia - 1);
                 }
                 if ib < b {
-                    src.colour_span(y, ib + 1, b, |_, c| push(&mut s.ring, &mut n_ring, c));
+                    count(ring, y, ib + 1, b);
                 }
             }
-            None => src.colour_span(y, a, b, |x, c| {
-                if (x as f64 - seed.0).powi(2) + dy2 > win2 {
-                    push(&mut s.ring, &mut n_ring, c)
+            None => {
+                for x in a..=b {
+                    if (x as f64 - seed.0).powi(2) + dy2 > win2 {
+                        count(ring, y, x, x);
+                    }
                 }
-            }),
+            }
         }
-        if let Some((ca, cb)) = src.disc_span(seed.0, seed.1, core_r, y) {
-            src.colour_span(y, ca, cb, |_, c| push(&mut s.core, &mut n_core, c));
+        if let Some((ca, cb)) = core_span {
+            count(core, y, ca, cb);
         }
     }
-    let mut bg = [0.0f64; 3];
-    let mut dir = [0.0f64; 3];
-    for k in 0..3 {
-        bg[k] = hist_median(&s.ring[256 * k..256 * (k + 1)], n_ring)?;
-        dir[k] = hist_median(&s.core[256 * k..256 * (k + 1)], n_core)? - bg[k];
-    }
+    // Both histograms are cleared before either result is looked at.
+    let (bg, plateau) = (ring.take_medians::<CH>(), core.take_medians::<CH>());
+    let (bg, plateau) = (bg?, plateau?);
+    let dir = [0, 1, 2].map(|k| plateau[k] - bg[k]);
     let d2 = dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2];
     if d2 <= 1.0 {
         return None;
     }
     let foreign = FOREIGN_REL * d2.sqrt() + FOREIGN_ABS_DN;
-    let foreign2 = (foreign * foreign) as f32;
-    let inv_d2 = (1.0 / d2) as f32;
-    let bgf = [bg[0] as f32, bg[1] as f32, bg[2] as f32];
-    let df = [dir[0] as f32, dir[1] as f32, dir[2] as f32];
+    let cp = CovParams {
+        bg: [bg[0] as f32, bg[1] as f32, bg[2] as f32],
+        dir: [dir[0] as f32, dir[1] as f32, dir[2] as f32],
+        inv_d2: (1.0 / d2) as f32,
+        foreign2: (foreign * foreign) as f32,
+    };
+    // YUYV: a pixel's weight depends on its luma alone, so one table of the 256 weights
+    // (computed by the same expression) replaces the per-pixel arithmetic.
+    let luma_w: Option<[f32; 256]> =
+        (CH == 1).then(|| std::array::from_fn(|v| soft_weight([v as f32, 0.0, 0.0], &cp)));
     let (mut cu, mut cv) = seed;
     let mut out = None;
-    for _ in 0..2 {
+    for pass in 0..2 {
         if (cu - seed.0).abs() > RECENTRE_PX || (cv - seed.1).abs() > RECENTRE_PX {
             break;
         }
-        let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
-        for y in src.disc_rows(cv, win) {
-            let Some((xa, xb)) = src.disc_span(cu, cv, win, y) else {
-                continue;
-            };
-            let (mut rw, mut rx) = (0.0f32, 0.0f32);
-            src.colour_span(y, xa, xb, |x, p| {
-                let q = [p[0] - bgf[0], p[1] - bgf[1], p[2] - bgf[2]];
-                let dot = q[0] * df[0] + q[1] * df[1] + q[2] * df[2];
-                let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
-                // |q|² − (q·d)²/|d|²: squared distance from the line b → m; off it by
-                // more than `foreign`, the pixel is something else and weighs 0.
-                let keep = qq - dot * dot * inv_d2 <= foreign2;
-                let w = if keep {
-                    (dot * inv_d2).clamp(-0.1, 1.0)
-                } else {
-                    0.0
-                };
-                rw += w;
-                rx += w * (x - xa) as f32;
-            });
-            sw += rw as f64;
-            sx += rx as f64 + rw as f64 * xa as f64;
-            sy += rw as f64 * y as f64;
+        s.rows.clear();
+        if pass == 0 {
+            // Around the seed: the window spans are the ring's inner ones (the same
+            // calls), on the rows the window's own row range keeps.
+            let rows = src.disc_rows(cv, win);
+            s.rows.extend(s.spans.iter().filter_map(|r| match r.win {
+                Some((xa, xb)) if rows.contains(&r.y) => Some((r.y, xa, xb)),
+                _ => None,
+            }));
+        } else {
+            for y in src.disc_rows(cv, win) {
+                if let Some((xa, xb)) = src.disc_span(cu, cv, win, y) {
+                    s.rows.push((y, xa, xb));
+                }
+            }
         }
+        let (sw, sx, sy) = weigh_rows(src, &s.rows, &cp, luma_w.as_ref(), &mut s.weights);
         if sw <= 0.0 {
             return out;
         }
@@ -391,8 +539,8 @@ pub(crate) fn soft_centroid(
             u: nu,
             v: nv,
             radius: (sw / std::f64::consts::PI).sqrt(),
-            bg: bgf,
-            dir: df,
+            bg: cp.bg,
+            dir: cp.dir,
         });
         // Re-centre only when the window was noticeably off: a window displaced by δ
         // biases the centroid only through the (median-subtracted, ≈ 0) background, so
@@ -404,6 +552,95 @@ pub(crate) fn soft_centroid(
         cv = nv;
     }
     out
+}
+
+/// Weight of one pixel of colour `p` in the soft centroid: its coverage
+/// `(p − b)·d / |d|²` clamped to `[−0.1, 1]`, or 0 when the colour lies farther than
+/// the foreign-colour cut from the line `b → m` (see [`soft_centroid`]).
+#[inline(always)]
+fn soft_weight(p: [f32; 3], cp: &CovParams) -> f32 {
+    let (bg, df) = (cp.bg, cp.dir);
+    let q = [p[0] - bg[0], p[1] - bg[1], p[2] - bg[2]];
+    let dot = q[0] * df[0] + q[1] * df[1] + q[2] * df[2];
+    let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+    // |q|² − (q·d)²/|d|²: squared distance from the line b → m; off it by more than
+    // `foreign`, the pixel is something else and weighs 0.
+    let keep = qq - dot * dot * cp.inv_d2 <= cp.foreign2;
+    if keep {
+        (dot * cp.inv_d2).clamp(-0.1, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// Rows accumulated side by side by [`weigh_rows`] (its sums are written for 4).
+const ROW_GROUP: usize = 4;
+
+/// The weighted sums `(Σ w, Σ w x, Σ w y)` of the soft centroid over the pixel spans
+/// `rows` (`(y, xa, xb)`, pixels `xa..=xb` of row `y`).
+///
+/// Each row's weights are summed in `f32` from left to right, `w` and `w·(x − xa)`,
+/// and the row sums enter the `f64` totals in row order: the same operations in the
+/// same order as one pixel after the other, so the result is bit-identical to that.
+/// What changes is only that the weights of a few rows are computed first (into
+/// `weights`, rows padded with −0.0, which leaves any `f32` sum unchanged), and then
+/// [`ROW_GROUP`] rows are summed side by side: their sums are independent chains of
+/// additions, which the processor overlaps instead of waiting on one.
+fn weigh_rows(
+    src: &Src<'_>,
+    rows: &[(usize, usize, usize)],
+    cp: &CovParams,
+    luma_w: Option<&[f32; 256]>,
+    weights: &mut Vec<f32>,
+) -> (f64, f64, f64) {
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    for group in rows.chunks(ROW_GROUP) {
+        let stride = group
+            .iter()
+            .map(|&(_, xa, xb)| xb + 1 - xa)
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        weights.clear();
+        weights.resize(ROW_GROUP * stride, -0.0);
+        for (&(y, xa, xb), wr) in group.iter().zip(weights.chunks_exact_mut(stride)) {
+            let wr = &mut wr[..xb + 1 - xa];
+            match luma_w {
+                Some(lut) => {
+                    let row = &src.data[(y * src.width + xa) * 2..(y * src.width + xb + 1) * 2];
+                    for (w, p) in wr.iter_mut().zip(row.chunks_exact(2)) {
+                        *w = lut[p[0] as usize];
+                    }
+                }
+                None => {
+                    let row = &src.data[(y * src.width + xa) * 3..(y * src.width + xb + 1) * 3];
+                    let (px, _) = row.as_chunks::<3>();
+                    for (w, p) in wr.iter_mut().zip(px) {
+                        *w = soft_weight([p[0] as f32, p[1] as f32, p[2] as f32], cp);
+                    }
+                }
+            }
+        }
+        let (mut rw, mut rx) = ([0.0f32; ROW_GROUP], [0.0f32; ROW_GROUP]);
+        let (w0, rest) = weights.split_at(stride);
+        let (w1, rest) = rest.split_at(stride);
+        let (w2, w3) = rest.split_at(stride);
+        // `x − xa` as f32, counted up (exact: integers far below 2²⁴).
+        let mut fi = 0.0f32;
+        for (((&a, &b), &c), &d) in w0.iter().zip(w1).zip(w2).zip(w3) {
+            for (j, w) in [a, b, c, d].into_iter().enumerate() {
+                rw[j] += w;
+                rx[j] += w * fi;
+            }
+            fi += 1.0;
+        }
+        for (j, &(y, xa, _)) in group.iter().enumerate() {
+            sw += rw[j] as f64;
+            sx += rx[j] as f64 + rw[j] as f64 * xa as f64;
+            sy += rw[j] as f64 * y as f64;
+        }
+    }
+    (sw, sx, sy)
 }
 
 /// A circle fitted to a blob's limb, with how much of the limb is missing.
@@ -446,68 +683,112 @@ struct CovParams {
     foreign2: f32,
 }
 
-/// Coverage of image pixel `xy` (patch cell `ij` of a patch `pw` wide), computed on
-/// first use.
-#[inline(always)]
-fn cov(
-    patch: &mut [f32],
-    src: &Src<'_>,
-    pw: usize,
-    xy: (usize, usize),
-    ij: (usize, usize),
-    p: &CovParams,
-) -> f32 {
-    let j = ij.1 * pw + ij.0;
-    let c = patch[j];
-    if !c.is_nan() {
-        return c;
-    }
-    let c = coverage(src.colour(xy.0, xy.1), p.bg, p.dir, p.inv_d2, p.foreign2);
-    patch[j] = c;
-    c
-}
-
-/// Where the coverage patch lies in the image.
-struct PatchGeom {
+/// Bilinear sampling of pixel coverages over a patch of the image, each pixel's
+/// coverage computed on first use (NaN in `patch`: not yet), or for YUYV looked up by
+/// its luma.
+struct Sampler<'p, 's> {
+    patch: &'p mut [f32],
+    /// YUYV: the coverage of each luma value (a YUYV colour is `[Y, 0, 0]`), by the same
+    /// expression; `patch` is then unused.
+    luma_cov: Option<[f32; 256]>,
+    src: &'p Src<'s>,
+    cp: CovParams,
+    /// Where the patch lies in the image, and its size.
     x0: usize,
     y0: usize,
     pw: usize,
     ph: usize,
+    /// `pw − 1` and `ph − 1`, the largest patch offsets a sample may have.
+    fx_max: f64,
+    fy_max: f64,
 }
 
-/// Bilinear coverage at image point `(x, y)`, `None` outside the patch.
-#[inline(always)]
-fn bilinear(
-    patch: &mut [f32],
-    src: &Src<'_>,
-    g: &PatchGeom,
-    cp: &CovParams,
-    x: f64,
-    y: f64,
-) -> Option<f32> {
-    let (x0, y0, pw, ph) = (g.x0, g.y0, g.pw, g.ph);
-    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-    if fx < 0.0 || fy < 0.0 || fx > (pw - 1) as f64 || fy > (ph - 1) as f64 {
-        return None;
+impl Sampler<'_, '_> {
+    /// Coverage of patch cell `j`, image pixel `i` (`y · width + x`); `YUYV`: from
+    /// `luma_cov`.
+    #[inline(always)]
+    fn cell<const YUYV: bool>(&mut self, j: usize, i: usize) -> f32 {
+        if YUYV && let Some(lut) = &self.luma_cov {
+            return lut[self.src.data[2 * i] as usize];
+        }
+        let c = self.patch[j];
+        if !c.is_nan() {
+            return c;
+        }
+        let cp = &self.cp;
+        let c = coverage(self.src.colour_at(i), cp.bg, cp.dir, cp.inv_d2, cp.foreign2);
+        self.patch[j] = c;
+        c
     }
-    let (ix, iy) = ((fx as usize).min(pw - 2), (fy as usize).min(ph - 2));
-    let (ax, ay) = ((fx - ix as f64) as f32, (fy - iy as f64) as f32);
-    let (c00, c10, c01, c11) = (
-        cov(patch, src, pw, (x0 + ix, y0 + iy), (ix, iy), cp),
-        cov(patch, src, pw, (x0 + ix + 1, y0 + iy), (ix + 1, iy), cp),
-        cov(patch, src, pw, (x0 + ix, y0 + iy + 1), (ix, iy + 1), cp),
-        cov(
-            patch,
-            src,
-            pw,
-            (x0 + ix + 1, y0 + iy + 1),
-            (ix + 1, iy + 1),
-            cp,
-        ),
-    );
-    let top = c00 + ax * (c10 - c00);
-    let bot = c01 + ax * (c11 - c01);
-    Some(top + ay * (bot - top))
+
+    /// Bilinear coverage at image point `(x, y)`, `None` outside the patch (`YUYV` as
+    /// for [`Sampler::cell`]).
+    #[inline(always)]
+    fn at<const YUYV: bool>(&mut self, x: f64, y: f64) -> Option<f32> {
+        let (fx, fy) = (x - self.x0 as f64, y - self.y0 as f64);
+        if fx < 0.0 || fy < 0.0 || fx > self.fx_max || fy > self.fy_max {
+            return None;
+        }
+        let (pw, width) = (self.pw, self.src.width);
+        // 0 ≤ fx, fy < 2¹⁵ (the image size): the u32 truncation is the usize one.
+        let (ix, iy) = (
+            (fx as u32 as usize).min(pw - 2),
+            (fy as u32 as usize).min(self.ph - 2),
+        );
+        let (ax, ay) = ((fx - ix as f64) as f32, (fy - iy as f64) as f32);
+        let j = iy * pw + ix;
+        let i = (self.y0 + iy) * width + self.x0 + ix;
+        let (c00, c10, c01, c11) = (
+            self.cell::<YUYV>(j, i),
+            self.cell::<YUYV>(j + 1, i + 1),
+            self.cell::<YUYV>(j + pw, i + width),
+            self.cell::<YUYV>(j + pw + 1, i + width + 1),
+        );
+        let top = c00 + ax * (c10 - c00);
+        let bot = c01 + ax * (c11 - c01);
+        Some(top + ay * (bot - top))
+    }
+}
+
+/// The limb points of [`limb_fit`]: along each ray from `c` in direction `dirs`, the
+/// coverage is marched outwards from `t0` in ½-px steps to its ½ crossing (interpolated
+/// between the samples around it; `t0` itself when the first sample is below ½), while
+/// `t < t_max`. Rays that leave the patch give no point. `YUYV` tells which of the
+/// sampler's coverage sources to use.
+#[inline(always)]
+fn limb_points<'d, const YUYV: bool>(
+    sampler: &mut Sampler<'_, '_>,
+    c: (f64, f64),
+    dirs: impl Iterator<Item = &'d (f64, f64)>,
+    (t0, t_max): (f64, f64),
+    pts: &mut Vec<(f64, f64)>,
+) {
+    let mut at = |x: f64, y: f64| sampler.at::<YUYV>(x, y);
+    for &(dx, dy) in dirs {
+        let mut t = t0;
+        let Some(mut prev) = at(c.0 + t * dx, c.1 + t * dy) else {
+            continue;
+        };
+        let mut edge = None;
+        if prev < 0.5 {
+            edge = Some(t0);
+        }
+        while edge.is_none() && t < t_max {
+            let tn = t + LIMB_STEP_PX;
+            let Some(cov) = at(c.0 + tn * dx, c.1 + tn * dy) else {
+                break;
+            };
+            if cov < 0.5 {
+                edge =
+                    Some(t + LIMB_STEP_PX * ((prev - 0.5) / (prev - cov)).clamp(0.0, 1.0) as f64);
+            }
+            prev = cov;
+            t = tn;
+        }
+        if let Some(rho) = edge {
+            pts.push((c.0 + rho * dx, c.1 + rho * dy));
+        }
+    }
 }
 
 /// Inlier bands of the successive limb fits, px.
@@ -559,16 +840,33 @@ pub(crate) fn limb_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     let (inv_d2, foreign2) = (1.0 / d2, foreign * foreign);
     // Coverage of the patch's pixels, computed on first use (NaN: not yet): the rays
     // touch only a band around the limb.
-    s.patch.clear();
-    s.patch.resize(pw * ph, f32::NAN);
     let cp = CovParams {
         bg: s0.bg,
         dir: s0.dir,
         inv_d2,
         foreign2,
     };
-    let g = PatchGeom { x0, y0, pw, ph };
-    let mut at = |x: f64, y: f64| bilinear(&mut s.patch, src, &g, &cp, x, y);
+    s.patch.clear();
+    let luma_cov = if src.yuyv {
+        Some(std::array::from_fn(|v| {
+            coverage([v as f32, 0.0, 0.0], cp.bg, cp.dir, cp.inv_d2, cp.foreign2)
+        }))
+    } else {
+        s.patch.resize(pw * ph, f32::NAN);
+        None
+    };
+    let mut sampler = Sampler {
+        patch: &mut s.patch,
+        luma_cov,
+        src,
+        cp,
+        x0,
+        y0,
+        pw,
+        ph,
+        fx_max: (pw - 1) as f64,
+        fy_max: (ph - 1) as f64,
+    };
     // 2π r rays, rounded to 16 or 32 (directions from a table).
     let n_rays = if std::f64::consts::TAU * r0 < 24.0 {
         LIMB_RAYS_MIN
@@ -577,76 +875,58 @@ pub(crate) fn limb_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     };
     s.pts.clear();
     let (t0, t_max) = ((0.5 * r0).max(r0 - LIMB_START_IN_PX), r0 + 2.5);
-    let stride = LIMB_RAYS_MAX / n_rays;
-    for i in 0..n_rays {
-        let (dx, dy) = s.dirs[i * stride];
-        let mut t = t0;
-        let Some(mut prev) = at(s0.u + t * dx, s0.v + t * dy) else {
-            continue;
-        };
-        let mut edge = None;
-        if prev < 0.5 {
-            edge = Some(t0);
-        }
-        while edge.is_none() && t < t_max {
-            let tn = t + LIMB_STEP_PX;
-            let Some(c) = at(s0.u + tn * dx, s0.v + tn * dy) else {
-                break;
-            };
-            if c < 0.5 {
-                edge = Some(t + LIMB_STEP_PX * ((prev - 0.5) / (prev - c)).clamp(0.0, 1.0) as f64);
-            }
-            prev = c;
-            t = tn;
-        }
-        if let Some(rho) = edge {
-            s.pts.push((s0.u + rho * dx, s0.v + rho * dy));
-        }
+    let dirs = s.dirs.iter().step_by(LIMB_RAYS_MAX / n_rays);
+    if src.yuyv {
+        limb_points::<true>(&mut sampler, (s0.u, s0.v), dirs, (t0, t_max), &mut s.pts);
+    } else {
+        limb_points::<false>(&mut sampler, (s0.u, s0.v), dirs, (t0, t_max), &mut s.pts);
     }
     let n = s.pts.len();
     if n < 8 {
         return None;
     }
+    // The fits' per-point terms, in coordinates centred on the soft centre (the same
+    // for every fit).
+    s.kasa.clear();
+    s.kasa.extend(
+        s.pts
+            .iter()
+            .map(|&(x, y)| KasaTerms::new(x - s0.u, y - s0.v)),
+    );
     // Start from the soft centre and the median edge radius (robust to a hidden arc),
     // then two fits, each on the points within the cut of the previous circle.
     s.res.clear();
-    s.res
-        .extend(s.pts.iter().map(|&(x, y)| dist(x - s0.u, y - s0.v)));
+    s.res.extend(s.kasa.iter().map(|k| k.z.sqrt()));
     let mut c = (s0.u, s0.v, median(&mut s.res)?);
     // Refit on the points within a shrinking band of the last circle: the start is
     // biased towards the visible side (the soft centre), so a tight band at once could
     // keep a shallow cut; 1 px, then 0.6, then 0.4 px (≥ 3σ of whole-limb edge points).
     for band in LIMB_BANDS_PX {
-        s.inlier.clear();
-        s.inlier.extend(
-            s.pts
-                .iter()
-                .map(|&(x, y)| (dist(x - c.0, y - c.1) - c.2).abs() <= band),
-        );
-        if s.inlier.iter().filter(|&&b| b).count() < 8 {
-            return None;
-        }
-        c = circle_kasa(&s.pts, &s.inlier, (s0.u, s0.v))?;
+        c = circle_kasa(&s.pts, &s.kasa, c, band, (s0.u, s0.v))?;
     }
     // Noise scale from the residuals outside the circle only: an occluder pulls edges
     // inwards, never outwards, so those are free of it (the median of |e| for a
     // half-normal is 0.6745 σ, as for the MAD).
     s.res.clear();
-    s.res.extend(s.pts.iter().filter_map(|&(x, y)| {
-        let e = dist(x - c.0, y - c.1) - c.2;
-        (e > 0.0).then_some(e)
-    }));
-    let sigma = if s.res.len() >= 4 {
-        1.4826 * median(&mut s.res)?
+    s.res
+        .extend(s.pts.iter().map(|&(x, y)| dist(x - c.0, y - c.1) - c.2));
+    // The positive residuals first (their order does not change their median).
+    let mut k = 0;
+    for i in 0..s.res.len() {
+        if s.res[i] > 0.0 {
+            s.res.swap(k, i);
+            k += 1;
+        }
+    }
+    let (outside, rest) = s.res.split_at_mut(k);
+    let sigma = if outside.len() >= 4 {
+        1.4826 * median(outside)?
     } else {
         0.0
     };
     let cut = (3.0 * sigma).max(LIMB_CUT_MIN_PX);
-    let inside = s
-        .pts
-        .iter()
-        .filter(|&&(x, y)| dist(x - c.0, y - c.1) - c.2 < -cut)
-        .count();
+    // −cut < 0: the rays ending inside the circle are among the rest.
+    let inside = rest.iter().filter(|&&e| e < -cut).count();
     Some(LimbFit {
         cu: c.0,
         cv: c.1,
@@ -656,25 +936,71 @@ pub(crate) fn limb_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     })
 }
 
-/// Kåsa's algebraic circle fit to the points marked in `use_pt`: least squares on
-/// `x² + y² + D x + E y + F = 0`, in coordinates centred on `origin`. With the edge
-/// points spread over most of the circle (a whole or nearly whole limb) its bias is
-/// far below the points' scatter, and it needs no iteration.
-fn circle_kasa(pts: &[(f64, f64)], use_pt: &[bool], origin: (f64, f64)) -> Option<(f64, f64, f64)> {
+/// The terms one point adds to the sums of [`circle_kasa`]: `u`, `v` (the point
+/// relative to the fit's origin), `z = u² + v²` and the products of the normal
+/// equations.
+#[derive(Debug, Clone, Copy)]
+struct KasaTerms {
+    u: f64,
+    v: f64,
+    z: f64,
+    uu: f64,
+    uv: f64,
+    vv: f64,
+    uz: f64,
+    vz: f64,
+}
+
+impl KasaTerms {
+    #[inline(always)]
+    fn new(u: f64, v: f64) -> Self {
+        let z = u * u + v * v;
+        KasaTerms {
+            u,
+            v,
+            z,
+            uu: u * u,
+            uv: u * v,
+            vv: v * v,
+            uz: u * z,
+            vz: v * z,
+        }
+    }
+}
+
+/// Kåsa's algebraic circle fit to the points of `pts` within `band` of the circle `c`
+/// (`|dist − r| ≤ band`): least squares on `x² + y² + D x + E y + F = 0`, in
+/// coordinates centred on `origin` (`terms[i]`: point `i`'s [`KasaTerms`] there). With
+/// the edge points spread over most of the circle (a whole or nearly whole limb) its
+/// bias is far below the points' scatter, and it needs no iteration. `None` with fewer
+/// than 8 such points.
+fn circle_kasa(
+    pts: &[(f64, f64)],
+    terms: &[KasaTerms],
+    c: (f64, f64, f64),
+    band: f64,
+    origin: (f64, f64),
+) -> Option<(f64, f64, f64)> {
     let (mut sxx, mut sxy, mut syy, mut sx, mut sy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let (mut sxz, mut syz, mut sz) = (0.0, 0.0, 0.0);
-    for (&(x, y), _) in pts.iter().zip(use_pt).filter(|p| *p.1) {
-        let (u, v) = (x - origin.0, y - origin.1);
-        let z = u * u + v * v;
-        sxx += u * u;
-        sxy += u * v;
-        syy += v * v;
-        sx += u;
-        sy += v;
+    let mut count = 0usize;
+    for (&(x, y), k) in pts.iter().zip(terms) {
+        if (dist(x - c.0, y - c.1) - c.2).abs() > band {
+            continue;
+        }
+        count += 1;
+        sxx += k.uu;
+        sxy += k.uv;
+        syy += k.vv;
+        sx += k.u;
+        sy += k.v;
         n += 1.0;
-        sxz += u * z;
-        syz += v * z;
-        sz += z;
+        sxz += k.uz;
+        syz += k.vz;
+        sz += k.z;
+    }
+    if count < 8 {
+        return None;
     }
     let m = nalgebra::Matrix3::new(sxx, sxy, sx, sxy, syy, sy, sx, sy, n);
     let sol = m.lu().solve(&nalgebra::Vector3::new(-sxz, -syz, -sz))?;
@@ -746,6 +1072,28 @@ pub(crate) fn known_radius_fit(
         }
         (on, out)
     };
+    // Whether the circle at (cu, cv) has at least `need` points on it and at most a
+    // tenth well outside (its count on it if so), as `score` would say, but given up as
+    // soon as the rest of the points cannot change the answer.
+    let max_out = n / 10;
+    let beats = |cu: f64, cv: f64, need: usize| -> Option<usize> {
+        let (mut on, mut out) = (0, 0);
+        for (k, &(x, y)) in pts.iter().enumerate() {
+            if on + (n - k) < need {
+                return None;
+            }
+            let d = dist(x - cu, y - cv) - r;
+            if d.abs() <= KNOWN_BAND_PX {
+                on += 1;
+            } else if d > 2.0 * KNOWN_BAND_PX {
+                out += 1;
+                if out > max_out {
+                    return None;
+                }
+            }
+        }
+        (on >= need).then_some(on)
+    };
     let mut best: Option<(f64, f64, usize)> = None;
     for i in 0..n {
         for j in i + 1..n {
@@ -760,8 +1108,9 @@ pub(crate) fn known_radius_fit(
             let (nx, ny) = (-dy / chord, dx / chord);
             for sign in [1.0, -1.0] {
                 let (cu, cv) = (mx + sign * h * nx, my + sign * h * ny);
-                let (on, out) = score(cu, cv);
-                if out <= n / 10 && best.is_none_or(|(_, _, b)| on > b) {
+                // A candidate replaces the best only with strictly more points on it.
+                let need = best.map_or(0, |(_, _, b)| b + 1);
+                if let Some(on) = beats(cu, cv, need) {
                     best = Some((cu, cv, on));
                 }
             }
@@ -809,4 +1158,175 @@ pub(crate) fn known_radius_fit(
     // One ray spacing of slack: the arc's end points are partly cut by the occluder.
     let spacing = std::f64::consts::TAU / n.max(LIMB_RAYS_MIN) as f64;
     (gap < std::f64::consts::PI + spacing).then_some(KnownFit { cu, cv })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use kestrel_types::rng::Rng;
+
+    /// Lower median by sorting: the ⌊n/2⌋-th smallest value.
+    fn sorted_median(v: &mut [u8]) -> f64 {
+        v.sort_unstable();
+        v[v.len() / 2] as f64
+    }
+
+    /// The range-tracking, two-copy histogram gives the medians a sort gives, for RGB
+    /// (three channels) and YUYV (luma only, the others 0), over many uses of one
+    /// histogram (each use must leave it clear for the next).
+    #[test]
+    fn hist3_medians_equal_sorted_medians() {
+        let mut rng = Rng::new(31);
+        let mut h = Hist3::new();
+        for trial in 0..2000 {
+            let n = 1 + (rng.uniform() * 300.0) as usize;
+            // Clustered (a flat background) or spread values.
+            let (centre, spread) = (rng.uniform() * 255.0, [2.0, 20.0, 255.0][trial % 3]);
+            let yuyv = trial % 2 == 1;
+            let bpp = if yuyv { 2 } else { 3 };
+            let bytes: Vec<u8> = (0..n * bpp)
+                .map(|_| (centre + spread * (rng.uniform() - 0.5)).clamp(0.0, 255.0) as u8)
+                .collect();
+            // Counted in random pieces, as the ring's row segments are.
+            let mut i = 0;
+            while i < n {
+                let len = (1 + (rng.uniform() * 9.0) as usize).min(n - i);
+                let piece = &bytes[bpp * i..bpp * (i + len)];
+                if yuyv {
+                    h.push_bytes::<1, 2>(piece);
+                } else {
+                    h.push_bytes::<3, 3>(piece);
+                }
+                i += len;
+            }
+            let got = if yuyv {
+                h.take_medians::<1>()
+            } else {
+                h.take_medians::<3>()
+            }
+            .unwrap();
+            for (k, &got_k) in got.iter().enumerate() {
+                let want = if yuyv && k > 0 {
+                    0.0
+                } else {
+                    let mut ch: Vec<u8> = bytes.iter().skip(k).step_by(bpp).copied().collect();
+                    sorted_median(&mut ch)
+                };
+                assert_eq!(got_k, want, "trial {trial}, channel {k}, n {n}");
+            }
+            assert!(
+                h.is_clear() && h.bins.iter().all(|&b| b == 0),
+                "trial {trial}"
+            );
+        }
+        assert_eq!(h.take_medians::<3>(), None);
+    }
+
+    /// The soft centroid's sums, pixel after pixel in row order as the weights were
+    /// always summed: the reference for [`weigh_rows`].
+    fn weigh_rows_one_by_one(
+        src: &Src<'_>,
+        rows: &[(usize, usize, usize)],
+        cp: &CovParams,
+    ) -> (f64, f64, f64) {
+        let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+        for &(y, xa, xb) in rows {
+            let (mut rw, mut rx) = (0.0f32, 0.0f32);
+            for x in xa..=xb {
+                let w = soft_weight(src.colour_at(y * src.width + x), cp);
+                rw += w;
+                rx += w * (x - xa) as f32;
+            }
+            sw += rw as f64;
+            sx += rx as f64 + rw as f64 * xa as f64;
+            sy += rw as f64 * y as f64;
+        }
+        (sw, sx, sy)
+    }
+
+    /// [`weigh_rows`] (rows side by side, YUYV by a luma table) is bit-identical to
+    /// summing one pixel after the other, on random images, discs and colour axes.
+    #[test]
+    fn weigh_rows_is_bit_identical_to_pixel_by_pixel_sums() {
+        let mut rng = Rng::new(32);
+        let (w, h) = (48usize, 40usize);
+        let mut weights = Vec::new();
+        for trial in 0..400 {
+            let yuyv = trial % 2 == 1;
+            let bpp = if yuyv { 2 } else { 3 };
+            let data: Vec<u8> = (0..w * h * bpp)
+                .map(|_| (rng.uniform() * 256.0) as u8)
+                .collect();
+            let src = Src {
+                data: &data,
+                width: w,
+                height: h,
+                yuyv,
+            };
+            let int = |rng: &mut Rng, lo: f64, hi: f64| rng.range(lo, hi).round() as f32;
+            let bg = [0, 1, 2].map(|k| {
+                if yuyv && k > 0 {
+                    0.0
+                } else {
+                    int(&mut rng, 0.0, 255.0)
+                }
+            });
+            let dir = [0, 1, 2].map(|k| {
+                if yuyv && k > 0 {
+                    0.0
+                } else {
+                    int(&mut rng, -255.0, 255.0)
+                }
+            });
+            let d2 = dir
+                .iter()
+                .map(|&d| (d as f64).powi(2))
+                .sum::<f64>()
+                .max(2.0);
+            let foreign = FOREIGN_REL * d2.sqrt() + FOREIGN_ABS_DN;
+            let cp = CovParams {
+                bg,
+                dir,
+                inv_d2: (1.0 / d2) as f32,
+                foreign2: (foreign * foreign) as f32,
+            };
+            let (cu, cv, r) = (
+                rng.range(-5.0, w as f64 + 5.0),
+                rng.range(-5.0, h as f64 + 5.0),
+                rng.range(0.3, 15.0),
+            );
+            let rows: Vec<(usize, usize, usize)> = src
+                .disc_rows(cv, r)
+                .filter_map(|y| src.disc_span(cu, cv, r, y).map(|(a, b)| (y, a, b)))
+                .collect();
+            let luma_w: Option<[f32; 256]> =
+                yuyv.then(|| std::array::from_fn(|v| soft_weight([v as f32, 0.0, 0.0], &cp)));
+            let got = weigh_rows(&src, &rows, &cp, luma_w.as_ref(), &mut weights);
+            let want = weigh_rows_one_by_one(&src, &rows, &cp);
+            assert_eq!(
+                (got.0.to_bits(), got.1.to_bits(), got.2.to_bits()),
+                (want.0.to_bits(), want.1.to_bits(), want.2.to_bits()),
+                "trial {trial}: {got:?} vs {want:?}"
+            );
+        }
+    }
+
+    /// The integer ceil and floor equal the float ones cast to integers.
+    #[test]
+    fn integer_ceil_floor_match_std() {
+        let mut rng = Rng::new(33);
+        let xs: Vec<f64> = (0..10_000)
+            .map(|_| rng.range(-1e6, 1e6))
+            .chain([
+                -2.0, -1.5, -1.0, -0.5, -0.0, 0.0, 0.5, 1.0, 3.0, 1e-300, -1e-300,
+            ])
+            .collect();
+        for x in xs {
+            assert_eq!(iceil(x), x.ceil() as i64, "{x}");
+            assert_eq!(ifloor(x), x.floor() as i64, "{x}");
+            assert_eq!(iceil(x) as f64, fceil(x), "{x}");
+            assert_eq!(ifloor(x) as f64, ffloor(x), "{x}");
+        }
+    }
 }
