@@ -432,37 +432,11 @@ pub fn run_jobs(
     threads: usize,
     done: &(dyn Fn(usize, &Job) + Sync),
 ) -> Vec<Result<PathRun, EvalError>> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<Result<PathRun, EvalError>>>> =
-        std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.max(1).min(jobs.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(job) = jobs.get(i) else { break };
-                    let r = run_path(&job.case, job.path, settings, &job.sources, &job.calibrated);
-                    done(i, job);
-                    if let Ok(mut v) = results.lock() {
-                        v[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    results
-        .into_inner()
-        .unwrap_or_default()
-        .into_iter()
-        .map(|r| {
-            r.unwrap_or_else(|| {
-                Err(EvalError::NoData {
-                    what: "job".to_string(),
-                    message: "a worker thread did not finish".to_string(),
-                })
-            })
-        })
-        .collect()
+    crate::pool::run_parallel(jobs, threads, "job", &|i, job: &Job| {
+        let r = run_path(&job.case, job.path, settings, &job.sources, &job.calibrated);
+        done(i, job);
+        r
+    })
 }
 
 /// The three jobs of a case (rectangle, steps along x, steps along y).

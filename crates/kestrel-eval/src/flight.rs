@@ -360,40 +360,14 @@ pub fn run_flights(
     threads: usize,
     event: &(dyn Fn(&FlightJob, FlightEvent<'_>) + Sync),
 ) -> Vec<Result<FlightRun, EvalError>> {
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<Result<FlightRun, EvalError>>>> =
-        std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.max(1).min(jobs.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(job) = jobs.get(i) else { break };
-                    event(job, FlightEvent::Started);
-                    let r = fly(*job, settings, &mut |t_s| {
-                        event(job, FlightEvent::Flown { t_s })
-                    });
-                    event(job, FlightEvent::Finished(r.as_ref()));
-                    if let Ok(mut v) = results.lock() {
-                        v[i] = Some(r);
-                    }
-                }
-            });
-        }
-    });
-    results
-        .into_inner()
-        .unwrap_or_default()
-        .into_iter()
-        .map(|r| {
-            r.unwrap_or_else(|| {
-                Err(EvalError::NoData {
-                    what: "flight".to_string(),
-                    message: "a worker thread did not finish".to_string(),
-                })
-            })
-        })
-        .collect()
+    crate::pool::run_parallel(jobs, threads, "flight", &|_, job: &FlightJob| {
+        event(job, FlightEvent::Started);
+        let r = fly(*job, settings, &mut |t_s| {
+            event(job, FlightEvent::Flown { t_s })
+        });
+        event(job, FlightEvent::Finished(r.as_ref()));
+        r
+    })
 }
 
 #[cfg(test)]

@@ -32,6 +32,7 @@ pub mod flight;
 pub mod flight_metrics;
 pub mod flight_report;
 pub mod paper;
+pub mod pool;
 pub mod report;
 pub mod stats;
 pub mod timing;
