@@ -282,8 +282,9 @@ impl Offboard {
     }
 }
 
-/// Due at the first call and every `period` after the last time it was due.
-fn due(last: &mut Option<u64>, now: u64, period: u64) -> bool {
+/// Due at the first call, every `period` after the last time it was due, and again
+/// after the clock went back (a replay from the start).
+pub(crate) fn due(last: &mut Option<u64>, now: u64, period: u64) -> bool {
     let d = last.is_none_or(|l| now < l || now - l >= period);
     if d {
         *last = Some(now);

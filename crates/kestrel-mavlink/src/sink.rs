@@ -5,7 +5,7 @@ use crate::messages::{
     MAV_FRAME_LOCAL_FRD, MAV_STATE_ACTIVE, MAV_TYPE_ONBOARD_CONTROLLER, Message, Odometry,
     Timesync, VisionPositionEstimate, VisionSpeedEstimate,
 };
-use crate::offboard::{Offboard, Tracking};
+use crate::offboard::{Offboard, Tracking, due};
 use crate::status::{VehicleHeartbeat, VehicleStatus};
 use crate::timesync::{TimeSync, TimesyncConfig, TimesyncEstimate};
 use crate::transport::Datagram;
@@ -297,11 +297,12 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
     pub fn tick(&mut self) {
         self.poll();
         let now = self.clock.now_ns();
-        if self
-            .last_heartbeat_clock_ns
-            .is_none_or(|t| now < t || now - t >= self.config.heartbeat_period_ns)
-        {
-            self.send_heartbeat(Some(now));
+        if due(
+            &mut self.last_heartbeat_clock_ns,
+            now,
+            self.config.heartbeat_period_ns,
+        ) {
+            self.send_heartbeat();
         }
         self.run_offboard(now);
     }
@@ -316,8 +317,7 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
         }
     }
 
-    /// A heartbeat; `now` (the sink's clock) when sent from the timer.
-    fn send_heartbeat(&mut self, now: Option<u64>) {
+    fn send_heartbeat(&mut self) {
         let hb = Heartbeat {
             mav_type: MAV_TYPE_ONBOARD_CONTROLLER,
             autopilot: MAV_AUTOPILOT_INVALID,
@@ -328,9 +328,6 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
         };
         self.send(&Message::Heartbeat(hb));
         self.stats.heartbeats += 1;
-        if now.is_some() {
-            self.last_heartbeat_clock_ns = now;
-        }
     }
 
     /// What the vehicle told us.
@@ -463,16 +460,6 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
             Ok(true) => self.stats.sent += 1,
             _ => self.stats.dropped += 1,
         }
-    }
-
-    fn due(last: &mut Option<u64>, t: u64, period: u64) -> bool {
-        // Due at the first set, every `period`, and again after the clock went back (a
-        // replay from the start).
-        let due = last.is_none_or(|l| t < l || t - l >= period);
-        if due {
-            *last = Some(t);
-        }
-        due
     }
 
     fn time_usec(&self, t_capture_ns: u64) -> u64 {
@@ -632,15 +619,15 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
     ) {
         // With a timer ([`MavlinkSink::tick`]), heartbeats go on its clock instead.
         if self.offboard.is_none()
-            && Self::due(
+            && due(
                 &mut self.last_heartbeat_t,
                 t_ns,
                 self.config.heartbeat_period_ns,
             )
         {
-            self.send_heartbeat(None);
+            self.send_heartbeat();
         }
-        if Self::due(
+        if due(
             &mut self.last_timesync_t,
             t_ns,
             self.config.timesync_period_ns,

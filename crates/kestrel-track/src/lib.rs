@@ -765,22 +765,38 @@ impl Tracker {
                 .filter(|(c, _)| !small.iter().any(|(s, _, _)| s == c))
                 .cloned()
                 .collect();
-            let redone = (rest.len() >= 2)
-                .then(|| self.hypothesis(m, &rest, &self.config.triangulation).ok())
-                .flatten();
-            match redone {
-                Some((h, _)) => {
-                    tri.markers[k] = h.marker;
-                    tri.blobs[k] = h.blobs;
-                    k += 1;
-                }
-                None => {
-                    tri.markers.remove(k);
-                    tri.blobs.remove(k);
-                }
+            if self.retriangulate(tri, k, m, rest).is_none() {
+                k += 1;
             }
         }
         changed
+    }
+
+    /// Triangulates entry `k` of `tri` (marker `m`) again from the views `rest`; with
+    /// fewer than two views, or views that no longer agree, the entry is removed and its
+    /// views are returned.
+    fn retriangulate(
+        &self,
+        tri: &mut Triangulation,
+        k: usize,
+        m: usize,
+        rest: Vec<(usize, Blob2)>,
+    ) -> Option<Vec<(usize, Blob2)>> {
+        let redone = (rest.len() >= 2)
+            .then(|| self.hypothesis(m, &rest, &self.config.triangulation).ok())
+            .flatten();
+        match redone {
+            Some((h, _)) => {
+                tri.markers[k] = h.marker;
+                tri.blobs[k] = h.blobs;
+                None
+            }
+            None => {
+                tri.markers.remove(k);
+                tri.blobs.remove(k);
+                Some(rest)
+            }
+        }
     }
 
     fn fit_body_once(
@@ -1117,28 +1133,17 @@ impl Tracker {
                 tri.single_views
                     .retain(|(m, c, _)| !(*m == bad.marker && *c == bad.camera));
             } else if let Some(k) = tri.markers.iter().position(|m| m.marker == bad.marker) {
-                tri.blobs[k].retain(|(c, _)| *c != bad.camera);
-                let rest = tri.blobs[k].clone();
-                let redone = (rest.len() >= 2)
-                    .then(|| {
-                        self.hypothesis(bad.marker, &rest, &self.config.triangulation)
-                            .ok()
-                    })
-                    .flatten();
-                match redone {
-                    Some((h, _)) => {
-                        tri.markers[k] = h.marker;
-                        tri.blobs[k] = h.blobs;
+                let rest: Vec<(usize, Blob2)> = tri.blobs[k]
+                    .iter()
+                    .filter(|(c, _)| *c != bad.camera)
+                    .cloned()
+                    .collect();
+                if let Some(left) = self.retriangulate(tri, k, bad.marker, rest) {
+                    for (c, b) in left {
+                        tri.single_views.push((bad.marker, c, b));
                     }
-                    None => {
-                        tri.markers.remove(k);
-                        let blobs = tri.blobs.remove(k);
-                        for (c, b) in blobs {
-                            tri.single_views.push((bad.marker, c, b));
-                        }
-                        for o in obs.iter_mut().filter(|o| o.marker == bad.marker) {
-                            o.single = true;
-                        }
+                    for o in obs.iter_mut().filter(|o| o.marker == bad.marker) {
+                        o.single = true;
                     }
                 }
             }
