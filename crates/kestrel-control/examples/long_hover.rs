@@ -58,7 +58,7 @@ fn main() {
     })
     .unwrap();
     let samples: Vec<TrackSample> = rec
-        .truth
+        .state
         .iter()
         .map(|t| {
             let t_s = t.t_ns as f64 * 1e-9;
@@ -100,7 +100,7 @@ fn main() {
         t0 = t1;
     }
     // The landing, 0.5 s a line, from the low-battery failsafe on.
-    for t in rec.truth.iter().step_by(50) {
+    for t in rec.state.iter().step_by(50) {
         let t_s = t.t_ns as f64 * 1e-9;
         if t_s + 0.5 >= hover_end {
             println!(

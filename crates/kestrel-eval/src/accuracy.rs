@@ -322,12 +322,7 @@ pub fn run_path(
     let poses: Vec<(f64, Isometry3<f64>)> = rec
         .poses
         .iter()
-        .filter_map(|p| {
-            p.ref_from_body
-                .as_ref()
-                .filter(|_| p.valid)
-                .map(|r| (p.t_capture_ns as f64 * 1e-9, r.to_iso()))
-        })
+        .filter_map(|p| p.ref_from_body().map(|r| (p.t_ns as f64 * 1e-9, r)))
         .collect();
     // The world origin: the first ORIGIN_POSES valid poses, each beside the programmed
     // table pose at its capture time (the table's program is known; its start corner is

@@ -75,7 +75,7 @@ pub struct FlightMetrics {
 /// against the scenario's setpoint at that time.
 pub fn track_samples(recording: &Recording, scenario: &Scenario) -> Vec<TrackSample> {
     recording
-        .truth
+        .state
         .iter()
         .map(|t| {
             let t_s = t.t_ns as f64 * 1e-9;

@@ -1,5 +1,6 @@
 //! JSON documents at the edges: `poses.jsonl` (one line a frame), pose lists for
-//! `kestrel render`, and `truth.jsonl` (what the renderer drew).
+//! `kestrel render`, and `truth.jsonl` (what the renderer drew); the one JSON Lines
+//! reader.
 
 use crate::{IoError, fs_err};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -158,7 +159,10 @@ pub struct TruthMarker {
 pub struct TruthLine {
     /// Frame index.
     pub frame: usize,
-    /// Capture time, seconds.
+    /// Capture (mid-exposure) time, nanoseconds (files written before it existed read 0).
+    #[serde(default)]
+    pub t_ns: u64,
+    /// The same capture time in seconds, for people.
     pub t_s: f64,
     /// `ref_from_body` translation, metres.
     pub position_m: [f64; 3],
@@ -168,9 +172,25 @@ pub struct TruthLine {
     pub markers: BTreeMap<String, TruthMarker>,
 }
 
+impl TruthLine {
+    /// The true pose, `ref_from_body`.
+    pub fn ref_from_body(&self) -> Isometry3<f64> {
+        isometry_from_rows(self.rotation, self.position_m)
+    }
+}
+
 /// Reads a JSON Lines file of `T`, naming the line of any error.
 pub fn read_jsonl<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Vec<T>, IoError> {
     let text = std::fs::read_to_string(path).map_err(fs_err(path))?;
+    parse_jsonl(path, &text)
+}
+
+/// Parses the text of a JSON Lines file of `T` (blank lines skipped); errors name `path`
+/// and the 1-based line.
+pub fn parse_jsonl<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    text: &str,
+) -> Result<Vec<T>, IoError> {
     text.lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())

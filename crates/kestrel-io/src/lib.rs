@@ -1,5 +1,5 @@
 //! Kestrel's edges: frame folders (PNG), `timestamps.csv`, `poses.jsonl`, pose lists and
-//! `truth.jsonl`, rig/body files from disk.
+//! `truth.jsonl`, simulator recordings ([`sim_recording`]), rig/body files from disk.
 //!
 //! Formats are specified in `shared/design.md`. Everything here reports problems as
 //! [`IoError`] naming the file and what was expected; a corrupt frame is an error for that
@@ -8,14 +8,15 @@
 pub mod frames;
 pub mod image_file;
 pub mod jsonl;
+pub mod sim_recording;
 
 use std::path::{Path, PathBuf};
 
 pub use frames::{FolderSource, FrameFolder, decode_png, load_png, write_png};
 pub use image_file::{MAX_IMAGE_PIXELS, load_image, write_png_atomic};
 pub use jsonl::{
-    MarkerLine, PoseLine, PoseListEntry, TruthLine, TruthMarker, isometry_from_rows, read_jsonl,
-    read_pose_list, rows, to_line,
+    MarkerLine, PoseLine, PoseListEntry, TruthLine, TruthMarker, isometry_from_rows, parse_jsonl,
+    read_jsonl, read_pose_list, rows, to_line,
 };
 
 /// Everything that can go wrong at Kestrel's file edges.

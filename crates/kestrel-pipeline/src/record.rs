@@ -29,6 +29,28 @@ impl McapSink {
         self.summary
     }
 
+    /// Writes an IMU sample (`/imu`) — for sources that have one, e.g. the simulator.
+    pub fn write_imu(&mut self, sample: &kestrel_types::ImuSample) -> Result<(), PipelineError> {
+        match self.recorder.as_mut() {
+            Some(rec) => rec.write_imu(sample).map_err(|e| self.err(e)),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes any serialisable value as JSON on `topic` at `t_ns` (telemetry, the
+    /// simulator's truth): [`McapRecorder::write_json`].
+    pub fn write_json<T: serde::Serialize + ?Sized>(
+        &mut self,
+        topic: &str,
+        t_ns: kestrel_types::TimeNs,
+        value: &T,
+    ) -> Result<(), PipelineError> {
+        match self.recorder.as_mut() {
+            Some(rec) => rec.write_json(topic, t_ns, value).map_err(|e| self.err(e)),
+            None => Ok(()),
+        }
+    }
+
     fn err(&self, e: kestrel_record::RecordError) -> PipelineError {
         PipelineError::Sink {
             sink: self.name.clone(),

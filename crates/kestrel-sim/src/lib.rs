@@ -8,7 +8,8 @@
 //! carries its capture time. Everything random draws from a seeded
 //! [`kestrel_types::rng::Rng`], so the same scenario and seed give bit-identical
 //! recordings. The crate does no file I/O and never reads the wall clock: scenarios come
-//! in as TOML text and recordings go out as strings (the `kestrel sim` CLI writes them).
+//! in as TOML text and a run's records go out, as they are produced, to whatever
+//! [`recording::RunSink`] the caller gives (the `kestrel sim` CLI hands it a writer).
 //!
 //! Module map:
 //! - [`dynamics`]: rigid body, rotors, motor lag, drag, battery, payload (RK4 at 1 kHz),
@@ -20,7 +21,8 @@
 //! - [`runner`]: the closed loop (`run`), the vision hook, scripted/test controllers, the
 //!   ground station's low-battery landing, how a run ends (landed, crashed, left the
 //!   flight volume: [`recording::RunEnd`]).
-//! - [`recording`]: recording data types, JSON Lines writer and reader (the format).
+//! - [`recording`]: the recording (types and format from `kestrel_io::sim_recording`;
+//!   `poses.jsonl` and `truth.jsonl` in the layouts of `kestrel track` and `kestrel render`).
 //! - [`render`]: the synthetic webcam (marker renderer); [`chessboard`]: calibration
 //!   targets.
 //!
@@ -32,7 +34,8 @@
 //!
 //! Entry points: [`scenario::Scenario`] (parse / build a run),
 //! [`runner::run`] (fly it with any [`kestrel_types::FlightController`]),
-//! [`recording::Recording`] (the result; `to_files` / `from_files`).
+//! [`runner::run_into`] (the same, streaming into a sink),
+//! [`recording::Recording`] (the result in memory; `to_files` / `from_files`).
 //!
 //! Frames: world x forward, y right, z down (the body frame at the start pose, paper
 //! eqs. 15–16); body x forward, y right, z down; reference frame = camera 0.
@@ -73,16 +76,12 @@ pub enum SimError {
     /// The vision pipeline (renderer or tracker) could not be built or failed hard.
     #[error("vision pipeline: {0}")]
     Vision(String),
-    /// A recording could not be read back.
-    #[error("recording {file} line {line}: {message}")]
-    RecordingParse {
-        /// File name within the recording folder.
-        file: String,
-        /// 1-based line number (0 for the whole file).
-        line: usize,
-        /// What was wrong.
-        message: String,
-    },
+    /// A recording could not be written or read back.
+    #[error(transparent)]
+    Recording(#[from] kestrel_io::IoError),
+    /// A pipeline sink (the MCAP recording) could not write.
+    #[error(transparent)]
+    Sink(#[from] kestrel_pipeline::PipelineError),
     /// The simulation state became non-finite (diverged).
     #[error("simulation diverged at t = {t_s:.3} s: {message}")]
     Diverged {

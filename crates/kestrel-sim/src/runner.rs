@@ -32,18 +32,21 @@ use crate::link::DelayLine;
 use crate::lowlevel::LowLevel;
 use crate::recording::{
     BlobRecord, CameraMeta, CommandRecord, DetectionRecord, EstimateRecord, FORMAT, ImuRecord,
-    LinkRecord, Meta, PoseJson, PoseRecord, Recording, RunEnd, Summary, TruthRecord,
+    LinkRecord, Meta, PoseJson, Recording, RunEnd, RunRecord, RunSink, StateRecord, Summary,
+    truth_line,
 };
-use crate::render::{MarkerRenderer, RenderConfig, VehicleModel};
+use crate::render::{MarkerRenderer, RenderConfig, RenderTruth, VehicleModel};
 use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
 use kestrel_geometry::wrap_angle;
+use kestrel_pipeline::{PoseLineBuilder, SetContext};
 use kestrel_track::{
-    FrameOfReference, GroundStation as TrackStation, NoClock, StationConfig, WorldFrame,
+    FrameOfReference, GroundStation as TrackStation, NoClock, StationConfig, StationOutput,
+    WorldFrame,
 };
 use kestrel_types::rng::Rng;
 use kestrel_types::{
-    AttitudeCommand, Body, BodyPose, Detections, FlightController, Frame, FrameSet, FrameSlot,
-    LinkMessage, NavEstimate, OnboardInput, PixelFormat, Rig, Setpoint, TimeNs, yaw_pitch_roll,
+    AttitudeCommand, Body, BodyPose, FlightController, Frame, FrameSet, FrameSlot, LinkMessage,
+    NavEstimate, OnboardInput, PixelFormat, Rig, Setpoint, TimeNs, yaw_pitch_roll,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
@@ -72,14 +75,16 @@ pub mod streams {
 }
 
 /// What the vision pipeline made of one frame set.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct VisionOutput {
     /// Frames rendered for this set (one per camera).
     pub frames_rendered: u32,
-    /// Per camera: the detections (empty when the camera's image could not be used).
-    pub detections: Vec<Detections>,
-    /// The tracked pose in the reference frame (camera 0), or why there is none.
-    pub pose: Result<BodyPose, String>,
+    /// What the ground station made of the set (in the camera frame of reference): the
+    /// detections per camera, the triangulation and the pose in the reference frame
+    /// (camera 0), or why there is none.
+    pub station: StationOutput,
+    /// Per camera, what the renderer drew (empty when the vision draws nothing).
+    pub truth: Vec<RenderTruth>,
 }
 
 /// The camera side of the simulation: render each camera's frame from the true pose and
@@ -94,6 +99,12 @@ pub trait Vision {
         seq: u64,
         ref_from_body_over_exposure: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError>;
+
+    /// The frame set the last [`Vision::capture`] rendered, for sinks that record frames
+    /// (`None`: this vision renders none).
+    fn frames_mut(&mut self) -> Option<&mut FrameSet> {
+        None
+    }
 }
 
 impl<F> Vision for F
@@ -128,7 +139,7 @@ impl Vision for NoisyTruthVision {
     fn capture(
         &mut self,
         t_ns: TimeNs,
-        _seq: u64,
+        seq: u64,
         poses: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError> {
         let Some(mid) = poses.get(poses.len() / 2) else {
@@ -141,15 +152,16 @@ impl Vision for NoisyTruthVision {
             Translation3::from(mid.translation.vector + dp),
             UnitQuaternion::from_scaled_axis(dr) * mid.rotation,
         );
+        let pose = BodyPose {
+            t_ns,
+            ref_from_body: pose,
+            residual_m: 0.0,
+            markers_used: vec![0, 1, 2, 3],
+        };
         Ok(VisionOutput {
             frames_rendered: 0,
-            detections: Vec::new(),
-            pose: Ok(BodyPose {
-                t_ns,
-                ref_from_body: pose,
-                residual_m: 0.0,
-                markers_used: vec![0, 1, 2, 3],
-            }),
+            station: StationOutput::from_pose(seq, t_ns, Ok(pose)),
+            truth: Vec::new(),
         })
     }
 }
@@ -288,6 +300,10 @@ impl RenderTrackVision {
 }
 
 impl Vision for RenderTrackVision {
+    fn frames_mut(&mut self) -> Option<&mut FrameSet> {
+        Some(&mut self.set)
+    }
+
     fn capture(
         &mut self,
         t_ns: TimeNs,
@@ -295,34 +311,26 @@ impl Vision for RenderTrackVision {
         ref_from_body_over_exposure: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError> {
         self.set.index = seq;
+        let mut truth = Vec::with_capacity(self.renderers.len());
         for (r, slot) in self.renderers.iter_mut().zip(self.set.slots.iter_mut()) {
             let Some(f) = slot.frame.as_mut() else {
                 continue;
             };
             f.t_ns = t_ns;
             f.seq = seq;
-            r.render_into(ref_from_body_over_exposure, &mut self.rng, t_ns, seq, f)
-                .map_err(|e| SimError::Vision(e.to_string()))?;
+            truth.push(
+                r.render_into(ref_from_body_over_exposure, &mut self.rng, t_ns, seq, f)
+                    .map_err(|e| SimError::Vision(e.to_string()))?,
+            );
         }
-        let out = self
+        let station = self
             .station
             .process(&self.set, &mut NoClock)
             .map_err(|e| SimError::Vision(e.to_string()))?;
         Ok(VisionOutput {
             frames_rendered: self.set.slots.len() as u32,
-            detections: out
-                .detections
-                .into_iter()
-                .enumerate()
-                .map(|(c, d)| {
-                    d.unwrap_or(Detections {
-                        camera: c,
-                        t_ns,
-                        blobs: Vec::new(),
-                    })
-                })
-                .collect(),
-            pose: out.pose.map_err(|e| e.to_string()),
+            station,
+            truth,
         })
     }
 }
@@ -632,8 +640,9 @@ pub fn blur_px(rig: &Rig, body: &Body, ref_from_body_over_exposure: &[Isometry3<
     worst
 }
 
-/// Runs a scenario with a flight controller and a vision pipeline; `progress` is called
-/// with the simulated time in seconds about once per simulated second.
+/// Runs a scenario with a flight controller and a vision pipeline and collects the
+/// recording in memory ([`run_into`] with a [`Recording`] as the sink); `progress` is
+/// called with the simulated time in seconds about once per simulated second.
 ///
 /// In positioning-table mode the controller is not used.
 pub fn run_with_vision(
@@ -642,6 +651,57 @@ pub fn run_with_vision(
     vision: &mut dyn Vision,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Recording, SimError> {
+    scenario.validate()?;
+    let mut rec = Recording::new(meta_of(scenario));
+    run_into(scenario, controller, vision, &mut rec, progress)?;
+    Ok(rec)
+}
+
+/// `meta.json` of a run of `s` (its summary still empty).
+fn meta_of(s: &Scenario) -> Meta {
+    let rig = s.rig();
+    Meta {
+        format: FORMAT.to_string(),
+        scenario: s.name.clone(),
+        seed: s.seed,
+        duration_s: s.duration_s,
+        fps: s.rig.fps,
+        table: s.is_table(),
+        cameras: rig
+            .cameras
+            .iter()
+            .map(|c| CameraMeta {
+                name: c.name.clone(),
+                width: c.intrinsics.width,
+                height: c.intrinsics.height,
+                fx_fy_cx_cy: [
+                    c.intrinsics.fx,
+                    c.intrinsics.fy,
+                    c.intrinsics.cx,
+                    c.intrinsics.cy,
+                ],
+                cam_from_ref: PoseJson::from_iso(&c.cam_from_ref),
+            })
+            .collect(),
+        markers: s.body().markers.iter().map(|m| m.name.clone()).collect(),
+        true_ref_from_world: PoseJson::from_iso(&s.true_ref_from_world()),
+        summary: Summary::default(),
+    }
+}
+
+/// Runs a scenario with a flight controller and a vision pipeline, handing every record
+/// to `sink` as it is produced (a [`crate::recording::RecordingWriter`] writes the folder
+/// as the run goes); returns the run's `meta.json` with its summary. `progress` is
+/// called with the simulated time in seconds about once per simulated second.
+///
+/// In positioning-table mode the controller is not used.
+pub fn run_into(
+    scenario: &Scenario,
+    controller: &mut dyn FlightController,
+    vision: &mut dyn Vision,
+    sink: &mut dyn RunSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Meta, SimError> {
     scenario.validate()?;
     let s = scenario;
     let seed = s.seed;
@@ -676,42 +736,12 @@ pub fn run_with_vision(
     let mut last_cam_delivery = vec![0 as TimeNs; n_cams];
     let mut last_sent: TimeNs = 0;
 
-    let mut rec = Recording {
-        meta: Meta {
-            format: FORMAT.to_string(),
-            scenario: s.name.clone(),
-            seed,
-            duration_s: s.duration_s,
-            fps: s.rig.fps,
-            table: s.is_table(),
-            cameras: rig
-                .cameras
-                .iter()
-                .map(|c| CameraMeta {
-                    name: c.name.clone(),
-                    width: c.intrinsics.width,
-                    height: c.intrinsics.height,
-                    fx_fy_cx_cy: [
-                        c.intrinsics.fx,
-                        c.intrinsics.fy,
-                        c.intrinsics.cx,
-                        c.intrinsics.cy,
-                    ],
-                    cam_from_ref: PoseJson::from_iso(&c.cam_from_ref),
-                })
-                .collect(),
-            markers: body.markers.iter().map(|m| m.name.clone()).collect(),
-            true_ref_from_world: PoseJson::from_iso(&true_ref_from_world),
-            summary: Summary::default(),
-        },
-        truth: Vec::new(),
-        imu: Vec::new(),
-        commands: Vec::new(),
-        estimates: Vec::new(),
-        detections: Vec::new(),
-        poses: Vec::new(),
-        link: Vec::new(),
-    };
+    let mut meta = meta_of(s);
+    sink.begin(&meta)?;
+    let camera_names: Vec<String> = rig.cameras.iter().map(|c| c.name.clone()).collect();
+    let lines = PoseLineBuilder::new(&camera_names, &meta.markers, FrameOfReference::Camera);
+    let camera_frame = WorldFrame::new(FrameOfReference::Camera, None);
+    let no_misses: Vec<Option<String>> = vec![None; rig.cameras.len()];
     let every = s.recording.every_ticks as u64;
     let mut summary = Summary::default();
     let mut history = History {
@@ -796,7 +826,7 @@ pub fn run_with_vision(
             inputs.rotor_cmd_rad_s = lowlevel.control(&cmd, &att, &sample, dt);
             if k % every == 0 {
                 let st = &vehicle.state;
-                rec.truth.push(TruthRecord {
+                sink.record(RunRecord::State(StateRecord {
                     t_ns,
                     position_m: v3(&st.position_m),
                     velocity_m_s: v3(&st.velocity_m_s),
@@ -807,28 +837,28 @@ pub fn run_with_vision(
                     battery_v: s.vehicle.battery.voltage_v(t_s),
                     external_force_n: v3(&ext),
                     estimate_bias_rad: lowlevel.bias_rad(),
-                });
-                rec.imu.push(ImuRecord {
+                }))?;
+                sink.record(RunRecord::Imu(ImuRecord {
                     t_ns,
                     seq: sample.seq,
                     gyro_rad_s: v3(&sample.gyro_rad_s),
                     accel_m_s2: v3(&sample.accel_m_s2),
                     attitude_rad: [att.roll_rad, att.pitch_rad, att.yaw_rad],
-                });
-                rec.commands.push(CommandRecord {
+                }))?;
+                sink.record(RunRecord::Command(CommandRecord {
                     t_ns,
                     roll_rad: cmd.roll_rad,
                     pitch_rad: cmd.pitch_rad,
                     yaw_rate_rad_s: cmd.yaw_rate_rad_s,
                     thrust_n: cmd.thrust_n,
-                });
+                }))?;
                 if let Some(e) = controller.estimate() {
-                    rec.estimates.push(EstimateRecord {
+                    sink.record(RunRecord::Estimate(EstimateRecord {
                         t_ns,
                         position_m: v3(&e.position_m),
                         velocity_m_s: v3(&e.velocity_m_s),
                         yaw_rad: e.yaw_rad,
-                    });
+                    }))?;
                 }
             }
             // 3. Integrate.
@@ -854,7 +884,7 @@ pub fn run_with_vision(
             if k % every == 0 {
                 let (p1, p0) = (table_pose(t_ns + TICK_NS), p);
                 let vel = (p1.translation.vector - p0.translation.vector) / dt;
-                rec.truth.push(TruthRecord {
+                sink.record(RunRecord::State(StateRecord {
                     t_ns,
                     position_m: v3(&p.translation.vector),
                     velocity_m_s: v3(&vel),
@@ -865,7 +895,7 @@ pub fn run_with_vision(
                     battery_v: 0.0,
                     external_force_n: [0.0; 3],
                     estimate_bias_rad: [0.0; 2],
-                });
+                }))?;
             }
             history.push(t_ns + TICK_NS, table_pose(t_ns + TICK_NS));
         }
@@ -894,13 +924,12 @@ pub fn run_with_vision(
                 let d = (tc + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
                 *last = d;
                 delivered = delivered.max(d);
-                if let Some(det) = out.detections.get(c) {
-                    rec.detections.push(DetectionRecord {
-                        t_ns: tc,
-                        camera: c,
-                        seq: frame_seq,
-                        t_delivered_ns: d,
-                        blobs: det
+                if let Some(slot) = vision.frames_mut().and_then(|set| set.slots.get_mut(c)) {
+                    slot.t_available_ns = Some(d);
+                }
+                if let Some(seen) = out.station.detections.get(c) {
+                    let blobs = match seen {
+                        Ok(det) => det
                             .blobs
                             .iter()
                             .map(|b| BlobRecord {
@@ -912,49 +941,46 @@ pub fn run_with_vision(
                                 recovered: b.recovered,
                             })
                             .collect(),
-                    });
+                        Err(_) => Vec::new(),
+                    };
+                    sink.record(RunRecord::Detection(DetectionRecord {
+                        t_ns: tc,
+                        camera: c,
+                        seq: frame_seq,
+                        t_delivered_ns: d,
+                        blobs,
+                    }))?;
                 }
             }
             let sent = (delivered + s.delays.processing.sample_ns(&mut proc_rng)).max(last_sent);
             last_sent = sent;
             let true_wb = history.at(tc).unwrap_or_else(Isometry3::identity);
-            let (world_from_body, pose_rec) = match &out.pose {
+            let world_from_body = match &out.station.pose {
                 Ok(bp) => {
                     summary.poses_valid += 1;
-                    let wb = world_frame.convert(&bp.ref_from_body);
-                    (
-                        Some(wb),
-                        PoseRecord {
-                            t_capture_ns: tc,
-                            t_sent_ns: sent,
-                            seq: frame_seq,
-                            valid: true,
-                            reason: None,
-                            ref_from_body: Some(PoseJson::from_iso(&bp.ref_from_body)),
-                            world_from_body: Some(PoseJson::from_iso(&wb)),
-                            residual_m: bp.residual_m,
-                            markers_used: bp.markers_used.clone(),
-                            true_world_from_body: PoseJson::from_iso(&true_wb),
-                        },
-                    )
+                    Some(world_frame.convert(&bp.ref_from_body))
                 }
-                Err(reason) => (
-                    None,
-                    PoseRecord {
-                        t_capture_ns: tc,
-                        t_sent_ns: sent,
-                        seq: frame_seq,
-                        valid: false,
-                        reason: Some(reason.clone()),
-                        ref_from_body: None,
-                        world_from_body: None,
-                        residual_m: 0.0,
-                        markers_used: Vec::new(),
-                        true_world_from_body: PoseJson::from_iso(&true_wb),
-                    },
-                ),
+                Err(_) => None,
             };
-            rec.poses.push(pose_rec);
+            if let Some(set) = vision.frames_mut() {
+                let ctx = SetContext {
+                    missing: &no_misses,
+                    missing_kind: &no_misses,
+                    latency_ns: None,
+                    world: &camera_frame,
+                };
+                sink.frame_set(set, &out.station, &ctx)?;
+            }
+            let line = lines.line(&out.station, &[], &camera_frame);
+            sink.record(RunRecord::Pose(Box::new(line)))?;
+            sink.record(RunRecord::Truth(Box::new(truth_line(
+                frame_seq as usize,
+                tc,
+                &(true_ref_from_world * true_wb),
+                &camera_names,
+                &meta.markers,
+                &out.truth,
+            ))))?;
             if table.is_none() {
                 let setpoint = ground.setpoint_at(s, sent as f64 * 1e-9);
                 let msg = LinkMessage {
@@ -968,14 +994,14 @@ pub fn run_with_vision(
                 if arrival.is_none() {
                     summary.link_lost += 1;
                 }
-                rec.link.push(LinkRecord {
+                sink.record(RunRecord::Link(LinkRecord {
                     t_capture_ns: tc,
                     t_sent_ns: sent,
                     t_arrival_ns: arrival,
-                    has_pose: world_from_body.is_some(),
+                    world_from_body: world_from_body.as_ref().map(PoseJson::from_iso),
                     setpoint_m: v3(&setpoint.position_m),
                     setpoint_yaw_rad: setpoint.yaw_rad,
-                });
+                }))?;
             }
             frame_seq += 1;
             next_capture_ns += frame_ns;
@@ -983,8 +1009,9 @@ pub fn run_with_vision(
     }
     summary.sim_seconds = ticks_run as f64 * dt;
     summary.end = end;
-    rec.meta.summary = summary;
-    Ok(rec)
+    meta.summary = summary;
+    sink.finish(&meta)?;
+    Ok(meta)
 }
 
 /// Distance below the floor the low-battery landing setpoint descends to, metres: the
@@ -1087,42 +1114,6 @@ impl Contact {
             t_s,
             position_m: [p.x, p.y, p.z],
         })
-    }
-}
-
-impl std::fmt::Display for RunEnd {
-    /// One sentence for people: how the run ended.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match *self {
-            RunEnd::Completed => write!(f, "the run completed"),
-            RunEnd::Landed {
-                t_s,
-                touchdown_m_s,
-                battery_land_s: Some(t_land),
-            } => write!(
-                f,
-                "the battery reached the land level at {t_land:.1} s and the low-battery \
-                 failsafe landed the vehicle at {t_s:.1} s (touch-down {touchdown_m_s:.2} m/s)"
-            ),
-            RunEnd::Landed {
-                t_s,
-                touchdown_m_s,
-                battery_land_s: None,
-            } => write!(
-                f,
-                "the vehicle landed at {t_s:.1} s (touch-down {touchdown_m_s:.2} m/s)"
-            ),
-            RunEnd::Crashed { t_s, impact_m_s } => write!(
-                f,
-                "the vehicle crashed into the floor at {t_s:.1} s ({impact_m_s:.2} m/s)"
-            ),
-            RunEnd::LeftFlightVolume { t_s, position_m: p } => write!(
-                f,
-                "the vehicle left the flight volume at {t_s:.1} s (at x {:.2}, y {:.2}, z {:.2} m \
-                 from the start, z down)",
-                p[0], p[1], p[2]
-            ),
-        }
     }
 }
 

@@ -96,7 +96,7 @@ fn recording_round_trips_through_its_files() {
     let mut c = LinkPdController::new(s.vehicle.mass_kg);
     let rec = run(&s, &mut c, &mut |_| {}).unwrap();
     let files = rec.to_files().unwrap();
-    let back = Recording::from_files(&mut |name| {
+    let back = Recording::from_files(std::path::Path::new("rec"), &mut |name| {
         files
             .iter()
             .find(|(n, _)| *n == name)
@@ -122,9 +122,11 @@ fn recording_round_trips_through_its_files() {
             assert!(close(&va, &vb), "{na}: {la} vs {lb}");
         }
     }
-    assert_eq!(back.truth.len(), rec.truth.len());
+    assert_eq!(back.state.len(), rec.state.len());
     assert_eq!(back.poses.len(), rec.poses.len());
-    assert!(Recording::from_files(&mut |_| None).is_err());
+    assert_eq!(back.truth.len(), rec.truth.len());
+    let err = Recording::from_files(std::path::Path::new("rec"), &mut |_| None).unwrap_err();
+    assert!(err.to_string().contains("rec/meta.json"), "{err}");
 }
 
 #[test]
@@ -143,7 +145,7 @@ fn hover_with_rendered_and_tracked_frames_stays_near_the_setpoint() {
         sm.poses_valid as f64 > 0.95 * sm.frame_sets as f64,
         "{sm:?}"
     );
-    for t in &rec.truth {
+    for t in &rec.state {
         let p = t.position_m;
         assert!(
             (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() < 0.5,
@@ -152,11 +154,18 @@ fn hover_with_rendered_and_tracked_frames_stays_near_the_setpoint() {
     }
     // Tracked world poses agree with truth at capture time to tracker accuracy (≈ mm;
     // the world origin comes from the first tracked pose, so a few mm of offset).
-    for p in rec.poses.iter().filter(|p| p.valid) {
-        let a = p.world_from_body.unwrap().position_m;
-        let b = p.true_world_from_body.position_m;
-        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-        assert!(d < 0.02, "tracking error {d} m at {}", p.t_capture_ns);
+    // One link message, one truth line and one pose line per frame set, in order.
+    assert_eq!(rec.link.len(), rec.truth.len());
+    assert_eq!(rec.poses.len(), rec.truth.len());
+    for ((l, t), p) in rec.link.iter().zip(&rec.truth).zip(&rec.poses) {
+        assert_eq!((l.t_capture_ns, p.t_ns), (t.t_ns, t.t_ns));
+        assert_eq!(l.world_from_body.is_some(), p.valid);
+        let Some(sent) = l.world_from_body else {
+            continue;
+        };
+        let d = (sent.to_iso().translation.vector - rec.true_world_from_body(t).translation.vector)
+            .norm();
+        assert!(d < 0.02, "tracking error {d} m at {}", t.t_ns);
     }
 }
 
@@ -181,7 +190,7 @@ fn delays_follow_the_configured_distributions() {
     // next one's only if the delays differ by more than the 66.7 ms frame interval, and
     // their range is 75 − 35 = 40 ms. So the range is exactly [35 + 0.5, 75 + 5] ms.
     let mut sent_ms = Vec::new();
-    for p in &rec.poses {
+    for p in &rec.link {
         let d = (p.t_sent_ns - p.t_capture_ns) as f64 * 1e-6;
         assert!(d >= cam.min_ms + proc.min_ms - 1e-6, "{d}");
         assert!(d <= cam.max_ms + proc.max_ms + 1e-6, "{d}");
@@ -249,7 +258,7 @@ fn scripted_controller_free_falls_with_zero_thrust() {
         rng: Rng::new(1),
     };
     let rec = run_with_vision(&s, &mut c, &mut v, &mut |_| {}).unwrap();
-    let z = rec.truth.last().unwrap().position_m[2];
+    let z = rec.state.last().unwrap().position_m[2];
     assert!((z - 4.504).abs() < 0.02, "{z}");
 }
 
@@ -271,13 +280,17 @@ fn table_rectangle_is_tracked_to_millimetres() {
     assert!(rec.imu.is_empty() && rec.link.is_empty());
     let wps = table_waypoints(&s.table.unwrap());
     assert!((wps[2].1 - 0.6).abs() < 1e-12 && wps[2].0 > 6.9 && wps[2].0 < 7.1);
-    let valid: Vec<_> = rec.poses.iter().filter(|p| p.valid).collect();
+    assert_eq!(rec.poses.len(), rec.truth.len());
+    let valid: Vec<_> = rec
+        .poses
+        .iter()
+        .zip(&rec.truth)
+        .filter_map(|(p, t)| p.ref_from_body().map(|r| (r, t)))
+        .collect();
     assert!(valid.len() as f64 > 0.95 * rec.poses.len() as f64);
     let mut sum = 0.0;
-    for p in &valid {
-        let a = p.world_from_body.unwrap().position_m;
-        let b = p.true_world_from_body.position_m;
-        sum += ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+    for (tracked, truth) in &valid {
+        sum += (tracked.translation.vector - truth.ref_from_body().translation.vector).norm();
     }
     let mean = sum / valid.len() as f64;
     assert!(mean < 0.01, "mean tracking error {mean} m");
@@ -303,11 +316,14 @@ fn table_steps_are_resolved_like_table_three() {
     let mut means = Vec::new();
     for pair in wps.chunks(2) {
         let (t0, t1) = ((pair[1].0 - 0.6) * 1e9, pair[1].0 * 1e9);
+        // The stored origin is the true start pose: world = that origin's inverse × ref.
+        let world_from_ref = rec.meta.true_ref_from_world.to_iso().inverse();
         let xs: Vec<f64> = rec
             .poses
             .iter()
-            .filter(|p| p.valid && (p.t_capture_ns as f64) > t0 && (p.t_capture_ns as f64) < t1)
-            .map(|p| p.world_from_body.unwrap().position_m[0])
+            .filter(|p| (p.t_ns as f64) > t0 && (p.t_ns as f64) < t1)
+            .filter_map(|p| p.ref_from_body())
+            .map(|r| (world_from_ref * r).translation.vector.x)
             .collect();
         assert!(xs.len() >= 5);
         means.push(xs.iter().sum::<f64>() / xs.len() as f64);

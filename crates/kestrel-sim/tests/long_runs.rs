@@ -14,6 +14,7 @@ use kestrel_sim::runner::{
     VisionOutput, run_with_vision,
 };
 use kestrel_sim::scenario::Scenario;
+use kestrel_track::{InvalidPose, StationOutput};
 use kestrel_types::rng::Rng;
 use kestrel_types::{AttitudeCommand, TimeNs};
 use nalgebra::Isometry3;
@@ -59,7 +60,7 @@ fn fly_scripted(s: &Scenario, roll_rad: f64, pitch_rad: f64, thrust_n: f64) -> R
 
 fn mean_z(rec: &Recording, from_s: f64, to_s: f64) -> f64 {
     let zs: Vec<f64> = rec
-        .truth
+        .state
         .iter()
         .filter(|t| (from_s * 1e9..=to_s * 1e9).contains(&(t.t_ns as f64)))
         .map(|t| t.position_m[2])
@@ -87,7 +88,7 @@ fn height_integral_holds_a_battery_sagging_to_empty() {
     assert!(LinkPdController::new(0.5).i_limit_z_m_s2 > needed);
     let rec = fly_pd(&s);
     assert_eq!(rec.meta.summary.end, RunEnd::Completed);
-    assert!((rec.truth.last().unwrap().battery_v - 10.0).abs() < 1e-12);
+    assert!((rec.state.last().unwrap().battery_v - 10.0).abs() < 1e-12);
     let z = mean_z(&rec, 60.0, 70.0);
     assert!(z.abs() < 0.02, "mean height error {z} m after the sag");
 }
@@ -104,8 +105,12 @@ fn vision_lost_after(
         } else {
             Ok(VisionOutput {
                 frames_rendered: 0,
-                detections: Vec::new(),
-                pose: Err("out of view".to_string()),
+                station: StationOutput::from_pose(
+                    seq,
+                    t_ns,
+                    Err(InvalidPose::TooFewMarkers { found: Vec::new() }),
+                ),
+                truth: Vec::new(),
             })
         }
     }
@@ -138,7 +143,7 @@ fn lost_pose_makes_the_link_pd_descend_and_land_instead_of_flying_away() {
         touchdown_m_s > 0.05 && touchdown_m_s < s.flight_volume.crash_speed_m_s,
         "touch-down {touchdown_m_s} m/s"
     );
-    for t in &rec.truth {
+    for t in &rec.state {
         let p = t.position_m;
         assert!(p[0].hypot(p[1]) < 0.3, "drifted to {p:?}");
         assert!(p[2] <= s.flight_volume.floor_m, "below the floor: {p:?}");
@@ -166,7 +171,7 @@ fn a_hard_hit_on_the_floor_is_a_crash_and_nothing_goes_below_it() {
     );
     assert!((0.45..=0.55).contains(&t_s), "impact at {t_s} s");
     assert!(rec.meta.summary.sim_seconds < 0.6);
-    assert!(rec.truth.iter().all(|t| t.position_m[2] <= 1.0));
+    assert!(rec.state.iter().all(|t| t.position_m[2] <= 1.0));
 }
 
 #[test]
@@ -190,7 +195,7 @@ fn a_gentle_touch_down_rests_on_the_floor_and_ends_as_landed() {
     assert!((0.4..=0.63).contains(&touchdown_m_s), "{touchdown_m_s} m/s");
     assert!((3.2..=4.2).contains(&t_s), "touched down at {t_s} s");
     let resting: Vec<_> = rec
-        .truth
+        .state
         .iter()
         .zip(&rec.imu)
         .filter(|(t, _)| t.t_ns as f64 * 1e-9 > t_s + 0.01)

@@ -88,6 +88,28 @@ pub struct StationOutput {
 }
 
 impl StationOutput {
+    /// The output of a station that was handed its pose (a test double or a replayed
+    /// pose, with no image behind it): no detections, no triangulation, the pose in the
+    /// camera frame of reference, captured at `t_capture_ns`.
+    pub fn from_pose(
+        index: u64,
+        t_capture_ns: TimeNs,
+        pose: Result<BodyPose, InvalidPose>,
+    ) -> Self {
+        let pose_in_frame = pose.as_ref().ok().map(|p| p.ref_from_body);
+        StationOutput {
+            index,
+            t_capture_ns: Some(t_capture_ns),
+            detections: Vec::new(),
+            triangulation: Triangulation::default(),
+            pose,
+            pose_in_frame,
+            world_from_body: None,
+            full_search_retry: false,
+            stage_times: None,
+        }
+    }
+
     /// Whether at least one camera gave an image.
     pub fn any_image(&self) -> bool {
         self.detections

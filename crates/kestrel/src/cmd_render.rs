@@ -4,14 +4,14 @@
 
 use crate::report::progress;
 use anyhow::Context;
-use kestrel_io::{TruthLine, TruthMarker, read_pose_list, rows, to_line, write_png};
+use kestrel_io::{read_pose_list, to_line, write_png};
+use kestrel_sim::recording::truth_line;
 use kestrel_sim::render::{
     CameraPreset, Distractor, Glow, MarkerRenderer, SensorNoise, VehicleModel,
 };
 use kestrel_types::{ns_from_s, rng::Rng, s_from_ns};
 use nalgebra::Isometry3;
 use serde_json::json;
-use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -258,6 +258,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     // Everything is checked: only now touch the output folder.
     let names: Vec<String> = rig.cameras.iter().map(|c| c.name.clone()).collect();
+    let marker_names: Vec<String> = body.markers.iter().map(|m| m.name.clone()).collect();
     prepare_out(&args.out, &names, args.force)?;
 
     let mut truth_out = std::io::BufWriter::new(
@@ -269,7 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for (i, pose) in poses.iter().enumerate() {
         let t_ns = ns_from_s(i as f64 / args.fps);
         ts.push_str(&format!("{i},{:.9}\n", s_from_ns(t_ns)));
-        let mut markers: BTreeMap<String, TruthMarker> = BTreeMap::new();
+        let mut truths = Vec::with_capacity(rig.cameras.len());
         for (cam, (renderer, offsets, rng)) in rig.cameras.iter().zip(renderers.iter_mut()) {
             let exposure: Vec<Isometry3<f64>> = offsets
                 .iter()
@@ -282,30 +283,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 &args.out.join(&cam.name).join(format!("{i:06}.png")),
                 &frame,
             )?;
-            for m in &truth.markers {
-                let name = &body.markers[m.marker].name;
-                let entry = markers.entry(name.clone()).or_insert_with(|| TruthMarker {
-                    position_m: m.center_in_ref_m.coords.into(),
-                    projected_px: BTreeMap::new(),
-                    visible_fraction: BTreeMap::new(),
-                    radius_px: BTreeMap::new(),
-                });
-                entry
-                    .projected_px
-                    .insert(cam.name.clone(), m.center_px.map(|p| [p.x, p.y]));
-                entry
-                    .visible_fraction
-                    .insert(cam.name.clone(), m.visible_fraction);
-                entry.radius_px.insert(cam.name.clone(), m.radius_px);
-            }
+            truths.push(truth);
         }
-        let line = TruthLine {
-            frame: i,
-            t_s: s_from_ns(t_ns),
-            position_m: pose.translation.vector.into(),
-            rotation: rows(pose.rotation.to_rotation_matrix().matrix()),
-            markers,
-        };
+        let line = truth_line(i, t_ns, pose, &names, &marker_names, &truths);
         writeln!(truth_out, "{}", to_line(&line)).context("writing truth.jsonl")?;
         progress(i + 1, poses.len(), start, "frames rendered");
     }

@@ -9,8 +9,10 @@
 //! with a note of when and why the run ended.
 
 use anyhow::Context;
-use kestrel_sim::recording::{FILES, Recording, RunEnd};
+use kestrel_sim::recording::{McapRun, RecordingWriter, RunEnd, RunSink, Tee};
+use kestrel_sim::runner::{RenderTrackVision, streams};
 use kestrel_sim::scenario::Scenario;
+use kestrel_types::rng::Rng;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `kestrel sim`.
@@ -28,6 +30,11 @@ pub struct Args {
     /// Recording folder (default: `sim-out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also record the run as MCAP (the format of `kestrel track --record`: the rendered
+    /// frames, detections, poses, IMU, and the simulator's truth on `/sim/*`), which
+    /// `kestrel replay` runs the pipeline on again and Foxglove opens.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Print a JSON summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -65,46 +72,6 @@ pub fn prepare_out_dir(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes a recording's files into `dir` (created if needed) one file at a time, giving each file's rows
-/// back as soon as they are written: the text of one file is held at a time instead of
-/// all of them next to all the rows (a long run's peak memory roughly halves).
-pub fn write_recording(mut rec: Recording, dir: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let empty = Recording {
-        meta: rec.meta.clone(),
-        truth: Vec::new(),
-        imu: Vec::new(),
-        commands: Vec::new(),
-        estimates: Vec::new(),
-        detections: Vec::new(),
-        poses: Vec::new(),
-        link: Vec::new(),
-    };
-    for (i, name) in FILES.iter().enumerate() {
-        let mut one = empty.clone();
-        match i {
-            1 => one.truth = std::mem::take(&mut rec.truth),
-            2 => one.imu = std::mem::take(&mut rec.imu),
-            3 => one.commands = std::mem::take(&mut rec.commands),
-            4 => one.estimates = std::mem::take(&mut rec.estimates),
-            5 => one.detections = std::mem::take(&mut rec.detections),
-            6 => one.poses = std::mem::take(&mut rec.poses),
-            7 => one.link = std::mem::take(&mut rec.link),
-            _ => {}
-        }
-        let text = one
-            .to_files()?
-            .into_iter()
-            .nth(i)
-            .map(|(_, t)| t)
-            .unwrap_or_default();
-        drop(one);
-        let p = dir.join(name);
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
-    }
-    Ok(())
-}
-
 /// Runs `kestrel sim`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut scenario = load_scenario(&args.scenario)?;
@@ -132,14 +99,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             eprint!("\rsim {t:6.1} / {duration:.1} s");
         }
     };
-    let rec = kestrel_sim::runner::run(&scenario, controller.as_mut(), &mut progress)?;
+    // The ground station works on the rig and body as written into the MCAP recording
+    // (their TOML text, parsed back), so that a replay, which reads them from there, tracks
+    // with exactly the same numbers.
+    let rig_toml = kestrel_config::rig_to_toml(&scenario.calibrated_rig());
+    let body_toml = kestrel_config::body_to_toml(&scenario.body());
+    let tracker_rig = kestrel_config::parse_rig(&rig_toml, "the scenario's calibrated rig")?;
+    let body = kestrel_config::parse_body(&body_toml, "the scenario's body")?;
+    let mut vision = RenderTrackVision::with_configs(
+        &scenario.rig(),
+        &tracker_rig,
+        &body,
+        &RenderTrackVision::render_configs(&scenario),
+        Rng::derive(scenario.seed, streams::RENDER),
+    )?;
+    let mut mcap = match &args.record {
+        Some(path) => {
+            let mut config = kestrel_record::RecorderConfig::new(
+                tracker_rig.cameras.iter().map(|c| c.name.clone()).collect(),
+            );
+            config.rig_toml = Some(rig_toml);
+            config.body_toml = Some(body_toml);
+            let recorder = kestrel_record::McapRecorder::create(path, config)
+                .with_context(|| format!("--record {}", path.display()))?;
+            Some(McapRun::new(kestrel_pipeline::McapSink::new(recorder)))
+        }
+        None => None,
+    };
+    // The recording is written as the run goes: memory does not grow with its length.
+    let mut writer = RecordingWriter::create(&out)?;
+    let mut sinks: Vec<&mut dyn RunSink> = vec![&mut writer];
+    if let Some(m) = mcap.as_mut() {
+        sinks.push(m);
+    }
+    let meta = kestrel_sim::runner::run_into(
+        &scenario,
+        controller.as_mut(),
+        &mut vision,
+        &mut Tee(sinks),
+        &mut progress,
+    )?;
     let wall = start.elapsed().as_secs_f64();
-    let s = rec.meta.summary;
+    let s = meta.summary;
     eprintln!(
         "\rsim {:6.1} / {duration:.1} s done in {wall:.2} s wall",
         s.sim_seconds
     );
-    write_recording(rec, &out)?;
     if args.json {
         let doc = serde_json::json!({
             "scenario": scenario.name,
@@ -153,6 +158,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "link_lost": s.link_lost,
             "end": s.end,
             "recording": out.display().to_string(),
+            "mcap": args.record.as_ref().map(|p| p.display().to_string()),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
@@ -166,6 +172,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             s.frame_sets,
             out.display()
         );
+        if let (Some(p), Some(r)) = (&args.record, mcap.as_ref().and_then(McapRun::summary)) {
+            eprintln!(
+                "MCAP recording in {}: {} frame sets, {} messages, {:.1} MB",
+                p.display(),
+                r.sets,
+                r.messages,
+                r.bytes as f64 * 1e-6
+            );
+        }
     }
     match s.end {
         RunEnd::Completed => Ok(()),

@@ -15,7 +15,7 @@ fn hover_rms_xy(ctl: &mut dyn FlightController, seconds: f64) -> f64 {
     s.recording.every_ticks = 10;
     let rec = kestrel_sim::runner::run(&s, ctl, &mut |_| {}).unwrap();
     let samples: Vec<TrackSample> = rec
-        .truth
+        .state
         .iter()
         .map(|t| TrackSample {
             t_s: t.t_ns as f64 * 1e-9,

@@ -126,3 +126,76 @@ fn a_low_battery_landing_ends_the_run_with_a_clear_message() {
     let t_land = end["battery_land_s"].as_f64().unwrap();
     assert!((10.0..10.2).contains(&t_land), "{end}");
 }
+
+#[test]
+fn a_simulated_run_recorded_in_mcap_replays_to_the_same_poses() {
+    // Given a 2 s hover (30 frame sets of two rendered cameras) simulated with
+    // --out DIR and --record FILE.mcap, when `kestrel replay FILE.mcap --out R.jsonl` runs
+    // the pipeline again on the recorded frames with the rig and body stored in the file,
+    // then every replayed pose is identical to the recorded one, and R.jsonl is the
+    // simulator's own poses.jsonl byte for byte: the simulator, `track` and `replay`
+    // write one layout from one pipeline. The folder's truth.jsonl has a line per frame
+    // set in `kestrel render`'s layout, and link.jsonl carries the pose sent.
+    let dir = tmp_dir("kestrel-sim-cli", "mcap");
+    let out = dir.join("run");
+    let mcap = dir.join("run.mcap");
+    let o = kestrel(&[
+        "sim",
+        "--scenario",
+        "hover",
+        "--seconds",
+        "2",
+        "--out",
+        s(&out),
+        "--record",
+        s(&mcap),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sets = doc["frame_sets"].as_u64().unwrap();
+    assert_eq!(sets, 29, "{doc}");
+    assert_eq!(doc["mcap"].as_str(), Some(s(&mcap)));
+    let replayed = dir.join("replayed.jsonl");
+    let r = kestrel(&["replay", s(&mcap), "--out", s(&replayed), "--json"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let rdoc: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(rdoc["recorded_poses"].as_u64(), Some(sets), "{rdoc}");
+    assert_eq!(rdoc["poses_identical"].as_u64(), Some(sets), "{rdoc}");
+    assert_eq!(rdoc["poses_different"].as_u64(), Some(0), "{rdoc}");
+    let sim_poses = std::fs::read_to_string(out.join("poses.jsonl")).unwrap();
+    let replay_poses = std::fs::read_to_string(&replayed).unwrap();
+    assert_eq!(sim_poses.lines().count() as u64, sets);
+    assert_eq!(sim_poses, replay_poses);
+
+    let truth: Vec<serde_json::Value> = std::fs::read_to_string(out.join("truth.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(truth.len() as u64, sets);
+    for (k, t) in truth.iter().enumerate() {
+        assert_eq!(t["frame"].as_u64(), Some(k as u64));
+        // Capture times at 15 FPS: every whole-ns frame interval, round(1e9 / 15) ns.
+        let want_ns = (k as u64 + 1) * 66_666_667;
+        assert_eq!(t["t_ns"].as_u64(), Some(want_ns));
+        assert_eq!(t["markers"].as_object().unwrap().len(), 4, "{t}");
+        assert!(t["rotation"].as_array().is_some_and(|r| r.len() == 3));
+    }
+    let link: Vec<serde_json::Value> = std::fs::read_to_string(out.join("link.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(link.len() as u64, sets);
+    let valid = sim_poses
+        .lines()
+        .filter(|l| l.contains("\"valid\":true"))
+        .count();
+    let sent = link
+        .iter()
+        .filter(|l| l.get("world_from_body").is_some())
+        .count();
+    assert_eq!(valid, sent);
+    assert!(valid as u64 >= sets - 1, "{valid} of {sets} valid");
+}
