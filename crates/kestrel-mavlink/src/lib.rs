@@ -96,7 +96,8 @@ pub use serial::SerialLink;
 #[cfg(feature = "sink")]
 pub use sink::{
     COVARIANCE_DIAGONAL, Clock, CovarianceModel, LinkStats, MavlinkConfig, MavlinkSink,
-    PoseMessages, PoseSigma, TimeBase, pose_sigma, quality_from_residual,
+    PoseMessages, PoseSigma, TimeBase, VEHICLE_LOG_CAP, VehicleMessage, pose_sigma,
+    quality_from_residual, record_vehicle_messages,
 };
 pub use status::{VehicleHeartbeat, VehicleStatus};
 pub use timesync::{TimeSync, TimesyncConfig, TimesyncEstimate};

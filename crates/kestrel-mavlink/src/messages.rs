@@ -70,6 +70,7 @@ pub mod id {
 
 /// `HEARTBEAT` (#0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct Heartbeat {
     /// `MAV_TYPE`.
     pub mav_type: u8,
@@ -87,6 +88,7 @@ pub struct Heartbeat {
 
 /// `ODOMETRY` (#331).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct Odometry {
     /// Timestamp, µs.
     pub time_usec: u64,
@@ -128,6 +130,7 @@ pub struct Odometry {
 
 /// `VISION_POSITION_ESTIMATE` (#102).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct VisionPositionEstimate {
     /// Timestamp, µs.
     pub usec: u64,
@@ -151,6 +154,7 @@ pub struct VisionPositionEstimate {
 
 /// `VISION_SPEED_ESTIMATE` (#103).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct VisionSpeedEstimate {
     /// Timestamp, µs.
     pub usec: u64,
@@ -168,6 +172,7 @@ pub struct VisionSpeedEstimate {
 
 /// `TIMESYNC` (#111).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct Timesync {
     /// 0 in a request; the responder's time (ns) in a reply.
     pub tc1: i64,
@@ -181,6 +186,7 @@ pub struct Timesync {
 
 /// `ATTITUDE` (#30).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct Attitude {
     /// Vehicle boot time, ms.
     pub time_boot_ms: u32,
@@ -200,6 +206,7 @@ pub struct Attitude {
 
 /// `LOCAL_POSITION_NED` (#32).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct LocalPositionNed {
     /// Vehicle boot time, ms.
     pub time_boot_ms: u32,
@@ -219,6 +226,7 @@ pub struct LocalPositionNed {
 
 /// `HIGHRES_IMU` (#105), the parts Kestrel shows.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct HighresImu {
     /// Timestamp, µs.
     pub time_usec: u64,
@@ -230,6 +238,7 @@ pub struct HighresImu {
 
 /// `STATUSTEXT` (#253).
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct StatusText {
     /// `MAV_SEVERITY` (0 emergency … 7 debug).
     pub severity: u8,
@@ -239,6 +248,7 @@ pub struct StatusText {
 
 /// `SET_POSITION_TARGET_LOCAL_NED` (#84).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct SetPositionTargetLocalNed {
     /// Our time since boot, ms.
     pub time_boot_ms: u32,
@@ -276,6 +286,7 @@ pub struct SetPositionTargetLocalNed {
 
 /// `COMMAND_LONG` (#76).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct CommandLong {
     /// Parameters 1–7.
     pub params: [f32; 7],
@@ -291,6 +302,7 @@ pub struct CommandLong {
 
 /// `COMMAND_ACK` (#77).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "sink", derive(serde::Serialize))]
 pub struct CommandAck {
     /// `MAV_CMD` acknowledged.
     pub command: u16,
@@ -404,6 +416,25 @@ impl R<'_> {
 }
 
 impl Message {
+    /// The message's name in lower case (`"heartbeat"`, `"attitude"`, …): the last part
+    /// of its topic in a recording (`/vehicle/<name>`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Message::Heartbeat(_) => "heartbeat",
+            Message::Odometry(_) => "odometry",
+            Message::VisionPositionEstimate(_) => "vision_position_estimate",
+            Message::VisionSpeedEstimate(_) => "vision_speed_estimate",
+            Message::Timesync(_) => "timesync",
+            Message::Attitude(_) => "attitude",
+            Message::LocalPositionNed(_) => "local_position_ned",
+            Message::HighresImu(_) => "highres_imu",
+            Message::StatusText(_) => "statustext",
+            Message::SetPositionTargetLocalNed(_) => "set_position_target_local_ned",
+            Message::CommandLong(_) => "command_long",
+            Message::CommandAck(_) => "command_ack",
+        }
+    }
+
     /// The message id.
     pub fn id(&self) -> u32 {
         match self {

@@ -141,6 +141,77 @@ pub struct LinkStats {
     pub receive_errors: u64,
     /// What the parser found in the incoming bytes.
     pub received: ParseCounts,
+    /// The vehicle's messages kept for the recording ([`MavlinkSink::with_vehicle_log`]).
+    pub logged: u64,
+    /// The vehicle's messages not kept because the log was full (nobody took it).
+    pub log_dropped: u64,
+}
+
+/// One message the vehicle sent, with the sink's clock at its arrival (the capture
+/// timeline) and who sent it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleMessage {
+    /// Arrival, on the sink's clock, ns.
+    pub t_ns: u64,
+    /// Sender's system id.
+    pub system_id: u8,
+    /// Sender's component id.
+    pub component_id: u8,
+    /// The message.
+    pub message: Message,
+}
+
+/// Messages kept between two [`MavlinkSink::take_vehicle_log`] calls at most (about a
+/// minute of a flight controller's usual telemetry streams); more are counted as dropped.
+pub const VEHICLE_LOG_CAP: usize = 10_000;
+
+/// Writes the vehicle's messages into a recording: each on `/vehicle/<name>` (e.g.
+/// `/vehicle/attitude`) at its arrival time, as JSON `{t_ns, system_id, component_id,
+/// …the message's fields}` (MAVLink field names; NaN as `null`).
+pub fn record_vehicle_messages(
+    messages: &[VehicleMessage],
+    recording: &mut kestrel_pipeline::McapSink,
+) -> Result<(), PipelineError> {
+    #[derive(serde::Serialize)]
+    struct Logged<'a, T: serde::Serialize> {
+        t_ns: u64,
+        system_id: u8,
+        component_id: u8,
+        #[serde(flatten)]
+        fields: &'a T,
+    }
+    for m in messages {
+        let topic = format!("/vehicle/{}", m.message.name());
+        macro_rules! put {
+            ($v:expr) => {
+                recording.write_json(
+                    &topic,
+                    m.t_ns,
+                    &Logged {
+                        t_ns: m.t_ns,
+                        system_id: m.system_id,
+                        component_id: m.component_id,
+                        fields: $v,
+                    },
+                )?
+            };
+        }
+        match &m.message {
+            Message::Heartbeat(v) => put!(v),
+            Message::Odometry(v) => put!(v.as_ref()),
+            Message::VisionPositionEstimate(v) => put!(v.as_ref()),
+            Message::VisionSpeedEstimate(v) => put!(v),
+            Message::Timesync(v) => put!(v),
+            Message::Attitude(v) => put!(v),
+            Message::LocalPositionNed(v) => put!(v),
+            Message::HighresImu(v) => put!(v),
+            Message::StatusText(v) => put!(v),
+            Message::SetPositionTargetLocalNed(v) => put!(v.as_ref()),
+            Message::CommandLong(v) => put!(v),
+            Message::CommandAck(v) => put!(v),
+        }
+    }
+    Ok(())
 }
 
 /// Position and attitude standard deviations of one pose (per axis).
@@ -238,6 +309,7 @@ pub struct MavlinkSink<L: Datagram, C: Clock> {
     tracking: Tracking,
     last_heartbeat_clock_ns: Option<u64>,
     acks: Vec<CommandAck>,
+    vehicle_log: Option<Vec<VehicleMessage>>,
 }
 
 impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
@@ -264,7 +336,24 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
             tracking: Tracking::default(),
             last_heartbeat_clock_ns: None,
             acks: Vec::new(),
+            vehicle_log: None,
         }
+    }
+
+    /// Keeps every message the vehicle sends (up to [`VEHICLE_LOG_CAP`] between takes)
+    /// for the recording: take them with [`MavlinkSink::take_vehicle_log`].
+    pub fn with_vehicle_log(mut self) -> Self {
+        self.vehicle_log = Some(Vec::new());
+        self
+    }
+
+    /// The vehicle's messages since the last take, oldest first (empty without
+    /// [`MavlinkSink::with_vehicle_log`]).
+    pub fn take_vehicle_log(&mut self) -> Vec<VehicleMessage> {
+        self.vehicle_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// Adds setpoints for the vehicle ([`Offboard`], `kestrel fly`): they go out from
@@ -406,6 +495,22 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
     }
 
     fn handle(&mut self, header: FrameHeader, msg: Message) {
+        if self.vehicle_log.is_some() {
+            let t_ns = self.clock.now_ns();
+            if let Some(log) = self.vehicle_log.as_mut() {
+                if log.len() < VEHICLE_LOG_CAP {
+                    log.push(VehicleMessage {
+                        t_ns,
+                        system_id: header.system_id,
+                        component_id: header.component_id,
+                        message: msg.clone(),
+                    });
+                    self.stats.logged += 1;
+                } else {
+                    self.stats.log_dropped += 1;
+                }
+            }
+        }
         match msg {
             Message::Timesync(ts) => {
                 let now = self.clock.now_ns();

@@ -518,3 +518,60 @@ fn latency_adds_the_sinks_own_time() {
     assert!((l.median_ms - 1.02).abs() < 1e-9, "{l:?}");
     assert!((l.max_ms - 1.04).abs() < 1e-9, "{l:?}");
 }
+
+#[test]
+fn the_vehicle_log_keeps_what_the_vehicle_sent_until_taken_and_counts_what_overflows() {
+    use kestrel_mavlink::messages::Attitude;
+    use kestrel_mavlink::{VEHICLE_LOG_CAP, VehicleMessage};
+    // Given a sink keeping the vehicle's messages, and the vehicle's ATTITUDE arriving at
+    // t = 5 ms,
+    let link = MemLink::default();
+    let clock = ManualClock::default();
+    let mut sink =
+        MavlinkSink::new(link.clone(), clock.clone(), MavlinkConfig::default()).with_vehicle_log();
+    let att = Attitude {
+        time_boot_ms: 42,
+        roll: 0.1,
+        pitch: -0.2,
+        yaw: 1.5,
+        rollspeed: 0.0,
+        pitchspeed: 0.0,
+        yawspeed: 0.0,
+    };
+    clock.0.set(5_000_000);
+    link.inbox
+        .borrow_mut()
+        .push_back(frame(&Message::Attitude(att), 0));
+    // when the link is read and the log taken, then it holds that message, stamped with
+    // the sink's clock and its sender, and a second take is empty;
+    sink.poll();
+    let log = sink.take_vehicle_log();
+    assert_eq!(
+        log,
+        vec![VehicleMessage {
+            t_ns: 5_000_000,
+            system_id: 1,
+            component_id: 1,
+            message: Message::Attitude(att),
+        }]
+    );
+    assert!(sink.take_vehicle_log().is_empty());
+    // when more than the cap arrive before a take, the cap is kept and the rest counted.
+    for k in 0..VEHICLE_LOG_CAP + 3 {
+        link.inbox
+            .borrow_mut()
+            .push_back(frame(&Message::Attitude(att), k as u8));
+    }
+    sink.poll();
+    assert_eq!(sink.take_vehicle_log().len(), VEHICLE_LOG_CAP);
+    let stats = sink.stats();
+    assert_eq!(stats.logged, VEHICLE_LOG_CAP as u64 + 1);
+    assert_eq!(stats.log_dropped, 3);
+    // Without the log nothing is kept.
+    let mut plain = MavlinkSink::new(link.clone(), clock, MavlinkConfig::default());
+    link.inbox
+        .borrow_mut()
+        .push_back(frame(&Message::Attitude(att), 0));
+    plain.poll();
+    assert!(plain.take_vehicle_log().is_empty());
+}

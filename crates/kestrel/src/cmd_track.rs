@@ -175,6 +175,10 @@ fn track<S: FrameSource>(
     let mavlink = match &args.mavlink {
         Some(url) => {
             let mut m = open_mavlink(url, args.mavlink_vision_position_estimate, args.live)?;
+            if args.record.is_some() {
+                // What the vehicle sends goes into the recording (`/vehicle/*`).
+                m = m.with_vehicle_log();
+            }
             if let Some(f) = fly {
                 m = m.with_offboard(kestrel_mavlink::Offboard::new(f.offboard, f.schedule));
             }
@@ -207,7 +211,11 @@ fn track<S: FrameSource>(
         sinks.push(m);
     }
     sinks.push(&mut poses);
-    if let Some(r) = recording.as_mut() {
+    let mut recording_sink = recording.as_mut().map(|r| RecordingSink {
+        recording: r,
+        link: mavlink.clone(),
+    });
+    if let Some(r) = recording_sink.as_mut() {
         sinks.push(r);
     }
     let start = Instant::now();
@@ -221,6 +229,7 @@ fn track<S: FrameSource>(
         &mut |n| progress(n as usize, total, start, "frames"),
     );
     drop(sinks);
+    drop(recording_sink);
     if let Some(t) = ticker {
         // Ctrl-C: hold where the vehicle is. The frames ran out: tracking is lost, and the
         // state machine holds, then lands, as it would live.
@@ -331,6 +340,43 @@ pub fn open_mavlink(
     Ok(MavlinkSink::new(link, clock, config))
 }
 
+/// The MCAP recording, with the vehicle's messages received since the last set written
+/// before each set (`/vehicle/*`, see `kestrel_mavlink::record_vehicle_messages`).
+struct RecordingSink<'a> {
+    recording: &'a mut McapSink,
+    link: Option<std::sync::Arc<std::sync::Mutex<MavSink>>>,
+}
+
+impl RecordingSink<'_> {
+    fn vehicle_messages(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
+        let Some(link) = &self.link else {
+            return Ok(());
+        };
+        // A panicked timer thread: the link is gone, the recording goes on.
+        let messages = link
+            .lock()
+            .map(|mut m| m.take_vehicle_log())
+            .unwrap_or_default();
+        kestrel_mavlink::record_vehicle_messages(&messages, self.recording)
+    }
+}
+
+impl Sink for RecordingSink<'_> {
+    fn on_set(
+        &mut self,
+        set: &FrameSet,
+        out: &kestrel_track::StationOutput,
+        ctx: &kestrel_pipeline::SetContext<'_>,
+    ) -> Result<(), kestrel_pipeline::PipelineError> {
+        self.vehicle_messages()?;
+        self.recording.on_set(set, out, ctx)
+    }
+    fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
+        self.vehicle_messages()?;
+        self.recording.finish()
+    }
+}
+
 /// The vehicle link shared with its timer thread.
 struct SharedSink(std::sync::Arc<std::sync::Mutex<MavSink>>);
 
@@ -411,6 +457,7 @@ pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
         "offboard": offboard,
         "sent": s.sent, "dropped": s.dropped, "poses": s.poses, "lost": s.lost,
         "heartbeats": s.heartbeats, "resets": s.resets,
+        "vehicle_messages_logged": s.logged, "vehicle_messages_log_full": s.log_dropped,
         "latency_ms": m.latency().map(|l| l.to_json()),
         "suggested_ev_delay_ms": suggested_delay_ms(m),
         "timesync": m.timesync().map(|e| json!({"offset_ms": e.offset_ns as f64 * 1e-6,

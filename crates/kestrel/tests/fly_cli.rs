@@ -71,8 +71,9 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         .unwrap();
     let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
     let port = lines.next().unwrap().unwrap();
-    // when flying it, with the link kept up 4 s after the frames end,
+    // when flying it, with the link kept up 4 s after the frames end, recording the run,
     let poses = dir.join("p.jsonl");
+    let recording = dir.join("fly.mcap");
     let o = kestrel(&[
         "fly",
         "--rig",
@@ -89,6 +90,8 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         s(&scenario),
         "--linger-s",
         "4",
+        "--record",
+        s(&recording),
         "--json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -98,6 +101,35 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
     // (capture → wire plus half a loopback round trip: well under 50 ms).
     let delay = doc["mavlink"]["suggested_ev_delay_ms"].as_f64().unwrap();
     assert!(delay > 0.0 && delay < 50.0, "{doc}");
+    // What the vehicle sent while the frames ran (a heartbeat and its attitude every
+    // 0.25 s from 0.5 s on, one status text) is in the recording, on `/vehicle/*`, with
+    // the values the vehicle sent and arrival times on the frames' clock.
+    let recorded = vehicle_messages(&recording);
+    let of_topic = |t: &str| -> Vec<&(String, u64, Value)> {
+        recorded.iter().filter(|(topic, ..)| topic == t).collect()
+    };
+    let hb = of_topic("/vehicle/heartbeat");
+    let att = of_topic("/vehicle/attitude");
+    let txt = of_topic("/vehicle/statustext");
+    assert!(hb.len() >= 2, "{recorded:?}");
+    assert!(
+        hb.iter()
+            .all(|(_, _, v)| v["autopilot"] == 12 && v["system_id"] == 1)
+    );
+    assert!(att.len() >= 2, "{recorded:?}");
+    for (_, t_ns, v) in &att {
+        assert!((v["yaw"].as_f64().unwrap() - 0.5).abs() < 1e-6, "{v}");
+        assert!((v["pitch"].as_f64().unwrap() + 0.02).abs() < 1e-6, "{v}");
+        assert_eq!(v["t_ns"].as_u64(), Some(*t_ns));
+        // Arrival while 45 frame sets at 30 FPS were played: within their 1.5 s.
+        assert!(*t_ns < 2_000_000_000, "{t_ns}");
+    }
+    assert_eq!(txt.len(), 1, "{recorded:?}");
+    assert_eq!(txt[0].2["text"], "test vehicle ready");
+    assert_eq!(
+        doc["mavlink"]["vehicle_messages_log_full"].as_u64(),
+        Some(0)
+    );
     let msgs: Vec<Value> = lines
         .map(|l| serde_json::from_str(&l.unwrap()).unwrap())
         .collect();
@@ -189,4 +221,31 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         (2.0..4.0).contains(&(t_land - t_hold)),
         "hold {t_hold:.2} s, land {t_land:.2} s"
     );
+}
+
+/// The `/vehicle/*` messages of a recording: (topic, log time, JSON).
+fn vehicle_messages(path: &std::path::Path) -> Vec<(String, u64, Value)> {
+    let mut reader = kestrel_record::McapReader::open(path).unwrap();
+    let mut out = Vec::new();
+    while reader
+        .next_entry(|e| {
+            if let kestrel_record::Entry::Other {
+                topic,
+                log_time,
+                data,
+            } = e
+                && topic.starts_with("/vehicle/")
+            {
+                out.push((
+                    topic.to_string(),
+                    log_time,
+                    serde_json::from_slice(data).unwrap(),
+                ));
+            }
+            Ok(())
+        })
+        .unwrap()
+        .is_some()
+    {}
+    out
 }

@@ -59,8 +59,11 @@ def main():
             mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4,
                                mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3 << 16,
                                mavlink2.MAV_STATE_STANDBY)
+            # Its attitude with each heartbeat, and one status text after the first.
+            mav.attitude_send(int((now - t0) * 1e3), 0.01, -0.02, 0.5, 0.0, 0.0, 0.0)
             if first_hb is None:
                 first_hb = now - t0
+                mav.statustext_send(mavlink2.MAV_SEVERITY_INFO, b"test vehicle ready")
             next_hb += 0.25
         try:
             d, _ = sock.recvfrom(65536)
