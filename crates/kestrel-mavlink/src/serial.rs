@@ -5,13 +5,10 @@
 //! closed and reopened at most once a second, with its settings.
 
 use crate::MavlinkError;
-use crate::transport::Datagram;
+use crate::transport::{Datagram, REOPEN_PERIOD};
 use std::fs::File;
 use std::io::{ErrorKind, Read, Write};
-use std::time::{Duration, Instant};
-
-/// How long an unplugged device waits before the next reopen attempt.
-const REOPEN_PERIOD: Duration = Duration::from_secs(1);
+use std::time::Instant;
 
 /// A serial port as a [`Datagram`] link (each `send` is one write of a whole frame;
 /// `recv` returns whatever bytes are waiting).
@@ -198,7 +195,7 @@ mod tests {
             if n.is_some() {
                 break;
             }
-            std::thread::sleep(Duration::from_millis(5));
+            std::thread::sleep(std::time::Duration::from_millis(5));
         }
         assert_eq!(&buf[..n.unwrap()], b"from the vehicle");
         // Nothing waiting: None, not an error.

@@ -8,9 +8,23 @@
 //!
 //! Sockets are non-blocking: a send that would block is a dropped message, never a
 //! stalled tracker.
+//!
+//! UDP has no connection to lose, so a link survives the vehicle's side going away and
+//! coming back by itself: `udpout` sends every message to its address (a vehicle or
+//! router that comes up later, or reboots, gets the next one), `udpin` answers whoever
+//! sent last (a vehicle back on another port is followed). What a socket cannot survive
+//! — its own address gone (a Wi-Fi adapter down, an interface renumbered): the kernel
+//! then fails every send or receive — is repaired by reopening it: after such an error
+//! the socket is closed and bound again (the same local address for `udpin`, a new
+//! ephemeral port for `udpout`), at most once a second, until it works; meanwhile
+//! messages are dropped and counted, never waited for.
 
 use crate::MavlinkError;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::time::{Duration, Instant};
+
+/// How long a failed link waits before the next reopen attempt (serial and UDP).
+pub(crate) const REOPEN_PERIOD: Duration = Duration::from_secs(1);
 
 /// A parsed `--mavlink` URL.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -97,12 +111,20 @@ pub trait Datagram {
     fn recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>, MavlinkError>;
 }
 
-/// A non-blocking UDP link (`udpout` or `udpin`).
+/// A non-blocking UDP link (`udpout` or `udpin`) that reopens its socket after errors
+/// the socket cannot recover from (see the module docs).
 #[derive(Debug)]
 pub struct UdpLink {
-    socket: UdpSocket,
+    /// `None` while closed after an error, until the next reopen works.
+    socket: Option<UdpSocket>,
+    /// Where to bind again: `udpin`'s own address (its port once bound), `udpout`'s
+    /// wildcard with an ephemeral port.
+    bind: SocketAddr,
     peer: Option<SocketAddr>,
     fixed_peer: bool,
+    last_attempt: Option<Instant>,
+    reopened: u64,
+    failures: u64,
 }
 
 impl UdpLink {
@@ -113,42 +135,104 @@ impl UdpLink {
         } else {
             SocketAddr::from(([0u16; 8], 0))
         };
-        let socket = UdpSocket::bind(local).map_err(|e| io_err(&format!("bind {local}"), e))?;
-        Self::with(socket, Some(target), true)
+        let socket = bind(local)?;
+        Ok(Self::with(socket, local, Some(target), true))
     }
 
     /// Binds `local` and answers whoever sent last.
     pub fn udpin(local: SocketAddr) -> Result<UdpLink, MavlinkError> {
-        let socket = UdpSocket::bind(local).map_err(|e| io_err(&format!("bind {local}"), e))?;
-        Self::with(socket, None, false)
+        let socket = bind(local)?;
+        // Rebind the port actually bound (`udpin:HOST:0` picks one).
+        let bound = socket.local_addr().unwrap_or(local);
+        Ok(Self::with(socket, bound, None, false))
     }
 
     fn with(
         socket: UdpSocket,
+        bind: SocketAddr,
         peer: Option<SocketAddr>,
         fixed_peer: bool,
-    ) -> Result<UdpLink, MavlinkError> {
-        socket
-            .set_nonblocking(true)
-            .map_err(|e| io_err("set non-blocking", e))?;
-        Ok(UdpLink {
-            socket,
+    ) -> UdpLink {
+        UdpLink {
+            socket: Some(socket),
+            bind,
             peer,
             fixed_peer,
-        })
+            last_attempt: None,
+            reopened: 0,
+            failures: 0,
+        }
     }
 
     /// The bound local address (the port of `udpin:…:0`).
     pub fn local_addr(&self) -> Result<SocketAddr, MavlinkError> {
-        self.socket
-            .local_addr()
-            .map_err(|e| io_err("local address", e))
+        match &self.socket {
+            Some(s) => s.local_addr().map_err(|e| io_err("local address", e)),
+            None => Err(MavlinkError::Io {
+                what: "local address".to_string(),
+                message: format!("the socket on {} is closed, reopening", self.bind),
+            }),
+        }
     }
 
     /// Where datagrams go (`None` for `udpin` before anything arrived).
     pub fn peer(&self) -> Option<SocketAddr> {
         self.peer
     }
+
+    /// Times the socket was reopened after an error.
+    pub fn reopened(&self) -> u64 {
+        self.reopened
+    }
+
+    /// Sends and receives that failed with an error the socket does not recover from
+    /// (each closes it for a reopen).
+    pub fn failures(&self) -> u64 {
+        self.failures
+    }
+
+    /// The socket, reopening a closed one when its period has passed.
+    fn socket(&mut self) -> Option<&UdpSocket> {
+        if self.socket.is_none()
+            && self
+                .last_attempt
+                .is_none_or(|t| t.elapsed() >= REOPEN_PERIOD)
+        {
+            self.last_attempt = Some(Instant::now());
+            if let Ok(s) = bind(self.bind) {
+                self.socket = Some(s);
+                self.reopened += 1;
+            }
+        }
+        self.socket.as_ref()
+    }
+
+    /// Closes the socket after an error it does not recover from; the next reopen
+    /// attempt waits a period from now.
+    fn fail(&mut self) {
+        self.failures += 1;
+        self.socket = None;
+        self.last_attempt = Some(Instant::now());
+    }
+}
+
+fn bind(local: SocketAddr) -> Result<UdpSocket, MavlinkError> {
+    let socket = UdpSocket::bind(local).map_err(|e| io_err(&format!("bind {local}"), e))?;
+    socket
+        .set_nonblocking(true)
+        .map_err(|e| io_err("set non-blocking", e))?;
+    Ok(socket)
+}
+
+/// Errors of a send or receive that say nothing is wrong with the socket itself: a full
+/// buffer, an interrupted call, and "connection refused" (an earlier datagram's ICMP
+/// "port unreachable": the peer is not listening yet).
+fn transient(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
+    matches!(
+        e.kind(),
+        K::WouldBlock | K::Interrupted | K::ConnectionRefused
+    )
 }
 
 fn io_err(what: &str, e: std::io::Error) -> MavlinkError {
@@ -163,17 +247,29 @@ impl Datagram for UdpLink {
         let Some(peer) = self.peer else {
             return Ok(false);
         };
-        match self.socket.send_to(bytes, peer) {
+        let Some(socket) = self.socket() else {
+            return Ok(false);
+        };
+        match socket.send_to(bytes, peer) {
             Ok(_) => Ok(true),
-            // A full buffer, a peer not listening yet (ICMP refused), a network down:
-            // the message is dropped, the tracker goes on.
-            Err(_) => Ok(false),
+            // A full buffer, a peer not listening yet: the message is dropped, the
+            // tracker goes on.
+            Err(e) if transient(&e) => Ok(false),
+            // The socket's own address is gone, the network is down or unreachable:
+            // dropped too, and the socket is reopened.
+            Err(_) => {
+                self.fail();
+                Ok(false)
+            }
         }
     }
 
     fn recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>, MavlinkError> {
         loop {
-            match self.socket.recv_from(buf) {
+            let Some(socket) = self.socket() else {
+                return Ok(None);
+            };
+            match socket.recv_from(buf) {
                 Ok((n, from)) => {
                     if !self.fixed_peer {
                         self.peer = Some(from);
@@ -182,9 +278,11 @@ impl Datagram for UdpLink {
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(None),
                 // Linux reports an earlier send's ICMP "port unreachable" here: not data.
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(io_err("receive", e)),
+                Err(e) if transient(&e) => continue,
+                Err(e) => {
+                    self.fail();
+                    return Err(io_err("receive (reopening the socket)", e));
+                }
             }
         }
     }
@@ -197,6 +295,16 @@ pub enum Link {
     Udp(UdpLink),
     /// `serial:`.
     Serial(crate::serial::SerialLink),
+}
+
+impl Link {
+    /// Times the socket or device was reopened after an error.
+    pub fn reopened(&self) -> u64 {
+        match self {
+            Link::Udp(l) => l.reopened(),
+            Link::Serial(l) => l.reopened(),
+        }
+    }
 }
 
 impl Datagram for Link {

@@ -575,3 +575,84 @@ fn the_vehicle_log_keeps_what_the_vehicle_sent_until_taken_and_counts_what_overf
     plain.poll();
     assert!(plain.take_vehicle_log().is_empty());
 }
+
+/// A UDP port on 127.0.0.1 that nothing listens on (bound, read and released).
+fn free_port() -> u16 {
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    s.local_addr().unwrap().port()
+}
+
+fn recv_within(socket: &std::net::UdpSocket, timeout_ms: u64) -> Option<Vec<u8>> {
+    socket
+        .set_read_timeout(Some(std::time::Duration::from_millis(timeout_ms)))
+        .unwrap();
+    let mut buf = [0u8; 512];
+    socket
+        .recv_from(&mut buf)
+        .ok()
+        .map(|(n, _)| buf[..n].to_vec())
+}
+
+#[test]
+fn udpout_reaches_a_vehicle_that_starts_listening_later() {
+    // Given udpout to a port nobody listens on yet, when messages are sent (the kernel
+    // reports the refusals back), then none is an error and the socket is not reopened
+    // (nothing is wrong with it); when the vehicle then binds the port, the next message
+    // reaches it: there is nothing to reconnect.
+    let port = free_port();
+    let mut link = UdpLink::udpout(format!("127.0.0.1:{port}").parse().unwrap()).unwrap();
+    for _ in 0..5 {
+        link.send(b"early").unwrap();
+        let mut buf = [0u8; 64];
+        assert_eq!(link.recv(&mut buf).unwrap(), None);
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!((link.reopened(), link.failures()), (0, 0));
+    let vehicle = std::net::UdpSocket::bind(("127.0.0.1", port)).unwrap();
+    assert!(link.send(b"hello").unwrap());
+    assert_eq!(recv_within(&vehicle, 1000).as_deref(), Some(&b"hello"[..]));
+}
+
+#[test]
+fn udpin_follows_a_vehicle_that_comes_back_on_another_port() {
+    // Given udpin answering a vehicle on port A, when the vehicle restarts and sends from
+    // port B, then the answers go to B and no longer to A.
+    let mut link = UdpLink::udpin("127.0.0.1:0".parse().unwrap()).unwrap();
+    let ours = link.local_addr().unwrap();
+    let mut buf = [0u8; 64];
+    let a = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    a.send_to(b"hb from a", ours).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(link.recv(&mut buf).unwrap(), Some(9));
+    assert!(link.send(b"to a").unwrap());
+    assert_eq!(recv_within(&a, 1000).as_deref(), Some(&b"to a"[..]));
+    let b = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    b.send_to(b"hb from b", ours).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    assert_eq!(link.recv(&mut buf).unwrap(), Some(9));
+    assert_eq!(link.peer(), Some(b.local_addr().unwrap()));
+    assert!(link.send(b"to b").unwrap());
+    assert_eq!(recv_within(&b, 1000).as_deref(), Some(&b"to b"[..]));
+    assert_eq!(recv_within(&a, 100), None);
+}
+
+#[test]
+fn a_socket_that_fails_is_reopened_at_most_once_a_second() {
+    // Given udpout to the broadcast address without SO_BROADCAST (Linux refuses every
+    // send with EACCES: an error the socket does not recover from, like an address that
+    // vanished), when messages are sent for 1.5 s, then every one is a drop, not an
+    // error; the socket is closed after the first failure and reopened once a second at
+    // most (one reopen in 1.5 s).
+    let mut link = UdpLink::udpout("255.255.255.255:9".parse().unwrap()).unwrap();
+    let start = std::time::Instant::now();
+    let mut sent = 0;
+    while start.elapsed() < std::time::Duration::from_millis(1500) {
+        assert!(!link.send(b"x").unwrap());
+        sent += 1;
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(sent > 1, "{sent}");
+    assert_eq!(link.reopened(), 1);
+    // The first failure and the one right after the reopen.
+    assert_eq!(link.failures(), 2);
+}

@@ -456,7 +456,7 @@ pub fn mavlink_json(m: &MavSink) -> serde_json::Value {
     json!({
         "offboard": offboard,
         "sent": s.sent, "dropped": s.dropped, "poses": s.poses, "lost": s.lost,
-        "heartbeats": s.heartbeats, "resets": s.resets,
+        "heartbeats": s.heartbeats, "resets": s.resets, "link_reopened": m.link().reopened(),
         "vehicle_messages_logged": s.logged, "vehicle_messages_log_full": s.log_dropped,
         "latency_ms": m.latency().map(|l| l.to_json()),
         "suggested_ev_delay_ms": suggested_delay_ms(m),
