@@ -408,3 +408,126 @@ fn live_cameras_drive_the_same_loop_with_drops_and_an_unplug() {
         assert!(err_m < 0.005, "set {i}: {err_m} m");
     }
 }
+
+/// Baseline JPEG bytes of an RGB frame (quality 90) with every DHT segment removed, as
+/// UVC webcams send MJPEG: the decoder must insert the standard tables.
+fn uvc_mjpeg_of(f: &Frame) -> Vec<u8> {
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+        .encode(&f.data, f.width, f.height, image::ExtendedColorType::Rgb8)
+        .unwrap();
+    // Markers up to the first SOS (0xFFDA) carry a 2-byte length; drop the DHTs (0xFFC4).
+    let mut out = jpeg[..2].to_vec();
+    let mut i = 2;
+    while i + 4 <= jpeg.len() && jpeg[i] == 0xFF && jpeg[i + 1] != 0xDA {
+        let len = u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]) as usize;
+        if jpeg[i + 1] != 0xC4 {
+            out.extend_from_slice(&jpeg[i..i + 2 + len]);
+        }
+        i += 2 + len;
+    }
+    out.extend_from_slice(&jpeg[i..]);
+    assert!(
+        out.len() < jpeg.len(),
+        "the encoder wrote no DHT segment to drop"
+    );
+    out
+}
+
+#[test]
+fn mjpeg_cameras_record_and_replay_to_the_same_poses() {
+    // Given two fake V4L2 cameras in MJPEG 640x480 at 30 fps sending, as UVC webcams do,
+    // JPEG frames without Huffman tables (quality 90, drawn from known poses); when the
+    // live source runs through the loop into poses.jsonl and an MCAP recording, then every
+    // set is valid within 5 mm of its pose (as for YUYV above: JPEG at quality 90 moves a
+    // disc's centre by well under 0.1 px), the recording holds the MJPEG bytes as captured
+    // (a `CompressedImage` per frame), and replaying it through the same loop (the same
+    // decoder, tables inserted again) gives poses.jsonl byte for byte.
+    use kestrel_capture::{
+        CaptureFormat, FakeCamera, Interval, LiveSource, ManualClock, MjpegDecoder, MjpegOutput,
+        Mode, PairingConfig,
+    };
+    use kestrel_record::{McapRecorder, McapSource, RecorderConfig};
+    use std::sync::Arc;
+    let (rig, body) = rig_body();
+    let mode = Mode {
+        format: CaptureFormat::Mjpeg,
+        width: 640,
+        height: 480,
+        interval: Interval::from_fps(30),
+    };
+    let clock = ManualClock::new(0);
+    let t0 = 1_000_000_000;
+    let period = mode.interval.ns();
+    let n = 6;
+    let mut cams = Vec::new();
+    for (c, name, offset) in [(0, "fake-left", 0), (1, "fake-right", 3_000_000)] {
+        let mut cam = FakeCamera::new(name, mode, clock.clone());
+        for i in 0..n {
+            let t = t0 + i as u64 * period + offset;
+            let bytes: Arc<[u8]> = uvc_mjpeg_of(&draw(&rig, &body, c, &pose(i), t)).into();
+            cam.push_frame(t, 8_000_000, bytes);
+        }
+        cams.push(cam);
+    }
+    let dir = std::env::temp_dir().join(format!("kestrel-pipeline-mjpeg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mcap = dir.join("live.mcap");
+    let names: Vec<String> = rig.cameras.iter().map(|c| c.name.clone()).collect();
+    let mut recording =
+        McapSink::new(McapRecorder::create(&mcap, RecorderConfig::new(names.clone())).unwrap());
+    let mut src = LiveSource::new(cams, clock.clone(), PairingConfig::default()).unwrap();
+    let (mut station, mut sink) = station_and_sink();
+    let stop = AtomicBool::new(false);
+    let summary = run(
+        &mut src,
+        &mut station,
+        &mut [&mut sink, &mut recording],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(summary.sets, n);
+    let live = sink.into_inner();
+    let ls = lines(&live);
+    assert_eq!(ls.len(), n);
+    for (i, l) in ls.iter().enumerate() {
+        assert!(l.valid, "set {i}: {:?}", l.reason);
+        let err_m = (l.pose().unwrap().translation.vector - pose(i).translation.vector).norm();
+        assert!(err_m < 0.005, "set {i}: {err_m} m");
+    }
+    let run_back = kestrel_record::read_recording(&mcap).unwrap();
+    for name in &names {
+        let topic = kestrel_record::compressed_image_topic(name);
+        assert_eq!(
+            run_back.message_counts.get(&topic),
+            Some(&(n as u64)),
+            "{topic}"
+        );
+    }
+
+    // Replay with the live decoder (what `kestrel replay` plugs in).
+    let mut rgb = MjpegDecoder::new(MjpegOutput::Rgb8);
+    let mut replay_src =
+        McapSource::open(&mcap)
+            .unwrap()
+            .with_decoder(Box::new(move |_kind, bytes, frame| {
+                Ok(rgb.decode_into(bytes, frame, "replay")?)
+            }));
+    let (mut station, mut sink) = station_and_sink();
+    run(
+        &mut replay_src,
+        &mut station,
+        &mut [&mut sink],
+        &mut NoClock,
+        &stop,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        String::from_utf8(sink.into_inner()).unwrap(),
+        String::from_utf8(live).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
