@@ -71,6 +71,13 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         .unwrap();
     let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
     let port = lines.next().unwrap().unwrap();
+    // Read what the vehicle prints while it runs: a full pipe would stall it (and its
+    // heartbeats) until the end.
+    let printed = std::thread::spawn(move || {
+        lines
+            .map(|l| serde_json::from_str::<Value>(&l.unwrap()).unwrap())
+            .collect::<Vec<Value>>()
+    });
     // when flying it, with the link kept up 4 s after the frames end, recording the run,
     let poses = dir.join("p.jsonl");
     let recording = dir.join("fly.mcap");
@@ -130,9 +137,7 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         doc["mavlink"]["vehicle_messages_log_full"].as_u64(),
         Some(0)
     );
-    let msgs: Vec<Value> = lines
-        .map(|l| serde_json::from_str(&l.unwrap()).unwrap())
-        .collect();
+    let msgs: Vec<Value> = printed.join().unwrap();
     assert!(vehicle.wait().unwrap().success());
     let first_hb = msgs.last().unwrap()["first_heartbeat_t"].as_f64().unwrap();
     let msgs = &msgs[..msgs.len() - 1];
@@ -221,6 +226,126 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
         (2.0..4.0).contains(&(t_land - t_hold)),
         "hold {t_hold:.2} s, land {t_land:.2} s"
     );
+}
+
+#[test]
+fn fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking() {
+    if !pymavlink("fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking") {
+        return;
+    }
+    let dir = cli::tmp_dir("kestrel-fly", "engage");
+    let (rig, body) = (
+        root().join("configs/paper_rig.toml"),
+        root().join("configs/quad.toml"),
+    );
+    // Given 90 frame sets at 20 FPS (4.5 s of tracking) and the hover schedule,
+    let frames = dir.join("frames");
+    let o = cli::render_example(
+        &dir,
+        &frames,
+        90,
+        &["--camera-model", "ideal", "--fps", "20"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scenario = dir.join("ramp.toml");
+    std::fs::write(&scenario, RAMP).unwrap();
+    // and a PX4 vehicle (pymavlink) that answers after 0.3 s and obeys mode and arming
+    // commands as PX4 does (arming only in OFFBOARD),
+    let script = root().join("crates/kestrel/tests/support/fly_vehicle.py");
+    let mut vehicle = std::process::Command::new("python3")
+        .arg(script)
+        .args(["7", "0.3", "obey"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
+    let port = lines.next().unwrap().unwrap();
+    // Read what the vehicle prints while it runs: a full pipe would stall it (and its
+    // heartbeats) until the end.
+    let printed = std::thread::spawn(move || {
+        lines
+            .map(|l| serde_json::from_str::<Value>(&l.unwrap()).unwrap())
+            .collect::<Vec<Value>>()
+    });
+    // when flying with --engage,
+    let o = kestrel(&[
+        "fly",
+        "--rig",
+        s(&rig),
+        "--body",
+        s(&body),
+        "--frames",
+        s(&frames),
+        "--out",
+        s(&dir.join("p.jsonl")),
+        "--mavlink",
+        &format!("udpout:127.0.0.1:{port}"),
+        "--scenario",
+        s(&scenario),
+        "--engage",
+        "--linger-s",
+        "1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let msgs: Vec<Value> = printed.join().unwrap();
+    assert!(vehicle.wait().unwrap().success());
+    let msgs = &msgs[..msgs.len() - 1];
+    let t = |m: &Value| m["t"].as_f64().unwrap();
+    let of = |typ: &str| -> Vec<&Value> { msgs.iter().filter(|m| m["type"] == typ).collect() };
+    let commands = of("COMMAND_LONG");
+    let with = |c: u64| -> Vec<&&Value> {
+        commands
+            .iter()
+            .filter(|m| m["fields"]["command"] == c)
+            .collect()
+    };
+    let (set_mode, arm) = (with(176), with(400));
+    let first_sp = t(of("SET_POSITION_TARGET_LOCAL_NED")[0]);
+    let states = of("VEHICLE_STATE");
+    let switched = states
+        .iter()
+        .find(|m| (m["fields"]["custom_mode"].as_u64().unwrap() >> 16) & 0xFF == 6)
+        .map(|m| t(m))
+        .expect("the vehicle never switched to OFFBOARD");
+    let armed = states
+        .iter()
+        .find(|m| m["fields"]["base_mode"].as_u64().unwrap() & 128 != 0)
+        .map(|m| t(m))
+        .expect("the vehicle was never armed");
+    // then the mode command (PX4 main mode 6) comes after 1 s of setpoints (PX4 refuses
+    // OFFBOARD without a stream), the arm command only once the heartbeat shows OFFBOARD,
+    // and neither is repeated after the heartbeats (every 0.25 s) show it done: a command
+    // is repeated once a second at most, so nothing is sent 0.5 s after the change;
+    assert!(!set_mode.is_empty() && !arm.is_empty(), "{commands:?}");
+    assert!(t(set_mode[0]) >= first_sp + 0.95, "mode switch too early");
+    assert!(set_mode.iter().all(|m| m["fields"]["param2"] == 6.0));
+    assert!(
+        set_mode.iter().all(|m| t(m) <= switched + 0.5),
+        "{set_mode:?}"
+    );
+    assert!(arm.iter().all(|m| t(m) > switched), "armed before OFFBOARD");
+    assert!(arm.iter().all(|m| m["fields"]["param1"] == 1.0));
+    assert!(arm.iter().all(|m| t(m) <= armed + 0.5), "{arm:?}");
+    // and the vehicle's acknowledgements and its armed state are reported.
+    let acks = &doc["mavlink"]["offboard"]["acks"];
+    assert!(
+        acks.as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a["command"] == 176 && a["result"] == 0),
+        "{acks}"
+    );
+    assert!(
+        acks.as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a["command"] == 400 && a["result"] == 0),
+        "{acks}"
+    );
+    let status = doc["mavlink"]["vehicle"].as_str().unwrap();
+    assert!(status.contains("ARMED"), "{status}");
 }
 
 /// The `/vehicle/*` messages of a recording: (topic, log time, JSON).

@@ -5,7 +5,12 @@ after it, every 0.25 s (and answers TIMESYNC requests from then on), and decodes
 line per message: {"t": seconds since Kestrel's first datagram, "type", "crc_ok",
 "fields"}, then {"first_heartbeat_t": ...}.
 
-usage: fly_vehicle.py SECONDS DELAY
+With OBEY = "obey" it also acts on Kestrel's commands as PX4 does: MAV_CMD_DO_SET_MODE
+(176) switches its heartbeat's custom mode (main mode param2 << 16 | sub mode param3 << 24)
+and MAV_CMD_COMPONENT_ARM_DISARM (400) arms it (base mode | SAFETY_ARMED) once it is in
+OFFBOARD (else it refuses: COMMAND_ACK result 4, as PX4 does); each command is acknowledged.
+
+usage: fly_vehicle.py SECONDS DELAY [obey]
 """
 import json
 import math
@@ -38,6 +43,9 @@ def clean(v):
 
 def main():
     seconds, delay = float(sys.argv[1]), float(sys.argv[2])
+    obey = len(sys.argv) > 3 and sys.argv[3] == "obey"
+    base_mode = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    custom_mode = 3 << 16  # POSCTL
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     print(sock.getsockname()[1], flush=True)
@@ -57,8 +65,7 @@ def main():
         now = time.monotonic()
         if now >= next_hb:
             mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4,
-                               mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3 << 16,
-                               mavlink2.MAV_STATE_STANDBY)
+                               base_mode, custom_mode, mavlink2.MAV_STATE_STANDBY)
             # Its attitude with each heartbeat, and one status text after the first.
             mav.attitude_send(int((now - t0) * 1e3), 0.01, -0.02, 0.5, 0.0, 0.0, 0.0)
             if first_hb is None:
@@ -79,6 +86,19 @@ def main():
                     line["fields"] = {k: clean(v) for k, v in m.to_dict().items()
                                       if k != "mavpackettype"}
                 print(json.dumps(line))
+                if obey and typ == "COMMAND_LONG" and first_hb is not None:
+                    result = mavlink2.MAV_RESULT_ACCEPTED
+                    if m.command == mavlink2.MAV_CMD_DO_SET_MODE:
+                        custom_mode = (int(m.param2) << 16) | (int(m.param3) << 24)
+                    elif m.command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
+                        if (custom_mode >> 16) & 0xFF == 6:
+                            base_mode |= mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+                        else:
+                            result = mavlink2.MAV_RESULT_FAILED
+                    mav.command_ack_send(m.command, result)
+                    print(json.dumps({"t": t, "type": "VEHICLE_STATE",
+                                      "fields": {"base_mode": base_mode,
+                                                 "custom_mode": custom_mode}}))
                 # Answer time-sync requests as PX4 does (tc1 = our clock, ns).
                 if typ == "TIMESYNC" and m.tc1 == 0 and first_hb is not None:
                     mav.timesync_send(time.monotonic_ns(), m.ts1)
