@@ -1,22 +1,26 @@
-//! Quick tuning run on the testbed (not a test).
+//! Quick tuning run (not a test): the three flight controllers on the simulator's plant
+//! with noisy-truth vision (no rendering; the closed-loop tests' `support`), two seeds.
+//!
+//! ```sh
+//! cargo run --release -p kestrel-control --example tune -- [seconds] [push]
+//! ```
+//! `GAINS=tuned|paper|tvo` sets every controller's gains (`NOCOMP` then turns the
+//! complementary filter's delay compensation off); `push`: 2 N × 0.2 s along y at 20 s.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+#[path = "../tests/support/mod.rs"]
+mod support;
+
 use kestrel_control::metrics::*;
-use kestrel_control::testbed::*;
 use kestrel_control::*;
+use kestrel_sim::scenario::Push;
 use kestrel_types::FlightController;
+use support::{Outages, fly, hover, track, vehicle};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let secs: f64 = args.get(1).map_or(40.0, |s| s.parse().unwrap());
-    let mut cfg = TestbedConfig::default();
     let push = args.get(2).is_some_and(|s| s == "push");
-    if push {
-        cfg.pushes.push(Push {
-            t_s: 20.0,
-            duration_s: 0.2,
-            force_n: [0.0, 2.0, 0.0],
-        });
-    }
     let gains = match std::env::var("GAINS").as_deref() {
         Ok("tuned") => Some(Gains::tuned()),
         Ok("paper") => Some(Gains::paper()),
@@ -24,9 +28,27 @@ fn main() {
         _ => None,
     };
     for seed in [1u64, 2] {
-        let mut vo = VisionOnlyConfig::default();
-        let mut co = ComplementaryConfig::default();
-        let mut ek = EkfControllerConfig::default();
+        let mut s = hover(secs, seed);
+        if push {
+            s.pushes.push(Push {
+                t_s: 20.0,
+                duration_s: 0.2,
+                force_n: [0.0, 2.0, 0.0],
+            });
+        }
+        let vehicle = vehicle(&s);
+        let mut vo = VisionOnlyConfig {
+            vehicle,
+            ..Default::default()
+        };
+        let mut co = ComplementaryConfig {
+            vehicle,
+            ..Default::default()
+        };
+        let mut ek = EkfControllerConfig {
+            vehicle,
+            ..Default::default()
+        };
         if let Some(g) = gains {
             vo.gains = g;
             co.gains = g;
@@ -45,31 +67,29 @@ fn main() {
             ("ekf", Box::new(EkfController::new(ek).unwrap())),
         ];
         for (name, c) in ctls.iter_mut() {
-            let log = run(&cfg, c.as_mut(), secs, seed);
-            let s: Vec<_> = log.iter().map(|l| l.track).collect();
-            let h = hover_metrics(&s, 5.0, if push { 19.9 } else { secs }).unwrap();
+            let log = fly(&s, c.as_mut(), &Outages::default());
+            let samples = track(&log);
+            let h = hover_metrics(&samples, 5.0, if push { 19.9 } else { secs }).unwrap();
             let d = if push {
-                disturbance_metrics(&s, 20.0, secs, 0.05, 1.0)
+                disturbance_metrics(&samples, 20.0, secs, 0.05, 1.0)
             } else {
                 None
             };
-            let ep = rms(log.iter().filter(|l| l.track.t_s > 5.0).filter_map(|l| {
+            let after_5s = || log.iter().filter(|l| l.track.t_s > 5.0);
+            let ep = rms(after_5s().filter_map(|l| {
                 l.estimate.map(|e| {
                     ((e.position_m - nalgebra::Vector3::from(l.track.position_m)).xy()).norm()
                 })
             }))
             .unwrap_or(f64::NAN);
-            let ev = rms(log.iter().filter(|l| l.track.t_s > 5.0).filter_map(|l| {
+            let ev = rms(after_5s().filter_map(|l| {
                 l.estimate.map(|e| {
                     ((e.velocity_m_s - nalgebra::Vector3::from(l.velocity_m_s)).xy()).norm()
                 })
             }))
             .unwrap_or(f64::NAN);
-            let vv = rms(log
-                .iter()
-                .filter(|l| l.track.t_s > 5.0)
-                .map(|l| nalgebra::Vector3::from(l.velocity_m_s).xy().norm()))
-            .unwrap_or(f64::NAN);
+            let vv = rms(after_5s().map(|l| nalgebra::Vector3::from(l.velocity_m_s).xy().norm()))
+                .unwrap_or(f64::NAN);
             print!("est_p {ep:.4} est_v {ev:.4} |v| {vv:.4} ");
             println!(
                 "seed {seed} {name:14} rms_xy {:.4} rms_z {:.4} p2p {:.4} dist {:?}",

@@ -1,14 +1,14 @@
 //! The paper's §V-B: a 1 kHz complementary filter fusing IMU accelerations with vision
 //! position and velocity, and control in the yaw-free frame 0̄.
 
-use crate::controller::{Gains, PositionController};
-use crate::failsafe::{Failsafe, FailsafeConfig, FlightMode};
+use crate::controller::{ControlShell, Gains, PositionController, TickEstimate};
+use crate::failsafe::{FailsafeConfig, FlightMode};
 use crate::inversion::VehicleParams;
 use crate::math::{level_accel, rot_z, wrap_angle, yaw_of};
 use crate::vision_only::VisionVelocity;
 use crate::{ControlError, require_non_negative, require_positive};
 use kestrel_types::{
-    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, Setpoint, TimeNs,
+    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, TimeNs,
 };
 use nalgebra::Vector3;
 use std::collections::VecDeque;
@@ -70,10 +70,8 @@ impl Default for ComplementaryConfig {
 #[derive(Debug, Clone)]
 pub struct ComplementaryController {
     cfg: ComplementaryConfig,
-    ctl: PositionController,
-    failsafe: Failsafe,
+    shell: ControlShell,
     vel: VisionVelocity,
-    setpoint: Option<Setpoint>,
     p_m: Vector3<f64>,
     v_m_s: Vector3<f64>,
     yaw_offset_rad: f64,
@@ -83,7 +81,6 @@ pub struct ComplementaryController {
     history: VecDeque<(TimeNs, Vector3<f64>, Vector3<f64>)>,
     delay: crate::delay::DelayEstimator,
     last_vision_ns: Option<TimeNs>,
-    last_t_ns: Option<TimeNs>,
 }
 
 impl ComplementaryController {
@@ -93,13 +90,10 @@ impl ComplementaryController {
         require_non_negative("velocity_crossover_rad_s", cfg.velocity_crossover_rad_s)?;
         require_non_negative("yaw_crossover_rad_s", cfg.yaw_crossover_rad_s)?;
         require_positive("velocity_filter_tau_s", cfg.velocity_filter_tau_s)?;
-        cfg.failsafe.validate()?;
         Ok(Self {
             cfg,
-            ctl: PositionController::new(cfg.vehicle, cfg.gains)?,
-            failsafe: Failsafe::new(cfg.failsafe),
+            shell: ControlShell::new(cfg.vehicle, cfg.gains, cfg.failsafe)?,
             vel: VisionVelocity::new(cfg.velocity_filter_tau_s),
-            setpoint: None,
             p_m: Vector3::zeros(),
             v_m_s: Vector3::zeros(),
             yaw_offset_rad: 0.0,
@@ -109,13 +103,12 @@ impl ComplementaryController {
             history: VecDeque::new(),
             delay: crate::delay::DelayEstimator::new(300, 5, 0.998),
             last_vision_ns: None,
-            last_t_ns: None,
         })
     }
 
     /// The flight mode.
     pub fn mode(&self) -> FlightMode {
-        self.failsafe.mode()
+        self.shell.mode()
     }
 
     /// The vision delay estimated from vision vs. IMU motion (reported, not used), s.
@@ -125,14 +118,13 @@ impl ComplementaryController {
 
     /// The position controller (for inspection).
     pub fn position_controller(&self) -> &PositionController {
-        &self.ctl
+        self.shell.position_controller()
     }
 }
 
 impl FlightController for ComplementaryController {
     fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
-        self.setpoint = Some(msg.setpoint);
-        self.failsafe.on_link(now_ns, msg.world_from_body.is_some());
+        self.shell.on_link(now_ns, msg);
         let Some(iso) = &msg.world_from_body else {
             self.delay.break_sequence();
             return;
@@ -188,12 +180,9 @@ impl FlightController for ComplementaryController {
 
     fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
         let t = input.imu.t_ns;
-        let dt = self
-            .last_t_ns
-            .map_or(0.0, |t0| (t.saturating_sub(t0) as f64 * 1e-9).min(0.02));
-        self.last_t_ns = Some(t);
+        let dt = self.shell.begin_tick(t);
         self.imu_yaw_rad = input.attitude.yaw_rad;
-        let g = self.ctl.params.gravity_m_s2;
+        let g = self.shell.params().gravity_m_s2;
         let a_level = level_accel(
             &input.imu.accel_m_s2,
             input.attitude.roll_rad,
@@ -213,34 +202,17 @@ impl FlightController for ComplementaryController {
                 }
             }
         }
-        if self.failsafe.update(t, Some(self.v_m_s.z)) == FlightMode::Failsafe {
-            let hover = self.ctl.hover_thrust_estimate_n();
-            return self
-                .failsafe
-                .command(t, a_level.z, dt, hover, &self.ctl.params);
-        }
-        match (self.initialised, self.setpoint) {
-            (true, Some(sp)) => {
-                let (p, v) = (self.p_m, self.v_m_s);
-                self.ctl.update(
-                    t,
-                    &crate::controller::ControlState {
-                        position_m: p,
-                        velocity_m_s: v,
-                        yaw_rad: yaw_world,
-                        yaw_rate_rad_s: input.imu.gyro_rad_s.z,
-                    },
-                    &sp,
-                    dt,
-                )
-            }
-            _ => self.ctl.idle(t),
-        }
+        let est = TickEstimate {
+            nav: self.estimate(),
+            vertical_velocity_m_s: Some(self.v_m_s.z),
+            level_accel_z_m_s2: a_level.z,
+        };
+        self.shell.command(input, dt, &est)
     }
 
     fn estimate(&self) -> Option<NavEstimate> {
         self.initialised.then(|| NavEstimate {
-            t_ns: self.last_t_ns.unwrap_or(0),
+            t_ns: self.shell.last_t_ns().unwrap_or(0),
             position_m: self.p_m,
             velocity_m_s: self.v_m_s,
             yaw_rad: wrap_angle(self.imu_yaw_rad + self.yaw_offset_rad),

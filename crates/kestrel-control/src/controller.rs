@@ -1,11 +1,14 @@
 //! The shared position and heading controller: PID x, y, z and PI yaw in the world frame,
-//! outputs rotated into the yaw-free frame 0̄ and inverted into attitude commands.
+//! outputs rotated into the yaw-free frame 0̄ and inverted into attitude commands; and the
+//! shell every flight controller runs it in ([`ControlShell`]: setpoint, time step,
+//! failsafe), so that each controller only supplies its estimator.
 
+use crate::failsafe::{Failsafe, FailsafeConfig, FlightMode};
 use crate::inversion::{VehicleParams, invert};
 use crate::math::{rot_z, wrap_angle};
 use crate::pid::{PidAxis, PidGains};
 use crate::{ControlError, require_non_negative};
-use kestrel_types::{AttitudeCommand, Setpoint, TimeNs};
+use kestrel_types::{AttitudeCommand, LinkMessage, NavEstimate, OnboardInput, Setpoint, TimeNs};
 use nalgebra::Vector3;
 
 /// Gains of the four axes.
@@ -75,8 +78,8 @@ impl Gains {
 
     /// Tuned for a fast, delay-compensated estimate (the EKF; also used for the
     /// complementary filter): Kp 24 s⁻², Kd 9 s⁻¹ (ω ≈ 4.9 rad/s, ζ ≈ 0.9), below the
-    /// ≈ 0.07 s attitude loop. Chosen on the analytic testbed and the simulator, where the
-    /// EKF loop was still stable and improving at 1.33× these gains.
+    /// ≈ 0.07 s attitude loop. Chosen on the simulator (and an earlier point-mass model),
+    /// where the EKF loop was still stable and improving at 1.33× these gains.
     pub fn tuned() -> Self {
         Self {
             x: axis(24.0, 6.0, 9.0, 1.5, 3.5),
@@ -267,6 +270,122 @@ impl PositionController {
     }
 }
 
+/// Largest time step one control tick integrates over, s (a stalled caller does not make
+/// the integrators jump).
+const MAX_TICK_S: f64 = 0.02;
+
+/// What an estimator hands the [`ControlShell`] on one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickEstimate {
+    /// The estimate to fly on (`None` before the first one: level at hover thrust).
+    pub nav: Option<NavEstimate>,
+    /// Vertical velocity (z down) that seeds the failsafe's descent loop on entry, m/s.
+    pub vertical_velocity_m_s: Option<f64>,
+    /// This tick's level-frame vertical acceleration (z down) for the failsafe's descent
+    /// loop, m/s².
+    pub level_accel_z_m_s2: f64,
+}
+
+/// The outer loop the three flight controllers share: the setpoint and data freshness
+/// from the link, the tick's time step, the [`Failsafe`], and the [`PositionController`]
+/// fed with whatever estimate the controller's estimator gives. A controller calls
+/// [`ControlShell::on_link`] from `on_link`, and [`ControlShell::begin_tick`], then its
+/// estimator, then [`ControlShell::command`] from `step`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlShell {
+    ctl: PositionController,
+    failsafe: Failsafe,
+    setpoint: Option<Setpoint>,
+    last_t_ns: Option<TimeNs>,
+}
+
+impl ControlShell {
+    /// A shell for the given vehicle, gains and failsafe settings.
+    pub fn new(
+        vehicle: VehicleParams,
+        gains: Gains,
+        failsafe: FailsafeConfig,
+    ) -> Result<Self, ControlError> {
+        failsafe.validate()?;
+        Ok(Self {
+            ctl: PositionController::new(vehicle, gains)?,
+            failsafe: Failsafe::new(failsafe),
+            setpoint: None,
+            last_t_ns: None,
+        })
+    }
+
+    /// A link message arrived at `now_ns`: keeps its setpoint and tells the failsafe
+    /// whether it carried a pose.
+    pub fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
+        self.setpoint = Some(msg.setpoint);
+        self.failsafe.on_link(now_ns, msg.world_from_body.is_some());
+    }
+
+    /// Starts the tick at `t_ns`; returns its time step (0 on the first tick, at most
+    /// 20 ms), s.
+    pub fn begin_tick(&mut self, t_ns: TimeNs) -> f64 {
+        let dt_s = self.last_t_ns.map_or(0.0, |t0| {
+            (t_ns.saturating_sub(t0) as f64 * 1e-9).min(MAX_TICK_S)
+        });
+        self.last_t_ns = Some(t_ns);
+        dt_s
+    }
+
+    /// Ends the tick begun by [`ControlShell::begin_tick`] (time step `dt_s`): updates
+    /// the failsafe and returns its descent command, or the position controller's command
+    /// on `est.nav` toward the latest setpoint (the yaw rate from the gyro), or the idle
+    /// command while there is no estimate or no setpoint yet.
+    pub fn command(
+        &mut self,
+        input: &OnboardInput,
+        dt_s: f64,
+        est: &TickEstimate,
+    ) -> AttitudeCommand {
+        let t = input.imu.t_ns;
+        if self.failsafe.update(t, est.vertical_velocity_m_s) == FlightMode::Failsafe {
+            let hover = self.ctl.hover_thrust_estimate_n();
+            return self
+                .failsafe
+                .command(t, est.level_accel_z_m_s2, dt_s, hover, &self.ctl.params);
+        }
+        match (est.nav, self.setpoint) {
+            (Some(nav), Some(sp)) => self.ctl.update(
+                t,
+                &ControlState {
+                    position_m: nav.position_m,
+                    velocity_m_s: nav.velocity_m_s,
+                    yaw_rad: nav.yaw_rad,
+                    yaw_rate_rad_s: input.imu.gyro_rad_s.z,
+                },
+                &sp,
+                dt_s,
+            ),
+            _ => self.ctl.idle(t),
+        }
+    }
+
+    /// The vehicle parameters the controller inverts with.
+    pub fn params(&self) -> &VehicleParams {
+        &self.ctl.params
+    }
+
+    /// The flight mode.
+    pub fn mode(&self) -> FlightMode {
+        self.failsafe.mode()
+    }
+
+    /// The position controller (for inspection).
+    pub fn position_controller(&self) -> &PositionController {
+        &self.ctl
+    }
+
+    /// The time of the latest tick, ns.
+    pub fn last_t_ns(&self) -> Option<TimeNs> {
+        self.last_t_ns
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -359,5 +478,63 @@ mod tests {
         c.update(4_000_000_000, &st(Vector3::zeros(), 0.0), &hold, 0.0);
         c.update(4_300_000_000, &st(Vector3::zeros(), 0.0), &hold, 0.0);
         assert_relative_eq!(c.setpoint_rate().0.norm(), 0.0);
+    }
+
+    #[test]
+    fn shell_idles_until_it_has_an_estimate_and_a_setpoint() {
+        // Given a shell, when ticks come at 0, 1 ms and then 50 ms later, then the time
+        // steps are 0, 1 ms and the 20 ms cap; with an estimate but no setpoint it idles
+        // (level, hover thrust); once a message brings the setpoint, then the command is the
+        // position controller's on that estimate (here 0.1 m behind the setpoint in x:
+        // pitch −kp·0.1/g, as `error_ahead_pitches_forward_in_vehicle_frame`).
+        use kestrel_types::{AttitudeEstimate, ImuSample};
+        let mut shell = ControlShell::new(
+            VehicleParams::default(),
+            Gains::paper(),
+            FailsafeConfig::default(),
+        )
+        .unwrap();
+        let input = |t_ns| OnboardInput {
+            imu: ImuSample {
+                t_ns,
+                seq: 0,
+                gyro_rad_s: Vector3::zeros(),
+                accel_m_s2: Vector3::new(0.0, 0.0, -9.81),
+            },
+            attitude: AttitudeEstimate {
+                t_ns,
+                roll_rad: 0.0,
+                pitch_rad: 0.0,
+                yaw_rad: 0.0,
+            },
+        };
+        let est = TickEstimate {
+            nav: Some(NavEstimate {
+                t_ns: 0,
+                position_m: Vector3::zeros(),
+                velocity_m_s: Vector3::zeros(),
+                yaw_rad: 0.0,
+            }),
+            vertical_velocity_m_s: Some(0.0),
+            level_accel_z_m_s2: 0.0,
+        };
+        assert_eq!(shell.begin_tick(0), 0.0);
+        let idle = shell.command(&input(0), 0.0, &est);
+        assert_eq!(idle, shell.position_controller().idle(0));
+        assert_relative_eq!(shell.begin_tick(1_000_000), 1e-3, epsilon = 1e-15);
+        shell.on_link(
+            1_000_000,
+            &LinkMessage {
+                t_capture_ns: 0,
+                t_sent_ns: 0,
+                world_from_body: Some(nalgebra::Isometry3::identity()),
+                setpoint: sp(0.1, 0.0, 0.0, 0.0),
+            },
+        );
+        let dt = shell.begin_tick(51_000_000);
+        assert_eq!(dt, MAX_TICK_S);
+        let cmd = shell.command(&input(51_000_000), 0.0, &est);
+        assert_eq!(shell.mode(), FlightMode::Normal);
+        assert_relative_eq!(cmd.pitch_rad, -3.0 * 0.1 / 9.81, epsilon = 1e-12);
     }
 }

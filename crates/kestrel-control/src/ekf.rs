@@ -12,14 +12,14 @@
 //! as what dominates the paper's wobble. `b` is a first-order Gauss–Markov process so it
 //! can follow a drifting attitude bias.
 
-use crate::controller::{Gains, PositionController};
+use crate::controller::{ControlShell, Gains, PositionController, TickEstimate};
 use crate::delay::DelayEstimator;
-use crate::failsafe::{Failsafe, FailsafeConfig, FlightMode};
+use crate::failsafe::{FailsafeConfig, FlightMode};
 use crate::inversion::VehicleParams;
 use crate::math::{level_accel, rot_z, wrap_angle, yaw_of};
 use crate::{ControlError, require_positive};
 use kestrel_types::{
-    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, Setpoint, TimeNs,
+    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, TimeNs,
 };
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use std::collections::VecDeque;
@@ -533,22 +533,15 @@ impl Default for EkfControllerConfig {
 #[derive(Debug, Clone)]
 pub struct EkfController {
     ekf: DelayedEkf,
-    ctl: PositionController,
-    failsafe: Failsafe,
-    setpoint: Option<Setpoint>,
-    last_t_ns: Option<TimeNs>,
+    shell: ControlShell,
 }
 
 impl EkfController {
     /// A controller with the given configuration.
     pub fn new(cfg: EkfControllerConfig) -> Result<Self, ControlError> {
-        cfg.failsafe.validate()?;
         Ok(Self {
+            shell: ControlShell::new(cfg.vehicle, cfg.gains, cfg.failsafe)?,
             ekf: DelayedEkf::new(cfg.ekf)?,
-            ctl: PositionController::new(cfg.vehicle, cfg.gains)?,
-            failsafe: Failsafe::new(cfg.failsafe),
-            setpoint: None,
-            last_t_ns: None,
         })
     }
 
@@ -559,19 +552,18 @@ impl EkfController {
 
     /// The flight mode.
     pub fn mode(&self) -> FlightMode {
-        self.failsafe.mode()
+        self.shell.mode()
     }
 
     /// The position controller (for inspection).
     pub fn position_controller(&self) -> &PositionController {
-        &self.ctl
+        self.shell.position_controller()
     }
 }
 
 impl FlightController for EkfController {
     fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
-        self.setpoint = Some(msg.setpoint);
-        self.failsafe.on_link(now_ns, msg.world_from_body.is_some());
+        self.shell.on_link(now_ns, msg);
         match &msg.world_from_body {
             Some(iso) => {
                 let yaw = yaw_of(iso.rotation.to_rotation_matrix().matrix());
@@ -584,47 +576,27 @@ impl FlightController for EkfController {
 
     fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
         let t = input.imu.t_ns;
-        let dt = self
-            .last_t_ns
-            .map_or(0.0, |t0| (t.saturating_sub(t0) as f64 * 1e-9).min(0.02));
-        self.last_t_ns = Some(t);
+        let dt = self.shell.begin_tick(t);
         let a_level = level_accel(
             &input.imu.accel_m_s2,
             input.attitude.roll_rad,
             input.attitude.pitch_rad,
-            self.ctl.params.gravity_m_s2,
+            self.shell.params().gravity_m_s2,
         );
         self.ekf.predict(t, a_level, input.attitude.yaw_rad);
         let x = self.ekf.state();
-        if self.failsafe.update(t, x.map(|x| idx::VEL.get(&x).z)) == FlightMode::Failsafe {
-            let hover = self.ctl.hover_thrust_estimate_n();
-            let az = a_level.z - x.map_or(0.0, |x| idx::ACCEL_BIAS.get(&x).z);
-            return self.failsafe.command(t, az, dt, hover, &self.ctl.params);
-        }
-        match (x, self.ekf.yaw_rad(), self.setpoint) {
-            (Some(x), Some(yaw), Some(sp)) => {
-                let p = idx::POS.get(&x);
-                let v = idx::VEL.get(&x);
-                self.ctl.update(
-                    t,
-                    &crate::controller::ControlState {
-                        position_m: p,
-                        velocity_m_s: v,
-                        yaw_rad: yaw,
-                        yaw_rate_rad_s: input.imu.gyro_rad_s.z,
-                    },
-                    &sp,
-                    dt,
-                )
-            }
-            _ => self.ctl.idle(t),
-        }
+        let est = TickEstimate {
+            nav: self.estimate(),
+            vertical_velocity_m_s: x.map(|x| idx::VEL.get(&x).z),
+            level_accel_z_m_s2: a_level.z - x.map_or(0.0, |x| idx::ACCEL_BIAS.get(&x).z),
+        };
+        self.shell.command(input, dt, &est)
     }
 
     fn estimate(&self) -> Option<NavEstimate> {
         let x = self.ekf.state()?;
         Some(NavEstimate {
-            t_ns: self.last_t_ns.unwrap_or(0),
+            t_ns: self.shell.last_t_ns().unwrap_or(0),
             position_m: idx::POS.get(&x),
             velocity_m_s: idx::VEL.get(&x),
             yaw_rad: self.ekf.yaw_rad()?,

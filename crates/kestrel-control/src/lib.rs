@@ -12,9 +12,10 @@
 //!   position, velocity, yaw offset and a level-frame acceleration bias, fusing every vision
 //!   pose at its capture time, with χ² gating, and a vision-delay estimator.
 //!
-//! All share the [`PositionController`] (PID/PI + inversion) and the [`Failsafe`] logic.
-//! [`metrics`] holds the pure flight-metric functions the demo reports; [`testbed`] is a
-//! small analytic point-mass plant with the paper's delays, used as a test fixture.
+//! All run in one [`ControlShell`] (setpoint, time step, the [`Failsafe`] logic and the
+//! [`PositionController`]: PID/PI + inversion) and supply only their estimator.
+//! [`metrics`] holds the pure flight-metric functions the demo reports. The crate holds no
+//! plant model: its closed-loop tests fly the controllers on `kestrel-sim`'s.
 //!
 //! Frames: world x forward, y right, z down; the yaw-free frame 0̄ is the world frame
 //! turned by the vehicle's heading. No I/O, no wall clock: time comes with the data.
@@ -28,11 +29,10 @@ pub mod inversion;
 pub mod math;
 pub mod metrics;
 pub mod pid;
-pub mod testbed;
 pub mod vision_only;
 
 pub use complementary::{ComplementaryConfig, ComplementaryController};
-pub use controller::{ControlState, Gains, PositionController};
+pub use controller::{ControlShell, ControlState, Gains, PositionController, TickEstimate};
 pub use delay::DelayEstimator;
 pub use ekf::{DelayedEkf, EkfConfig, EkfController, EkfControllerConfig, Fusion, TimeSource};
 pub use failsafe::{Failsafe, FailsafeConfig, FlightMode};

@@ -1,12 +1,12 @@
 //! Vision-only control (paper §V-A): the differential terms from vision-derived velocity.
 
-use crate::controller::{Gains, PositionController};
-use crate::failsafe::{Failsafe, FailsafeConfig, FlightMode};
+use crate::controller::{ControlShell, Gains, PositionController, TickEstimate};
+use crate::failsafe::{FailsafeConfig, FlightMode};
 use crate::inversion::VehicleParams;
 use crate::math::{level_accel, yaw_of};
 use crate::{ControlError, require_positive};
 use kestrel_types::{
-    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, Setpoint, TimeNs,
+    AttitudeCommand, FlightController, LinkMessage, NavEstimate, OnboardInput, TimeNs,
 };
 use nalgebra::Vector3;
 
@@ -81,12 +81,9 @@ impl VisionVelocity {
 /// velocity from filtered finite differences; runs at 1 kHz on held vision data.
 #[derive(Debug, Clone)]
 pub struct VisionOnlyController {
-    ctl: PositionController,
-    failsafe: Failsafe,
+    shell: ControlShell,
     vel: VisionVelocity,
-    setpoint: Option<Setpoint>,
     pose: Option<(TimeNs, Vector3<f64>, f64)>,
-    last_t_ns: Option<TimeNs>,
     last_delay_ns: Option<TimeNs>,
     delay_sum_s: f64,
     delay_count: u64,
@@ -96,14 +93,10 @@ impl VisionOnlyController {
     /// A controller with the given configuration.
     pub fn new(config: VisionOnlyConfig) -> Result<Self, ControlError> {
         require_positive("velocity_filter_tau_s", config.velocity_filter_tau_s)?;
-        config.failsafe.validate()?;
         Ok(Self {
-            ctl: PositionController::new(config.vehicle, config.gains)?,
-            failsafe: Failsafe::new(config.failsafe),
+            shell: ControlShell::new(config.vehicle, config.gains, config.failsafe)?,
             vel: VisionVelocity::new(config.velocity_filter_tau_s),
-            setpoint: None,
             pose: None,
-            last_t_ns: None,
             last_delay_ns: None,
             delay_sum_s: 0.0,
             delay_count: 0,
@@ -117,19 +110,18 @@ impl VisionOnlyController {
 
     /// The flight mode.
     pub fn mode(&self) -> FlightMode {
-        self.failsafe.mode()
+        self.shell.mode()
     }
 
     /// The position controller (for inspection).
     pub fn position_controller(&self) -> &PositionController {
-        &self.ctl
+        self.shell.position_controller()
     }
 }
 
 impl FlightController for VisionOnlyController {
     fn on_link(&mut self, now_ns: TimeNs, msg: &LinkMessage) {
-        self.setpoint = Some(msg.setpoint);
-        self.failsafe.on_link(now_ns, msg.world_from_body.is_some());
+        self.shell.on_link(now_ns, msg);
         if let Some(iso) = &msg.world_from_body {
             let p = iso.translation.vector;
             let yaw = yaw_of(iso.rotation.to_rotation_matrix().matrix());
@@ -143,39 +135,19 @@ impl FlightController for VisionOnlyController {
     }
 
     fn step(&mut self, input: &OnboardInput) -> AttitudeCommand {
-        let t = input.imu.t_ns;
-        let dt = self
-            .last_t_ns
-            .map_or(0.0, |t0| (t.saturating_sub(t0) as f64 * 1e-9).min(0.02));
-        self.last_t_ns = Some(t);
-        let mode = self.failsafe.update(t, Some(self.vel.velocity_m_s.z));
-        if mode == FlightMode::Failsafe {
-            let a = level_accel(
-                &input.imu.accel_m_s2,
-                input.attitude.roll_rad,
-                input.attitude.pitch_rad,
-                self.ctl.params.gravity_m_s2,
-            );
-            let hover = self.ctl.hover_thrust_estimate_n();
-            return self.failsafe.command(t, a.z, dt, hover, &self.ctl.params);
-        }
-        match (self.pose, self.setpoint) {
-            (Some((_, p, yaw)), Some(sp)) => {
-                let v = self.vel.velocity_m_s;
-                self.ctl.update(
-                    t,
-                    &crate::controller::ControlState {
-                        position_m: p,
-                        velocity_m_s: v,
-                        yaw_rad: yaw,
-                        yaw_rate_rad_s: input.imu.gyro_rad_s.z,
-                    },
-                    &sp,
-                    dt,
-                )
-            }
-            _ => self.ctl.idle(t),
-        }
+        let dt = self.shell.begin_tick(input.imu.t_ns);
+        let a = level_accel(
+            &input.imu.accel_m_s2,
+            input.attitude.roll_rad,
+            input.attitude.pitch_rad,
+            self.shell.params().gravity_m_s2,
+        );
+        let est = TickEstimate {
+            nav: self.estimate(),
+            vertical_velocity_m_s: Some(self.vel.velocity_m_s.z),
+            level_accel_z_m_s2: a.z,
+        };
+        self.shell.command(input, dt, &est)
     }
 
     fn estimate(&self) -> Option<NavEstimate> {
