@@ -700,10 +700,17 @@ pub fn markdown_report(
          (left out of the ROI rows): {} with all LEDs lit, {} with three.\n",
         timing.full_search_retries[0], timing.full_search_retries[1]
     ));
+    let measured = match timing.cpu_os_pct {
+        Some([a, b]) => format!(
+            "{a:.1} % at 15 FPS and {b:.1} % at 30 FPS measured by the operating system \
+             (the tracking thread's user + system CPU time per set × frame rate); "
+        ),
+        None => String::new(),
+    };
     s.push_str(&format!(
-        "\nGround-station CPU share (mean per-set processing × frame rate, of one core): \
-         {:.1} % at 15 FPS, {:.1} % at 30 FPS (paper: 25–30 % at 15 FPS with three LEDs, \
-         including 15 % for the camera drivers).\n",
+        "\nGround-station CPU share, of one core: {measured}{:.1} % at 15 FPS, {:.1} % at \
+         30 FPS from the stage clock (mean per-set processing × frame rate) (paper: 25–30 % \
+         at 15 FPS with three LEDs, including 15 % for the camera drivers).\n",
         timing.cpu_pct[0], timing.cpu_pct[1]
     ));
     if !flight.is_empty() {

@@ -70,8 +70,12 @@ pub struct TimingReport {
     pub latency_ms: MeanMax,
     /// Share of one core the ground station needs at 15 FPS and at 30 FPS, percent:
     /// the mean per-set processing (load and decode of both images, recognition,
-    /// reconstruction, pose) times the frame rate. Derived, not measured by the OS.
+    /// reconstruction, pose) times the frame rate, from the stage clock.
     pub cpu_pct: [f64; 2],
+    /// The same share measured by the operating system: the CPU time (user + system) the
+    /// tracking run's thread used, per set, times the frame rate; `None` when the caller
+    /// did not measure it (the library reads no OS counters: the binary does).
+    pub cpu_os_pct: Option<[f64; 2]>,
     /// End to end: a change of the vehicle → the command reaching it (frame wait, camera
     /// delay, processing, link), ms, from 100 000 draws of the simulator's delay models.
     pub end_to_end_ms: MeanMax,
@@ -361,6 +365,7 @@ pub fn run_timing(
             max: lat_max,
         },
         cpu_pct,
+        cpu_os_pct: None,
         full_search_retries: retries,
         end_to_end_ms: MeanMax {
             mean: e_mean,

@@ -415,11 +415,36 @@ fn timing_run(frames: usize, keep: Option<&Path>, seed: u64) -> anyhow::Result<T
         t0.elapsed().as_secs_f64()
     );
     let mut clock = WallClock(Instant::now());
+    let cpu0 = thread_cpu_s();
     let report = timing::run_timing(&dir, &rig, &body, &mut clock, seed);
+    let cpu1 = thread_cpu_s();
     if keep.is_none() {
         let _ = std::fs::remove_dir_all(&dir);
     }
-    Ok(report?)
+    let mut report = report?;
+    if let (Some(a), Some(b)) = (cpu0, cpu1)
+        && report.sets > 0
+    {
+        let per_set_s = (b - a) / report.sets as f64;
+        report.cpu_os_pct = Some([per_set_s * 15.0 * 100.0, per_set_s * 30.0 * 100.0]);
+    }
+    Ok(report)
+}
+
+/// CPU time (user + system) this thread has used, seconds (the tracking run is
+/// single-threaded and runs on the calling thread); `None` where it cannot be read.
+fn thread_cpu_s() -> Option<f64> {
+    #[cfg(target_os = "linux")]
+    {
+        use nix::sys::resource::{UsageWho, getrusage};
+        let u = getrusage(UsageWho::RUSAGE_THREAD).ok()?;
+        let s = |t: nix::sys::time::TimeVal| t.tv_sec() as f64 + t.tv_usec() as f64 * 1e-6;
+        Some(s(u.user_time()) + s(u.system_time()))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
 }
 
 /// The process's peak resident set (Linux `VmHWM`), MB; `None` elsewhere.
@@ -434,6 +459,7 @@ fn timing_json(t: &TimingReport) -> serde_json::Value {
     serde_json::json!({
         "cpu_pct": t.cpu_pct[0],
         "cpu_pct_by_fps": {"15": t.cpu_pct[0], "30": t.cpu_pct[1]},
+        "cpu_os_pct_by_fps": t.cpu_os_pct.map(|c| serde_json::json!({"15": c[0], "30": c[1]})),
         "peak_memory_mb": peak_memory_mb(),
         "sets": t.sets,
         "stages": t.stages.iter().map(|s| serde_json::json!({
@@ -463,8 +489,11 @@ fn print_timing(t: &TimingReport) {
         "processing latency (set handed over → pose out): mean {:.2} ms, max {:.2} ms",
         t.latency_ms.mean, t.latency_ms.max
     );
+    let measured = t.cpu_os_pct.map_or(String::new(), |[a, b]| {
+        format!("{a:.1} % at 15 FPS, {b:.1} % at 30 FPS measured (thread CPU time); ")
+    });
     eprintln!(
-        "CPU share of one core (per-set processing × frame rate): {:.1} % at 15 FPS, {:.1} % at 30 FPS; peak resident memory {} (includes the renderer)",
+        "CPU share of one core: {measured}{:.1} % at 15 FPS, {:.1} % at 30 FPS from the stage clock (per-set processing × frame rate); peak resident memory {} (includes the renderer)",
         t.cpu_pct[0],
         t.cpu_pct[1],
         peak_memory_mb().map_or("n/a".to_string(), |m| format!("{m:.0} MB"))
