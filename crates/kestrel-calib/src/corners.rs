@@ -36,6 +36,7 @@
 
 use crate::CalibError;
 use kestrel_types::{ImageView, PixelFormat};
+use kestrel_vision::blur::{SeparableBlur, gaussian_kernel};
 use nalgebra::Point2;
 
 /// A grey image as `f32` grey levels (0–255), row-major.
@@ -396,63 +397,6 @@ impl Default for DetectParams {
     }
 }
 
-/// Separable Gaussian blur in `f32` (border replicated); the interior runs without
-/// bounds clamping.
-fn gaussian_blur(img: &GrayImage, sigma: f64) -> Vec<f32> {
-    let r = (3.0 * sigma).ceil().max(1.0) as usize;
-    let mut k: Vec<f32> = (0..=2 * r)
-        .map(|i| {
-            let d = i as f64 - r as f64;
-            (-(d * d) / (2.0 * sigma * sigma)).exp() as f32
-        })
-        .collect();
-    let s: f32 = k.iter().sum();
-    k.iter_mut().for_each(|v| *v /= s);
-    let (w, h) = (img.width, img.height);
-    let src = &img.data;
-    let mut tmp = vec![0.0f32; w * h];
-    for y in 0..h {
-        let row = &src[y * w..(y + 1) * w];
-        let out = &mut tmp[y * w..(y + 1) * w];
-        let border = |x: usize| -> f32 {
-            let mut acc = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let xx = (x as isize + t as isize - r as isize).clamp(0, w as isize - 1);
-                acc += kv * row[xx as usize];
-            }
-            acc
-        };
-        if w > 2 * r {
-            // Interior: one tap at a time over the whole row (vectorises).
-            let n = w - 2 * r;
-            for (t, kv) in k.iter().enumerate() {
-                for (o, a) in out[r..r + n].iter_mut().zip(&row[t..t + n]) {
-                    *o += kv * a;
-                }
-            }
-            for x in (0..r).chain(w - r..w) {
-                out[x] = border(x);
-            }
-        } else {
-            for (x, o) in out.iter_mut().enumerate() {
-                *o = border(x);
-            }
-        }
-    }
-    let mut out = vec![0.0f32; w * h];
-    for y in 0..h {
-        let o = &mut out[y * w..(y + 1) * w];
-        for (t, kv) in k.iter().enumerate() {
-            let yy = (y as isize + t as isize - r as isize).clamp(0, h as isize - 1) as usize;
-            let src_row = &tmp[yy * w..(yy + 1) * w];
-            for (a, b) in o.iter_mut().zip(src_row) {
-                *a += kv * b;
-            }
-        }
-    }
-    out
-}
-
 /// Saddle-point candidates: `(position, response)`, strongest first.
 /// The saddle response map.
 struct SaddleMap {
@@ -526,7 +470,8 @@ fn outside_ratio(map: &SaddleMap, m: &[Vec<Point2<f64>>]) -> f64 {
 
 fn saddle_candidates(img: &GrayImage, p: &DetectParams) -> (Vec<(Point2<f64>, f64)>, SaddleMap) {
     let (w, h) = (img.width, img.height);
-    let g = gaussian_blur(img, p.sigma_px);
+    // Normalized in f32, as the detector always did (its OpenCV-parity figures).
+    let g = SeparableBlur::new(gaussian_kernel::<f32, f32>(p.sigma_px)).blur(&img.data, w, h, 1);
     let mut s = vec![0.0f32; w * h];
     let mut smax = 0.0f32;
     if w >= 3 {

@@ -32,7 +32,7 @@ impl Alignment {
     pub fn converge_deg(self) -> f64 {
         match self {
             Alignment::Parallel => 0.0,
-            Alignment::Converging => kestrel_sim::PAPER_CONVERGE_DEG,
+            Alignment::Converging => kestrel_geometry::rigs::PAPER_CONVERGE_DEG,
         }
     }
 
@@ -46,10 +46,10 @@ impl Alignment {
 
     /// The true rig: VGA, 60° HFOV, 1.4 m baseline, this alignment.
     pub fn rig(self) -> Rig {
-        kestrel_sim::two_camera_rig(
-            kestrel_sim::PAPER_BASELINE_M,
+        kestrel_geometry::rigs::two_camera_rig(
+            kestrel_geometry::rigs::PAPER_BASELINE_M,
             self.converge_deg(),
-            kestrel_sim::PAPER_HFOV_DEG,
+            kestrel_geometry::rigs::PAPER_HFOV_DEG,
         )
     }
 }

@@ -126,8 +126,8 @@ pub fn write_frames(dir: &Path, sets: usize, seed: u64) -> Result<(Rig, Body), E
     let table = TableSection::default();
     let wps = table_waypoints(&table);
     let ref_from_world = kestrel_sim::ref_from_world_in_front(
-        kestrel_sim::PAPER_BASELINE_M,
-        kestrel_sim::PAPER_CONVERGE_DEG,
+        kestrel_geometry::rigs::PAPER_BASELINE_M,
+        kestrel_geometry::rigs::PAPER_CONVERGE_DEG,
         table.distance_m - 0.5 * table.travel_x_m,
         table.below_m,
         -0.5 * table.travel_y_m,

@@ -7,7 +7,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use kestrel_geometry::rigs::{paper_rig_convergence_point, paper_stereo_rig, quad_markers_in_body};
+use kestrel_geometry::cameras_from_rig;
+use kestrel_geometry::rigs::{paper_rig, paper_rig_convergence_point, quad_markers_in_body};
 use kestrel_geometry::{
     Camera, TriangulationConfig, View, body_pose_from_markers, triangulate, triangulate_linear,
     triangulate_linear_normalized,
@@ -16,13 +17,13 @@ use kestrel_types::rng::Rng;
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector2};
 
 struct Scene {
-    cams: [Camera; 2],
+    cams: Vec<Camera>,
     body: [Point3<f64>; 4],
     pixels: [[Point2<f64>; 2]; 4],
 }
 
 fn scene() -> Scene {
-    let mut cams = paper_stereo_rig();
+    let mut cams = cameras_from_rig(&paper_rig());
     for c in &mut cams {
         c.intrinsics.distortion = [-0.12, 0.05, 0.0005, -0.0003, 0.0];
     }
@@ -34,8 +35,9 @@ fn scene() -> Scene {
     let mut rng = Rng::new(7);
     let pixels = body.map(|p| {
         let p_ref = ref_from_body * p;
-        cams.map(|c| {
-            c.project(&p_ref).unwrap() + Vector2::new(rng.gauss(0.0, 0.1), rng.gauss(0.0, 0.1))
+        [0, 1].map(|c| {
+            cams[c].project(&p_ref).unwrap()
+                + Vector2::new(rng.gauss(0.0, 0.1), rng.gauss(0.0, 0.1))
         })
     });
     Scene { cams, body, pixels }

@@ -5,8 +5,11 @@
 use kestrel_types::rng::Rng;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 
-use crate::rigs::{paper_stereo_rig, quad_markers_in_body};
-use crate::{TriangulationConfig, View, body_pose_from_markers, rotation_angle_rad, triangulate};
+use crate::rigs::{paper_rig, quad_markers_in_body};
+use crate::{
+    TriangulationConfig, View, body_pose_from_markers, cameras_from_rig, rotation_angle_rad,
+    triangulate,
+};
 
 /// `ref_from_body` for a level quadcopter seen by a horizontal rig: body x (forward) →
 /// ref +z (away from the rig), body y (right) → ref +x, body z (down) → ref +y (down).
@@ -22,7 +25,7 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// Returns (median position error m, median rotation error rad, frames lost).
 fn run(sigma_px: f64, arm_m: f64, n: usize, seed: u64) -> (f64, f64, usize) {
-    let cams = paper_stereo_rig();
+    let cams = cameras_from_rig(&paper_rig());
     let body = quad_markers_in_body(arm_m);
     let mut rng = Rng::new(seed);
     let (mut dp, mut da, mut lost) = (Vec::new(), Vec::new(), 0);

@@ -487,7 +487,7 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
-    use crate::rigs::vga_60deg_intrinsics;
+    use crate::rigs::{PAPER_HFOV_DEG, vga_intrinsics};
     use crate::testutil::{prop_config, random_isometry};
     use kestrel_types::rng::Rng;
     use nalgebra::{Translation3, UnitQuaternion};
@@ -561,7 +561,7 @@ mod tests {
 
     #[test]
     fn look_at_puts_target_on_the_principal_point() {
-        let intr = vga_60deg_intrinsics();
+        let intr = vga_intrinsics(PAPER_HFOV_DEG);
         let eye = Point3::new(1.0, -2.0, 0.5);
         let target = Point3::new(-0.3, 0.4, 3.0);
         let cam = Camera::look_at(intr, &eye, &target, &Vector3::new(0.0, -1.0, 0.0)).unwrap();
@@ -611,7 +611,7 @@ mod tests {
 
     #[test]
     fn projection_jacobian_matches_finite_differences() {
-        let mut intr = vga_60deg_intrinsics();
+        let mut intr = vga_intrinsics(PAPER_HFOV_DEG);
         intr.distortion = [-0.2, 0.05, 0.001, 0.002, 0.0];
         let mut rng = Rng::new(12);
         for _ in 0..50 {
@@ -639,7 +639,7 @@ mod tests {
 
     #[test]
     fn unproject_inverts_project() {
-        let mut intr = vga_60deg_intrinsics();
+        let mut intr = vga_intrinsics(PAPER_HFOV_DEG);
         intr.distortion = [-0.25, 0.08, 0.001, -0.001, 0.01];
         let mut rng = Rng::new(13);
         let cam = Camera::from_parts(intr, random_isometry(&mut rng, 1.0));
@@ -709,7 +709,7 @@ mod tests {
             k1 in -0.3f64..0.3, k2 in -0.2f64..0.2, k3 in -0.1f64..0.1,
             p1 in -0.005f64..0.005, p2 in -0.005f64..0.005,
         ) {
-            let mut intr = vga_60deg_intrinsics();
+            let mut intr = vga_intrinsics(PAPER_HFOV_DEG);
             intr.distortion = [k1, k2, p1, p2, k3];
             let cam = Camera::from_parts(intr, Isometry3::identity());
             let xy = cam.normalized_from_pixel(Point2::new(u, v));

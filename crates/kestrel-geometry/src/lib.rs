@@ -16,11 +16,11 @@
 //! # One frame, end to end
 //!
 //! ```
-//! use kestrel_geometry::rigs::{paper_rig_convergence_point, paper_stereo_rig, quad_markers_in_body};
-//! use kestrel_geometry::{body_pose_from_markers, triangulate, TriangulationConfig, View};
+//! use kestrel_geometry::rigs::{paper_rig, paper_rig_convergence_point, quad_markers_in_body};
+//! use kestrel_geometry::{body_pose_from_markers, cameras_from_rig, triangulate, TriangulationConfig, View};
 //! use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 //!
-//! let cams = paper_stereo_rig();
+//! let cams = cameras_from_rig(&paper_rig());
 //! let body = quad_markers_in_body(0.2);
 //! let truth = Isometry3::from_parts(
 //!     Translation3::from(paper_rig_convergence_point().coords),
@@ -64,8 +64,8 @@ pub use reproject::{
     PixelObservation, ReprojectionFit, pose_from_axis_and_views, refine_body_pose,
 };
 pub use se3::{
-    MeanPose, hat, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log, so3_exp, so3_log,
-    vee, world_from_body, wrap_angle,
+    MeanPose, hat, interpolate_pose, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log,
+    so3_exp, so3_log, vee, world_from_body, wrap_angle,
 };
 pub use triangulate::{
     Triangulated, TriangulationConfig, View, refine_point, triangulate, triangulate_linear,

@@ -280,7 +280,8 @@ pub fn pose_from_axis_and_views(
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
-    use crate::rigs::{paper_rig_convergence_point, paper_stereo_rig, quad_markers_in_body};
+    use crate::cameras_from_rig;
+    use crate::rigs::{paper_rig, paper_rig_convergence_point, quad_markers_in_body};
     use proptest::prelude::*;
 
     fn truth(roll: f64, pitch: f64, yaw: f64, offset: Vector3<f64>) -> Isometry3<f64> {
@@ -330,7 +331,7 @@ mod tests {
             er in -0.09f64..0.09, ep in -0.09f64..0.09, ey in -0.09f64..0.09,
             ex in -0.05f64..0.05, ez in -0.05f64..0.05,
         ) {
-            let cams = paper_stereo_rig();
+            let cams = cameras_from_rig(&paper_rig());
             let body = quad_markers_in_body(0.17);
             let t = truth(r, p, y, Vector3::new(dx, 0.0, dz));
             let obs = observe(&cams, &body, &t, &[]);
@@ -351,7 +352,7 @@ mod tests {
             r in -0.3f64..0.3, p in -0.3f64..0.3, y in -3.1f64..3.1,
             dx in -0.3f64..0.3, dz in -0.5f64..0.5,
         ) {
-            let cams = paper_stereo_rig();
+            let cams = cameras_from_rig(&paper_rig());
             let body = quad_markers_in_body(0.17);
             let t = truth(r, p, y, Vector3::new(dx, 0.0, dz));
             // Markers 0 and 2 (front, back) in both cameras, marker 1 in camera 0 only,
@@ -375,7 +376,7 @@ mod tests {
     #[test]
     fn pixel_fit_beats_the_point_fit_under_pixel_noise() {
         use crate::{TriangulationConfig, View, body_pose_from_markers, triangulate};
-        let cams = paper_stereo_rig();
+        let cams = cameras_from_rig(&paper_rig());
         let body = quad_markers_in_body(0.17);
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut gauss = move || {
@@ -431,7 +432,7 @@ mod tests {
 
     #[test]
     fn too_few_or_degenerate_observations_are_errors() {
-        let cams = paper_stereo_rig();
+        let cams = cameras_from_rig(&paper_rig());
         let body = quad_markers_in_body(0.17);
         let t = truth(0.0, 0.0, 0.0, Vector3::zeros());
         let obs = observe(&cams, &body[..1], &t, &[]);

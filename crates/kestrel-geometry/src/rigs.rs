@@ -1,16 +1,23 @@
-//! Reference set-ups from the paper, for tests, benchmarks and examples.
+//! The paper's set-up (§II-B) and two-camera rigs like it: the one rig builder of the
+//! workspace (the simulator, the evaluation, `configs/paper_rig.toml`, tests, benchmarks
+//! and examples all use it), and the quadcopter's marker layout.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-use kestrel_types::Intrinsics;
+use kestrel_types::{CameraSpec, Intrinsics, Rig};
 
-use crate::Camera;
+/// Paper rig baseline (distance between the two camera centres), metres (§II-B).
+pub const PAPER_BASELINE_M: f64 = 1.4;
+/// Paper rig convergence angle of each camera, degrees (§II-B).
+pub const PAPER_CONVERGE_DEG: f64 = 15.0;
+/// Paper cameras' horizontal field of view, degrees (§II-B).
+pub const PAPER_HFOV_DEG: f64 = 60.0;
 
-/// VGA (640×480) intrinsics with a 60° horizontal field of view and no distortion:
-/// `fx = fy = 320 / tan 30° ≈ 554.256` px, principal point at the image centre
-/// `(319.5, 239.5)` (pixel-centre convention).
-pub fn vga_60deg_intrinsics() -> Intrinsics {
-    let f = 320.0 / 30f64.to_radians().tan();
+/// Pinhole intrinsics of a VGA (640×480) camera with the given horizontal field of view
+/// and no distortion: `fx = fy = (640/2) / tan(hfov/2)`, principal point at the image
+/// centre `(319.5, 239.5)` in the pixel-centre convention.
+pub fn vga_intrinsics(hfov_deg: f64) -> Intrinsics {
+    let f = 320.0 / (0.5 * hfov_deg.to_radians()).tan();
     Intrinsics {
         width: 640,
         height: 480,
@@ -22,44 +29,56 @@ pub fn vga_60deg_intrinsics() -> Intrinsics {
     }
 }
 
-/// The paper's stereo rig (§IV-B): two VGA cameras, 60° HFOV, `baseline_m` apart along
-/// x, each turned `converge_rad` towards the other (optical axes meet at
-/// `baseline/2 / tan(converge)` in front of the rig: 2.61 m for 1.4 m and 15°).
-/// Camera 0 (left) is the reference frame, as everywhere in Kestrel.
-pub fn stereo_rig(intrinsics: Intrinsics, baseline_m: f64, converge_rad: f64) -> [Camera; 2] {
-    // Rig frame W: origin midway between the cameras, x right, y down, z forward.
-    // Left camera at (−b/2, 0, 0) turned by +θ about y (its z axis towards +x), right
-    // camera at (+b/2, 0, 0) turned by −θ.
-    let w_from_cam = |x: f64, yaw: f64| {
-        Isometry3::from_parts(
-            Translation3::new(x, 0.0, 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), yaw),
-        )
+/// `rig_from_cam` of camera `i` (0 = left, 1 = right) of a [`two_camera_rig`]: the rig
+/// frame is centred between the cameras, x right, y down, z forward; each camera sits
+/// at x = ∓baseline/2 and is turned inward by `converge_deg` about its y axis.
+pub fn rig_from_cam(i: usize, baseline_m: f64, converge_deg: f64) -> Isometry3<f64> {
+    let (sign, x) = if i == 0 {
+        (1.0, -0.5 * baseline_m)
+    } else {
+        (-1.0, 0.5 * baseline_m)
     };
-    let w_from_left = w_from_cam(-0.5 * baseline_m, converge_rad);
-    let w_from_right = w_from_cam(0.5 * baseline_m, -converge_rad);
-    let right_from_left = w_from_right.inv_mul(&w_from_left);
-    [
-        Camera::from_parts(intrinsics, Isometry3::identity()),
-        Camera::from_parts(intrinsics, right_from_left),
-    ]
+    // A rotation about +y by +a turns the optical axis z toward +x (inward for the left
+    // camera).
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), sign * converge_deg.to_radians());
+    Isometry3::from_parts(Translation3::new(x, 0.0, 0.0), rot)
 }
 
-/// [`stereo_rig`] with the paper's numbers: VGA 60° HFOV, 1.4 m baseline, 15° converging.
-pub fn paper_stereo_rig() -> [Camera; 2] {
-    stereo_rig(vga_60deg_intrinsics(), 1.4, 15f64.to_radians())
+/// A two-camera VGA rig ([`vga_intrinsics`]): baseline, convergence angle per camera
+/// (0 = parallel axes), horizontal FOV. Camera 0 ("left") is the reference frame, as
+/// everywhere in Kestrel; no stored world origin.
+pub fn two_camera_rig(baseline_m: f64, converge_deg: f64, hfov_deg: f64) -> Rig {
+    let rig_from_cam0 = rig_from_cam(0, baseline_m, converge_deg);
+    let cameras = (0..2)
+        .map(|i| {
+            let cam_from_rig = rig_from_cam(i, baseline_m, converge_deg).inverse();
+            CameraSpec {
+                name: if i == 0 { "left" } else { "right" }.to_string(),
+                intrinsics: vga_intrinsics(hfov_deg),
+                cam_from_ref: cam_from_rig * rig_from_cam0,
+                device: None,
+            }
+        })
+        .collect();
+    Rig {
+        cameras,
+        ref_from_world: None,
+    }
 }
 
-/// Where the paper rig's optical axes meet, in the reference frame (camera 0).
+/// The paper's rig (§II-B): two VGA webcams, 60° HFOV (fx = fy = 320/tan 30° ≈ 554.26),
+/// 1.4 m baseline, each converging 15°. The optical axes cross 0.7/tan 15° ≈ 2.61 m in
+/// front of the baseline ([`paper_rig_convergence_point`]). No stored world origin.
+pub fn paper_rig() -> Rig {
+    two_camera_rig(PAPER_BASELINE_M, PAPER_CONVERGE_DEG, PAPER_HFOV_DEG)
+}
+
+/// Where the [`paper_rig`]'s optical axes meet, in the reference frame (camera 0):
+/// `baseline/2 / tan(converge)` in front of the baseline's middle.
 pub fn paper_rig_convergence_point() -> Point3<f64> {
-    let th = 15f64.to_radians();
-    let d = 0.7 / th.tan();
-    // In W the point is (0, 0, d); W_from_left = (T(−0.7), Ry(θ)) ⇒ left_from_W = inverse.
-    let w_from_left = Isometry3::from_parts(
-        Translation3::new(-0.7, 0.0, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), th),
-    );
-    w_from_left.inverse_transform_point(&Point3::new(0.0, 0.0, d))
+    let d = 0.5 * PAPER_BASELINE_M / PAPER_CONVERGE_DEG.to_radians().tan();
+    rig_from_cam(0, PAPER_BASELINE_M, PAPER_CONVERGE_DEG)
+        .inverse_transform_point(&Point3::new(0.0, 0.0, d))
 }
 
 /// A quadcopter's four markers at the ends of `arm_m`-long booms, body frame (x forward,
@@ -78,18 +97,35 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
+    use crate::cameras_from_rig;
 
     #[test]
     fn paper_rig_geometry() {
-        let cams = paper_stereo_rig();
-        let i = vga_60deg_intrinsics();
-        // 60° HFOV: the image edge u = −0.5 (left edge of pixel 0) is 30° off axis.
+        let rig = paper_rig();
+        let cams = cameras_from_rig(&rig);
+        let i = cams[0].intrinsics;
+        // 60° HFOV: fx = 320 / tan 30° = 320 √3, so the image edge u = −0.5 (left edge
+        // of pixel 0) is 30° off axis.
+        assert!((i.fx - 320.0 * 3f64.sqrt()).abs() < 1e-9);
         assert!(((320.0 / i.fx).atan().to_degrees() - 30.0).abs() < 1e-12);
+        assert_eq!(
+            (rig.cameras[0].name.as_str(), rig.cameras[1].name.as_str()),
+            ("left", "right")
+        );
+        // Camera 0 is the reference frame.
+        assert!(
+            (cams[0].cam_from_ref.to_homogeneous() - nalgebra::Matrix4::identity())
+                .abs()
+                .max()
+                < 1e-15
+        );
         // Baseline 1.4 m; camera 1 to the right of camera 0 (+x in camera 0's frame,
-        // rotated by 15° towards the scene).
+        // rotated by 15° towards the scene); the optical axes 30° apart.
         let c1 = cams[1].center_in_ref();
         assert!((c1.coords.norm() - 1.4).abs() < 1e-12);
         assert!((c1.z / c1.x - 15f64.to_radians().tan()).abs() < 1e-12);
+        let z1 = cams[1].cam_from_ref.rotation.inverse() * Vector3::z();
+        assert!((Vector3::z().angle(&z1).to_degrees() - 30.0).abs() < 1e-9);
         // Both optical axes pass through the convergence point, 0.7/tan 15° ≈ 2.61 m from
         // the baseline's middle.
         let p = paper_rig_convergence_point();
@@ -99,5 +135,15 @@ mod tests {
         }
         let mid = nalgebra::center(&cams[0].center_in_ref(), &c1);
         assert!(((p - mid).norm() - 0.7 / 15f64.to_radians().tan()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn parallel_rig_has_parallel_axes() {
+        let rig = two_camera_rig(0.5, 0.0, 90.0);
+        let cams = cameras_from_rig(&rig);
+        // 90° HFOV: fx = 320 / tan 45° = 320.
+        assert!((cams[1].intrinsics.fx - 320.0).abs() < 1e-9);
+        assert!((cams[1].center_in_ref() - Point3::new(0.5, 0.0, 0.0)).norm() < 1e-15);
+        assert!(cams[1].cam_from_ref.rotation.angle() < 1e-15);
     }
 }

@@ -197,6 +197,27 @@ pub fn mean_pose(poses: &[Isometry3<f64>]) -> Option<MeanPose> {
     })
 }
 
+/// The pose at time `t` along `samples` (`(time, pose)`, sorted by time, ascending):
+/// between samples `k` and `k + 1` (`t_k ≤ t < t_k+1`) the translation moves linearly
+/// and the rotation along the shorter arc (slerp), by the fraction
+/// `(t − t_k) / (t_k+1 − t_k)`; before the first sample it is the first, from the last
+/// sample on the last (clamped at both ends). At an inner sample's time it is that sample
+/// (the translation exactly, the rotation to rounding). `None` without samples.
+pub fn interpolate_pose(samples: &[(f64, Isometry3<f64>)], t: f64) -> Option<Isometry3<f64>> {
+    let i = samples.partition_point(|(ti, _)| *ti <= t);
+    match (
+        i.checked_sub(1).and_then(|j| samples.get(j)),
+        samples.get(i),
+    ) {
+        (Some((t0, p0)), Some((t1, p1))) if t1 > t0 => {
+            Some(p0.lerp_slerp(p1, (t - t0) / (t1 - t0)))
+        }
+        (Some((_, p0)), _) => Some(*p0),
+        (None, Some((_, p1))) => Some(*p1),
+        (None, None) => None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -290,6 +311,84 @@ mod tests {
             let at_start = world_from_body(&start, &start);
             prop_assert!(at_start.translation.vector.norm() < 1e-12);
             prop_assert!(rotation_angle_rad(&at_start.rotation, &UnitQuaternion::identity()) < 1e-12);
+        }
+    }
+
+    #[test]
+    fn interpolated_pose_midway_between_two_poses() {
+        // Given the identity at t = 1 s and a pose 2 m along x, 4 m along z, turned 90°
+        // about z at t = 3 s, when sampled at 2 s, then it is halfway: (1, 0, 2) m, 45°.
+        let end = Isometry3::from_parts(
+            Translation3::new(2.0, 0.0, 4.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
+        );
+        let samples = [(1.0, Isometry3::identity()), (3.0, end)];
+        let mid = interpolate_pose(&samples, 2.0).unwrap();
+        assert!((mid.translation.vector - Vector3::new(1.0, 0.0, 2.0)).norm() < 1e-15);
+        let want = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_4);
+        assert!(rotation_angle_rad(&mid.rotation, &want) < 1e-15);
+        // A quarter of the way: 22.5°.
+        let q = interpolate_pose(&samples, 1.5).unwrap();
+        assert!((q.rotation.angle() - std::f64::consts::FRAC_PI_8).abs() < 1e-15);
+    }
+
+    #[test]
+    fn interpolated_pose_is_clamped_at_the_ends() {
+        // Given three poses at 0, 1, 2 s, when sampled before the first or after the
+        // last, then the end pose comes back exactly; with one sample it is that sample;
+        // with none there is no pose.
+        let mut rng = Rng::new(0x1e5);
+        let p: Vec<Isometry3<f64>> = (0..3).map(|_| random_isometry(&mut rng, 2.0)).collect();
+        let samples: Vec<(f64, Isometry3<f64>)> =
+            p.iter().enumerate().map(|(k, q)| (k as f64, *q)).collect();
+        for t in [-1e9, -0.5, -1e-12] {
+            assert_eq!(interpolate_pose(&samples, t), Some(p[0]));
+        }
+        for t in [2.0, 2.0 + 1e-12, 7.0, 1e9] {
+            assert_eq!(interpolate_pose(&samples, t), Some(p[2]));
+        }
+        assert_eq!(interpolate_pose(&samples[..1], 5.0), Some(p[0]));
+        assert_eq!(interpolate_pose(&samples[..1], -5.0), Some(p[0]));
+        assert_eq!(interpolate_pose(&[], 0.0), None);
+    }
+
+    proptest! {
+        #![proptest_config(prop_config(256, 0x5e3_0005))]
+
+        /// Along a list of random poses at increasing random times: at every sample time
+        /// the pose is that sample, and inside a segment it is the geodesic between its
+        /// two end poses, `a·exp(s·log(a⁻¹b))` (an independent formula through this
+        /// module's exp/log), translation `a + s(b − a)`.
+        ///
+        /// Tolerance 1e-12: slerp, exp and log are each good to a few ulps for arcs
+        /// below π − 0.01 (the acos/sin conditioning costs at most a factor 1/sin(0.005)
+        /// ≈ 200 near the far end), and translations are ≤ 2√3 m.
+        #[test]
+        fn interpolated_pose_follows_the_geodesic(seed in any::<u64>(), s in 0.0f64..1.0) {
+            let mut rng = Rng::new(seed);
+            let mut t = rng.range(-5.0, 5.0);
+            let mut samples = Vec::new();
+            for _ in 0..4 {
+                samples.push((t, random_isometry(&mut rng, 1.0)));
+                t += rng.range(1e-3, 2.0);
+            }
+            for (tk, pk) in &samples {
+                let got = interpolate_pose(&samples, *tk).unwrap();
+                prop_assert_eq!(got.translation, pk.translation);
+                prop_assert!(rotation_angle_rad(&got.rotation, &pk.rotation) < 1e-12);
+            }
+            for w in samples.windows(2) {
+                let ((t0, a), (t1, b)) = (w[0], w[1]);
+                let a_to_b = so3_log(&(a.rotation.inverse() * b.rotation));
+                prop_assume!(a_to_b.norm() < std::f64::consts::PI - 0.01);
+                let ts = t0 + s * (t1 - t0);
+                let f = (ts - t0) / (t1 - t0);
+                let got = interpolate_pose(&samples, ts).unwrap();
+                let tr = a.translation.vector + f * (b.translation.vector - a.translation.vector);
+                prop_assert!((got.translation.vector - tr).norm() < 1e-12);
+                let rot = a.rotation * so3_exp(&(a_to_b * f));
+                prop_assert!(rotation_angle_rad(&got.rotation, &rot) < 1e-12, "{}", rotation_angle_rad(&got.rotation, &rot));
+            }
         }
     }
 

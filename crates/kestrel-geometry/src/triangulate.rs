@@ -436,7 +436,8 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
-    use crate::rigs::{paper_rig_convergence_point, paper_stereo_rig, vga_60deg_intrinsics};
+    use crate::cameras_from_rig;
+    use crate::rigs::{PAPER_HFOV_DEG, paper_rig, paper_rig_convergence_point, vga_intrinsics};
     use crate::testutil::{prop_config, random_rotation};
     use kestrel_types::Intrinsics;
     use kestrel_types::rng::Rng;
@@ -572,7 +573,7 @@ mod tests {
 
     #[test]
     fn mismatched_correspondence_is_rejected_with_reason() {
-        let cams = paper_stereo_rig();
+        let cams = cameras_from_rig(&paper_rig());
         let (a, b) = two_markers();
         let views = [
             View {
@@ -604,17 +605,17 @@ mod tests {
 
     #[test]
     fn mismatched_view_among_three_is_dropped() {
-        let [c0, c1] = paper_stereo_rig();
+        let mut cams = cameras_from_rig(&paper_rig());
         // A third camera above the rig, looking down at the convergence point.
         let target = paper_rig_convergence_point();
         let c2 = Camera::look_at(
-            vga_60deg_intrinsics(),
+            vga_intrinsics(PAPER_HFOV_DEG),
             &Point3::new(0.7, -1.5, 0.5),
             &target,
             &Vector3::new(0.0, 0.0, -1.0),
         )
         .unwrap();
-        let cams = [c0, c1, c2];
+        cams.push(c2);
         let (a, b) = two_markers();
         for bad in 0..3 {
             let views: Vec<View> = (0..3)
@@ -676,7 +677,7 @@ mod tests {
         #[test]
         fn exact_projections_triangulate_exactly(seed in any::<u64>(), n in 2usize..=5) {
             let mut rng = Rng::new(seed);
-            let mut intr = vga_60deg_intrinsics();
+            let mut intr = vga_intrinsics(PAPER_HFOV_DEG);
             intr.distortion = [
                 rng.range(-0.2, 0.2), rng.range(-0.1, 0.1),
                 rng.range(-0.002, 0.002), rng.range(-0.002, 0.002), 0.0,
@@ -709,7 +710,7 @@ mod tests {
         // Paper rig, point near the convergence distance, pixel noise σ = 0.2 px. The
         // depth error of a stereo pair is ≈ z²/(b·f)·σ_disparity ≈ 2.7²/(1.4·554)·0.28
         // ≈ 2.6 mm (1σ); 5σ bound 15 mm. Residuals stay well under the 2 px limit.
-        let cams = paper_stereo_rig();
+        let cams = cameras_from_rig(&paper_rig());
         let c = paper_rig_convergence_point();
         let mut rng = Rng::new(21);
         for _ in 0..200 {
@@ -736,12 +737,12 @@ mod drop_tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
-    use crate::rigs::vga_60deg_intrinsics;
+    use crate::rigs::{PAPER_HFOV_DEG, vga_intrinsics};
     use nalgebra::Isometry3;
 
     /// Three cameras on a line along x (at x = 0, 0.5, 1), all looking along +z.
     fn three_cams(distortion: [f64; 5]) -> [Camera; 3] {
-        let mut intr = vga_60deg_intrinsics();
+        let mut intr = vga_intrinsics(PAPER_HFOV_DEG);
         intr.distortion = distortion;
         [0.0, 0.5, 1.0].map(|x| Camera::from_parts(intr, Isometry3::translation(-x, 0.0, 0.0)))
     }
@@ -760,7 +761,7 @@ mod drop_tests {
         // A fourth camera centred at z = +5 m, facing +z: the point (z = 3 m) is behind it,
         // yet it reports a pixel (a mismatched detection).
         let behind = Camera::from_parts(
-            vga_60deg_intrinsics(),
+            vga_intrinsics(PAPER_HFOV_DEG),
             Isometry3::translation(0.0, 0.0, -5.0),
         );
         views.push(View {

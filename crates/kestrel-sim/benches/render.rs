@@ -7,8 +7,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use kestrel_geometry::rigs::paper_rig;
 use kestrel_sim::render::{JpegCodec, MarkerRenderer, RenderConfig, VehicleModel, WebcamModel};
-use kestrel_sim::{default_body, paper_ref_from_world, paper_rig};
+use kestrel_sim::{default_body, paper_ref_from_world};
 use kestrel_types::rng::Rng;
 use kestrel_types::{PixelFormat, rotation_from_yaw_pitch_roll};
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion};

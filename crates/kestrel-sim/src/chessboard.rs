@@ -17,6 +17,7 @@
 use kestrel_geometry::{distort_normalized, undistort_normalized};
 use kestrel_types::Intrinsics;
 use kestrel_types::rng::Rng;
+use kestrel_vision::blur::{SeparableBlur, gaussian_kernel};
 use nalgebra::{Isometry3, Point2, Point3, UnitQuaternion, Vector3};
 
 /// A printed chessboard.
@@ -88,35 +89,6 @@ impl Default for ViewSettings {
             supersample: 4,
             blur_px: 0.8,
             noise_std: 2.0,
-        }
-    }
-}
-
-fn blur(img: &mut [f64], w: usize, h: usize, sigma: f64) {
-    let r = (3.0 * sigma).ceil() as isize;
-    let k: Vec<f64> = (-r..=r)
-        .map(|i| (-((i * i) as f64) / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let ks: f64 = k.iter().sum();
-    let mut tmp = vec![0.0; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let xx = (x as isize + t as isize - r).clamp(0, w as isize - 1) as usize;
-                acc += kv * img[y * w + xx];
-            }
-            tmp[y * w + x] = acc / ks;
-        }
-    }
-    for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let yy = (y as isize + t as isize - r).clamp(0, h as isize - 1) as usize;
-                acc += kv * tmp[yy * w + x];
-            }
-            img[y * w + x] = acc / ks;
         }
     }
 }
@@ -223,7 +195,8 @@ impl ChessboardRenderer {
             }
         }
         if settings.blur_px > 0.0 {
-            blur(&mut lin, w, h, settings.blur_px);
+            lin = SeparableBlur::new(gaussian_kernel::<f64, f64>(settings.blur_px))
+                .blur(&lin, w, h, 1);
         }
         lin.iter()
             .map(|&v| {
@@ -480,7 +453,8 @@ impl ChessboardRenderer {
             lin = motion_blur(&lin, w, h, settings.motion_px, settings.motion_angle_rad);
         }
         if settings.blur_px > 0.0 {
-            blur(&mut lin, w, h, settings.blur_px);
+            lin = SeparableBlur::new(gaussian_kernel::<f64, f64>(settings.blur_px))
+                .blur(&lin, w, h, 1);
         }
         lin.iter()
             .map(|&v| {

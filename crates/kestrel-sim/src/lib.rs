@@ -51,7 +51,8 @@ pub mod render;
 pub mod runner;
 pub mod scenario;
 
-use kestrel_types::{Body, CameraSpec, Intrinsics, MarkerSpec, Rig, YuvBox};
+use kestrel_geometry::rigs::{PAPER_BASELINE_M, PAPER_CONVERGE_DEG, rig_from_cam};
+use kestrel_types::{Body, MarkerSpec, YuvBox};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 /// The one error type of this crate.
@@ -92,76 +93,11 @@ pub enum SimError {
     },
 }
 
-/// Paper rig baseline (distance between the two camera centres), metres (§II-B).
-pub const PAPER_BASELINE_M: f64 = 1.4;
-/// Paper rig convergence angle of each camera, degrees (§II-B).
-pub const PAPER_CONVERGE_DEG: f64 = 15.0;
-/// Paper cameras' horizontal field of view, degrees (§II-B).
-pub const PAPER_HFOV_DEG: f64 = 60.0;
-
-/// Pinhole intrinsics of a VGA camera with the given horizontal field of view and no
-/// distortion: fx = fy = (640/2) / tan(hfov/2), principal point at the image centre
-/// (319.5, 239.5) in the pixel-centre convention.
-pub fn vga_intrinsics(hfov_deg: f64) -> Intrinsics {
-    let f = 320.0 / (0.5 * hfov_deg.to_radians()).tan();
-    Intrinsics {
-        width: 640,
-        height: 480,
-        fx: f,
-        fy: f,
-        cx: 319.5,
-        cy: 239.5,
-        distortion: [0.0; 5],
-    }
-}
-
-/// `rig_from_cam` of camera `i` (0 = left, 1 = right) of a two-camera rig: the rig frame
-/// is centred between the cameras, x right, y down, z forward; each camera sits at
-/// x = ∓baseline/2 and is turned inward by `converge_deg` about its y axis.
-fn rig_from_cam(i: usize, baseline_m: f64, converge_deg: f64) -> Isometry3<f64> {
-    let (sign, x) = if i == 0 {
-        (1.0, -0.5 * baseline_m)
-    } else {
-        (-1.0, 0.5 * baseline_m)
-    };
-    // A rotation about +y by +a turns the optical axis z toward +x (inward for the left
-    // camera).
-    let rot = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), sign * converge_deg.to_radians());
-    Isometry3::from_parts(Translation3::new(x, 0.0, 0.0), rot)
-}
-
-/// A two-camera VGA rig: baseline, convergence angle per camera (0 = parallel axes),
-/// horizontal FOV. Camera 0 ("left") is the reference frame.
-pub fn two_camera_rig(baseline_m: f64, converge_deg: f64, hfov_deg: f64) -> Rig {
-    let rig_from_cam0 = rig_from_cam(0, baseline_m, converge_deg);
-    let cameras = (0..2)
-        .map(|i| {
-            let cam_from_rig = rig_from_cam(i, baseline_m, converge_deg).inverse();
-            CameraSpec {
-                name: if i == 0 { "left" } else { "right" }.to_string(),
-                intrinsics: vga_intrinsics(hfov_deg),
-                cam_from_ref: cam_from_rig * rig_from_cam0,
-                device: None,
-            }
-        })
-        .collect();
-    Rig {
-        cameras,
-        ref_from_world: None,
-    }
-}
-
-/// The paper's rig (§II-B): two VGA webcams, 60° HFOV (fx = fy = 320/tan 30° ≈ 554.26),
-/// 1.4 m baseline, each converging 15°. The optical axes cross 0.7/tan 15° ≈ 2.61 m in
-/// front of the baseline. No stored world origin.
-pub fn paper_rig() -> Rig {
-    two_camera_rig(PAPER_BASELINE_M, PAPER_CONVERGE_DEG, PAPER_HFOV_DEG)
-}
-
 /// `ref_from_world` for a vehicle that starts level at `distance_m` in front of the
 /// baseline centre, `below_m` below the cameras' height, `lateral_m` to the right,
 /// facing away from the cameras with heading `yaw_rad` (about world z, down), for a rig
-/// built by [`two_camera_rig`] with the given baseline and convergence.
+/// built by [`kestrel_geometry::rigs::two_camera_rig`] with the given baseline and
+/// convergence.
 ///
 /// World/body axes in the rig frame at yaw 0: x forward = rig z (away from the cameras),
 /// y right = rig x, z down = rig y.
@@ -186,8 +122,9 @@ pub fn ref_from_world_in_front(
     rig_from_cam(0, baseline_m, converge_deg).inverse() * rig_from_world
 }
 
-/// The default start pose for [`paper_rig`]: 2.6 m in front of the baseline centre (near
-/// where the optical axes cross), 0.3 m below the cameras, facing away from them.
+/// The default start pose for [`kestrel_geometry::rigs::paper_rig`]: 2.6 m in front of
+/// the baseline centre (near where the optical axes cross), 0.3 m below the cameras,
+/// facing away from them.
 pub fn paper_ref_from_world() -> Isometry3<f64> {
     ref_from_world_in_front(PAPER_BASELINE_M, PAPER_CONVERGE_DEG, 2.6, 0.3, 0.0, 0.0)
 }
@@ -258,22 +195,9 @@ pub fn default_body() -> Body {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
+    use kestrel_geometry::rigs::paper_rig;
     use kestrel_types::yuv_from_rgb;
     use nalgebra::Point3;
-
-    #[test]
-    fn paper_rig_focal_and_convergence() {
-        let rig = paper_rig();
-        // fx = 320 / tan(30°) = 320 · √3 = 554.256...
-        assert!((rig.cameras[0].intrinsics.fx - 320.0 * 3f64.sqrt()).abs() < 1e-9);
-        // Camera 1 centre in the reference frame is 1.4 m away from camera 0.
-        let c1 = rig.cameras[1].cam_from_ref.inverse() * Point3::origin();
-        assert!((c1.coords.norm() - 1.4).abs() < 1e-12);
-        // The optical axes are 30° apart.
-        let z0 = Vector3::z();
-        let z1 = rig.cameras[1].cam_from_ref.rotation.inverse() * Vector3::z();
-        assert!((z0.angle(&z1).to_degrees() - 30.0).abs() < 1e-9);
-    }
 
     #[test]
     fn start_pose_projects_near_both_image_centres() {

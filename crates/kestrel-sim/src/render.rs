@@ -50,12 +50,11 @@ mod webcam;
 use kestrel_geometry::Camera;
 use kestrel_types::rng::Rng;
 use kestrel_types::{Body, CameraSpec, Frame, PixelFormat, TimeNs, yuv_from_rgb};
+use kestrel_vision::blur::{SeparableBlur, gaussian_kernel};
+use kestrel_vision::{PxRect, merge_rects};
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Vector3};
 use pipeline::WebcamState;
-use raster::{
-    FastRng, NOISE_TABLE_LEN, PxRect, Shape2, blur_rect, clip_continuous_rect, gaussian_kernel,
-    merge_rects,
-};
+use raster::{FastRng, NOISE_TABLE_LEN, Shape2, clip_continuous_rect};
 use shapes::{Cone, Cover, Cylinder, Ellipsoid, Footprint, Sphere, sphere_normalized_bbox};
 
 pub use jpeg::{
@@ -785,8 +784,7 @@ pub struct MarkerRenderer {
     /// Working signal, RGB f32 (equals `static_layer` outside `prev_rects`).
     signal: Vec<f32>,
     blurred: Vec<f32>,
-    blur_tmp: Vec<f32>,
-    kernel: Vec<f32>,
+    blur: SeparableBlur<f32>,
     prev_rects: Vec<PxRect>,
     normal_table: Vec<f32>,
     /// Noisy quantised background: RGB8 pixels or YUYV pixel pairs (4 bytes).
@@ -983,8 +981,8 @@ impl MarkerRenderer {
             static_layer.extend(bg.iter().map(|&c| lin(c) as f32));
         }
         let even = config.format == PixelFormat::Yuyv;
-        let kernel = gaussian_kernel(config.blur_sigma_px);
-        let rad = kernel.len() / 2;
+        let mut blur = SeparableBlur::new(gaussian_kernel::<f32, f64>(config.blur_sigma_px));
+        let rad = blur.radius();
         let s = config.supersample as usize;
         let mut static_rects = Vec::new();
         let mut occluders = Vec::new();
@@ -1030,9 +1028,8 @@ impl MarkerRenderer {
         merge_rects(&mut static_rects);
         let static_blurred = if rad > 0 {
             let mut out = static_layer.clone();
-            let mut tmp = Vec::new();
             for r in &static_rects {
-                blur_rect(&static_layer, &mut out, &mut tmp, w, h, r, &kernel);
+                blur.blur_rect(&static_layer, &mut out, w, h, 3, r);
             }
             out
         } else {
@@ -1116,8 +1113,7 @@ impl MarkerRenderer {
             static_rects,
             occluders,
             blurred,
-            blur_tmp: Vec::new(),
-            kernel,
+            blur,
             prev_rects: Vec::new(),
             normal_table,
             bg_table,
@@ -1254,7 +1250,7 @@ impl MarkerRenderer {
 
         // 4. Blur, then noise + quantisation.
         let even = fmt == PixelFormat::Yuyv;
-        let rad = self.kernel.len() / 2;
+        let rad = self.blur.radius();
         self.out_rects.clear();
         self.out_rects
             .extend(self.rects.iter().map(|r| r.grown(rad, w, h, even)));
@@ -1299,15 +1295,8 @@ impl MarkerRenderer {
         }
         if rad > 0 {
             for r in &self.out_tiles {
-                blur_rect(
-                    &self.signal,
-                    &mut self.blurred,
-                    &mut self.blur_tmp,
-                    w,
-                    h,
-                    r,
-                    &self.kernel,
-                );
+                self.blur
+                    .blur_rect(&self.signal, &mut self.blurred, w, h, 3, r);
             }
         }
         let mut fast = FastRng::new(rng.next_u64());

@@ -37,7 +37,7 @@ use crate::recording::{
 };
 use crate::render::{MarkerRenderer, RenderConfig, RenderTruth, VehicleModel};
 use crate::scenario::{ControllerKind, Scenario, table_pose_at, table_waypoints};
-use kestrel_geometry::wrap_angle;
+use kestrel_geometry::{interpolate_pose, wrap_angle};
 use kestrel_pipeline::{PoseLineBuilder, SetContext};
 use kestrel_track::{
     FrameOfReference, GroundStation as TrackStation, NoClock, StationConfig, StationOutput,
@@ -122,9 +122,10 @@ where
 }
 
 /// A test double for [`Vision`] that renders nothing: it returns the mid-exposure true
-/// pose with Gaussian noise (`sigma_m` per axis, `sigma_rad` per rotation axis). Only
-/// for unit tests of the loop's timing and plumbing — real runs use the renderer and
-/// the tracker.
+/// pose with Gaussian noise (`sigma_m` per axis, `sigma_rad` per rotation axis). For
+/// tests of the loop's timing and plumbing and of the on-board estimators (flown on this
+/// plant without rendering, `kestrel-control`'s closed-loop tests) — real runs use the
+/// renderer and the tracker.
 #[derive(Debug, Clone)]
 pub struct NoisyTruthVision {
     /// Position noise, metres.
@@ -581,33 +582,22 @@ fn quat(q: &UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }
 
-/// Pose history for sampling the exposure window.
+/// Pose history for sampling the exposure window: `(t_ns, pose)` (times exact in `f64`
+/// below 2⁵³ ns ≈ 104 days), the latest 512.
 struct History {
-    samples: VecDeque<(TimeNs, Isometry3<f64>)>,
+    samples: VecDeque<(f64, Isometry3<f64>)>,
 }
 
 impl History {
     fn push(&mut self, t_ns: TimeNs, p: Isometry3<f64>) {
-        self.samples.push_back((t_ns, p));
+        self.samples.push_back((t_ns as f64, p));
         while self.samples.len() > 512 {
             self.samples.pop_front();
         }
     }
     /// Interpolated pose at `t_ns` (clamped to the stored span).
-    fn at(&self, t_ns: TimeNs) -> Option<Isometry3<f64>> {
-        let i = self.samples.partition_point(|(t, _)| *t <= t_ns);
-        match (
-            i.checked_sub(1).and_then(|j| self.samples.get(j)),
-            self.samples.get(i),
-        ) {
-            (Some((t0, p0)), Some((t1, p1))) if t1 > t0 => {
-                let a = (t_ns - t0) as f64 / (t1 - t0) as f64;
-                Some(p0.lerp_slerp(p1, a))
-            }
-            (Some((_, p0)), _) => Some(*p0),
-            (None, Some((_, p1))) => Some(*p1),
-            (None, None) => None,
-        }
+    fn at(&mut self, t_ns: TimeNs) -> Option<Isometry3<f64>> {
+        interpolate_pose(self.samples.make_contiguous(), t_ns as f64)
     }
 }
 

@@ -169,9 +169,9 @@ pub struct RigSection {
 impl Default for RigSection {
     fn default() -> Self {
         RigSection {
-            baseline_m: crate::PAPER_BASELINE_M,
-            converge_deg: crate::PAPER_CONVERGE_DEG,
-            hfov_deg: crate::PAPER_HFOV_DEG,
+            baseline_m: kestrel_geometry::rigs::PAPER_BASELINE_M,
+            converge_deg: kestrel_geometry::rigs::PAPER_CONVERGE_DEG,
+            hfov_deg: kestrel_geometry::rigs::PAPER_HFOV_DEG,
             fps: 15.0,
             distortion: [0.0; 5],
             calib_focal_std_pct: 0.0,
@@ -765,7 +765,7 @@ impl Scenario {
     /// to the true start pose when `world_origin = "rig"`.
     pub fn rig(&self) -> Rig {
         let mut rig = self.rig_override.clone().unwrap_or_else(|| {
-            crate::two_camera_rig(
+            kestrel_geometry::rigs::two_camera_rig(
                 self.rig.baseline_m,
                 self.rig.converge_deg,
                 self.rig.hfov_deg,

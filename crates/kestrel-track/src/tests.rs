@@ -3,26 +3,9 @@
 //! crate's integration tests, where the renderer is available).
 
 use super::*;
-use kestrel_types::{CameraSpec, MarkerSpec, YuvBox};
+use kestrel_geometry::rigs::paper_rig;
+use kestrel_types::{MarkerSpec, YuvBox};
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
-
-/// The paper's rig: VGA, 60° HFOV, 1.4 m baseline, each camera turned 15° inwards.
-fn paper_rig() -> Rig {
-    let cams = kestrel_geometry::rigs::paper_stereo_rig();
-    Rig {
-        cameras: ["left", "right"]
-            .iter()
-            .zip(&cams)
-            .map(|(name, c)| CameraSpec {
-                name: name.to_string(),
-                intrinsics: c.intrinsics,
-                cam_from_ref: c.cam_from_ref,
-                device: None,
-            })
-            .collect(),
-        ref_from_world: None,
-    }
-}
 
 fn quad() -> Body {
     let m = |name: &str, x: f64, y: f64| MarkerSpec {

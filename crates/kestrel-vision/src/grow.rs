@@ -20,7 +20,7 @@
 //! seed touches a large region of grow-box or saturated pixels, a bright window or a
 //! white wall), growth is abandoned and the seed component is used as it is.
 
-use crate::Rect;
+use crate::PxRect;
 use crate::cc::{Labeller, Run};
 use crate::classify::yuv_from_rgb_fixed;
 use crate::classify::{self, ColourLut};
@@ -60,11 +60,11 @@ pub(crate) fn grow<'r>(
     sat_bit: Option<u32>,
     class: u8,
     seed: impl Iterator<Item = &'r Run>,
-    win: Rect,
+    win: PxRect,
     scratch: &mut GrowScratch,
     out: &mut Labeller,
 ) -> Grown {
-    let (w, h) = (win.x1 - win.x0, win.y1 - win.y0);
+    let (w, h) = (win.u1 - win.u0, win.v1 - win.v0);
     let accept = (1u16 << class) | sat_bit.map_or(0, |b| 1u16 << b);
     scratch.seed_runs.clear();
     scratch.seed_runs.extend(seed.copied());
@@ -77,19 +77,19 @@ pub(crate) fn grow<'r>(
     } else {
         3 * src.width
     };
-    for y in win.y0..win.y1 {
+    for y in win.v0..win.v1 {
         let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
         let mask = &mut scratch.row_mask[..w];
         if src.yuyv {
-            classify::classify_row_yuyv(grow_lut, row, win.x0, win.x1, mask);
+            classify::classify_row_yuyv(grow_lut, row, win.u0, win.u1, mask);
         } else {
-            classify::classify_row_rgb(grow_lut, row, win.x0, win.x1, mask);
+            classify::classify_row_rgb(grow_lut, row, win.u0, win.u1, mask);
         }
-        let cells = &mut scratch.cells[(y - win.y0) * w..(y - win.y0 + 1) * w];
+        let cells = &mut scratch.cells[(y - win.v0) * w..(y - win.v0 + 1) * w];
         for (i, (c, &m)) in cells.iter_mut().zip(mask.iter()).enumerate() {
             if m & accept != 0
                 || core.is_some_and(|k| {
-                    src.luma(win.x0 + i, y) >= k.y_min && k.admits(yuv_at(src, win.x0 + i, y))
+                    src.luma(win.u0 + i, y) >= k.y_min && k.admits(yuv_at(src, win.u0 + i, y))
                 })
             {
                 *c = CAND;
@@ -100,11 +100,11 @@ pub(crate) fn grow<'r>(
     scratch.stack.clear();
     for r in &scratch.seed_runs {
         let (y, x0, x1) = (r.y as usize, r.x0 as usize, r.x1 as usize);
-        if y < win.y0 || y >= win.y1 {
+        if y < win.v0 || y >= win.v1 {
             continue;
         }
-        for x in x0.max(win.x0)..=x1.min(win.x1 - 1) {
-            let i = (y - win.y0) * w + (x - win.x0);
+        for x in x0.max(win.u0)..=x1.min(win.u1 - 1) {
+            let i = (y - win.v0) * w + (x - win.u0);
             if scratch.cells[i] != GROWN {
                 scratch.cells[i] = GROWN;
                 scratch.stack.push(i as u32);
@@ -112,10 +112,10 @@ pub(crate) fn grow<'r>(
         }
     }
     // Image borders do not count as window borders (a blob may be cut by the image).
-    let open_left = win.x0 > 0;
-    let open_top = win.y0 > 0;
-    let open_right = win.x1 < src.width;
-    let open_bottom = win.y1 < src.height;
+    let open_left = win.u0 > 0;
+    let open_top = win.v0 > 0;
+    let open_right = win.u1 < src.width;
+    let open_bottom = win.v1 < src.height;
     let mut unbounded = false;
     while let Some(i) = scratch.stack.pop() {
         let (x, y) = ((i as usize) % w, (i as usize) / w);
@@ -189,7 +189,7 @@ pub(crate) fn grow<'r>(
             any |= c != BORDER;
         }
         if any {
-            out.push_row((win.y0 + y) as u32, win.x0 as u32, mask);
+            out.push_row((win.v0 + y) as u32, win.u0 as u32, mask);
         } else {
             out.break_rows();
         }

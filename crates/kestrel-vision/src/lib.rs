@@ -8,7 +8,8 @@
 //!    `ylut[Y] & ulut[U] & vlut[V]`). YUYV is thresholded in its own space; RGB pixels
 //!    are classified exactly (bit-identical to [`yuv_from_rgb_fixed`]); blocks of 64 and
 //!    16 pixels whose channel ranges cannot reach any box are skipped whole (dark or
-//!    bright background alike), and the rest go through a coarse 32³ RGB table whose
+//!    bright background alike; on a lit background tested over bands of 16 rows at
+//!    once), and the rest go through a coarse 32³ RGB table whose
 //!    cells hold the mask when it is the same for every colour in the cell (exact
 //!    conversion otherwise); see the `classify` module.
 //! 2. **Group** — run-length connected components (8-connected) per class of the *seed*
@@ -63,11 +64,13 @@
 //! arbitrary angle differs from the disc of equal area by ≲ 1 px and can pass; a marker
 //! touching a same-coloured distractor merges with it and is rejected.
 
+pub mod blur;
 mod cc;
 mod circle;
 mod classify;
 mod grow;
 pub mod learn;
+mod rect;
 mod refine;
 
 #[cfg(test)]
@@ -78,6 +81,7 @@ mod tests;
 mod testutil;
 
 pub use classify::{MAX_CLASSES, yuv_from_rgb_fixed};
+pub use rect::{PxRect, merge_rects};
 
 use cc::{Component, Labeller};
 use circle::{FitParams, RecoveryScratch};
@@ -570,29 +574,6 @@ struct Track {
     r: f64,
 }
 
-/// A pixel rectangle `[x0, x1) × [y0, y1)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Rect {
-    x0: usize,
-    y0: usize,
-    x1: usize,
-    y1: usize,
-}
-
-impl Rect {
-    fn overlaps(&self, o: &Rect) -> bool {
-        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
-    }
-    fn union(&self, o: &Rect) -> Rect {
-        Rect {
-            x0: self.x0.min(o.x0),
-            y0: self.y0.min(o.y0),
-            x1: self.x1.max(o.x1),
-            y1: self.y1.max(o.y1),
-        }
-    }
-}
-
 /// Why a candidate blob of a marker's colour was not taken as the marker.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RejectReason {
@@ -776,11 +757,11 @@ pub struct MarkerDetector {
     full_pass: bool,
     row_mask: Vec<u16>,
     tracks: Vec<Option<Track>>,
-    rois: Vec<Option<Rect>>,
+    rois: Vec<Option<PxRect>>,
     best: Vec<Option<Candidate>>,
     alt_scratch: Vec<Candidate>,
     alternates: Vec<Blob2>,
-    rects: Vec<Rect>,
+    rects: Vec<PxRect>,
     hist: Vec<i64>,
     offsets: Vec<f64>,
     soft: SoftScratch,
@@ -1025,12 +1006,7 @@ impl MarkerDetector {
                     self.consider_labelled(&src, missing);
                 } else {
                     self.rects.clear();
-                    self.rects.push(Rect {
-                        x0: 0,
-                        y0: 0,
-                        x1: w,
-                        y1: h,
-                    });
+                    self.rects.push(PxRect::full(w, h));
                     self.full_pass = true;
                     self.scan_rects(&src, row_bytes, missing);
                 }
@@ -1123,12 +1099,7 @@ impl MarkerDetector {
         let (w, h) = (self.width as usize, self.height as usize);
         self.rects.clear();
         self.full_pass = false;
-        let full = Rect {
-            x0: 0,
-            y0: 0,
-            x1: w,
-            y1: h,
-        };
+        let full = PxRect::full(w, h);
         let mut wanted = 0u16;
         let mut need_full = false;
         for k in 0..self.classes.len() {
@@ -1161,17 +1132,17 @@ impl MarkerDetector {
                     return None;
                 }
                 let clampi = |x: f64, hi: usize| x.clamp(0.0, hi as f64) as usize;
-                let mut r = Rect {
-                    x0: clampi((t.u - half).floor(), w),
-                    y0: clampi((t.v - half).floor(), h),
-                    x1: clampi((t.u + half).ceil() + 1.0, w),
-                    y1: clampi((t.v + half).ceil() + 1.0, h),
+                let mut r = PxRect {
+                    u0: clampi((t.u - half).floor(), w),
+                    v0: clampi((t.v - half).floor(), h),
+                    u1: clampi((t.u + half).ceil() + 1.0, w),
+                    v1: clampi((t.v + half).ceil() + 1.0, h),
                 };
                 if yuyv {
-                    r.x0 &= !1;
-                    r.x1 = (r.x1 + 1).min(w) & !1;
+                    r.u0 &= !1;
+                    r.u1 = (r.u1 + 1).min(w) & !1;
                 }
-                (r.x1 > r.x0 && r.y1 > r.y0).then_some(r)
+                (!r.is_empty()).then_some(r)
             });
             if self.rois[k].is_none() {
                 self.tracks[k] = None;
@@ -1189,22 +1160,8 @@ impl MarkerDetector {
         for r in self.rois.iter().flatten() {
             self.rects.push(*r);
         }
-        // Merge overlapping rectangles until disjoint, so no pixel is classified twice.
-        let mut merged = true;
-        while merged {
-            merged = false;
-            'outer: for i in 0..self.rects.len() {
-                for j in i + 1..self.rects.len() {
-                    if self.rects[i].overlaps(&self.rects[j]) {
-                        let u = self.rects[i].union(&self.rects[j]);
-                        self.rects[i] = u;
-                        self.rects.swap_remove(j);
-                        merged = true;
-                        break 'outer;
-                    }
-                }
-            }
-        }
+        // Disjoint rectangles, so no pixel is classified twice.
+        merge_rects(&mut self.rects);
         wanted
     }
 
@@ -1267,17 +1224,14 @@ impl MarkerDetector {
             return;
         }
         let m = (cfg.grow_margin_factor * r_bb + 2.0).ceil() as usize;
-        let mut win = Rect {
-            x0: (comp.x_min as usize).saturating_sub(m),
-            y0: (comp.y_min as usize).saturating_sub(m),
-            x1: (comp.x_max as usize + 1 + m).min(src.width),
-            y1: (comp.y_max as usize + 1 + m).min(src.height),
-        };
-        if src.yuyv {
-            // YUYV is classified in whole pixel pairs (the width is even).
-            win.x0 &= !1;
-            win.x1 = (win.x1 + 1).min(src.width) & !1;
+        // YUYV is classified in whole pixel pairs (the width is even).
+        let win = PxRect {
+            u0: comp.x_min as usize,
+            v0: comp.y_min as usize,
+            u1: comp.x_max as usize + 1,
+            v1: comp.y_max as usize + 1,
         }
+        .grown(m, src.width, src.height, src.yuyv);
         let mut grown = std::mem::take(&mut self.grown);
         let outcome = grow::grow(
             src,
@@ -1301,22 +1255,22 @@ impl MarkerDetector {
     }
 
     /// Classifies and labels one rectangle.
-    fn scan_region(&mut self, src: &Src<'_>, rect: Rect, row_bytes: usize) {
+    fn scan_region(&mut self, src: &Src<'_>, rect: PxRect, row_bytes: usize) {
         self.labeller.clear();
-        let n = rect.x1 - rect.x0;
+        let n = rect.u1 - rect.u0;
         let mask = &mut self.row_mask[..n];
-        for y in rect.y0..rect.y1 {
+        for y in rect.v0..rect.v1 {
             let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
             let hits = if src.yuyv {
-                classify::classify_hits_yuyv(&self.lut, row, rect.x0, rect.x1, mask)
+                classify::classify_hits_yuyv(&self.lut, row, rect.u0, rect.u1, mask)
             } else {
-                classify::classify_hits_rgb(&self.lut, row, rect.x0, rect.x1, mask)
+                classify::classify_hits_rgb(&self.lut, row, rect.u0, rect.u1, mask)
             };
             match hits {
                 // Outside `a..b` the masks are 0: no runs there.
                 Some((a, b)) => self
                     .labeller
-                    .push_row(y as u32, (rect.x0 + a) as u32, &mask[a..b]),
+                    .push_row(y as u32, (rect.u0 + a) as u32, &mask[a..b]),
                 None => self.labeller.break_rows(),
             }
         }
@@ -1416,10 +1370,10 @@ impl MarkerDetector {
         // border would mean a cut blob; the image border is fine).
         if let Some(roi) = self.rois[k] {
             let (w, h) = (src.width, src.height);
-            let inside = (comp.x_min as usize > roi.x0 || roi.x0 == 0)
-                && (comp.y_min as usize > roi.y0 || roi.y0 == 0)
-                && ((comp.x_max as usize) + 1 < roi.x1 || roi.x1 == w)
-                && ((comp.y_max as usize) + 1 < roi.y1 || roi.y1 == h);
+            let inside = (comp.x_min as usize > roi.u0 || roi.u0 == 0)
+                && (comp.y_min as usize > roi.v0 || roi.v0 == 0)
+                && ((comp.x_max as usize) + 1 < roi.u1 || roi.u1 == w)
+                && ((comp.y_max as usize) + 1 < roi.v1 || roi.v1 == h);
             if !inside {
                 reject(self, (mu, mv), r_rough, RejectReason::CutByRegion);
                 return;

@@ -29,9 +29,10 @@ mod circle_flight;
 use anyhow::{Context, bail, ensure};
 use circle_flight::{CENTRE_BELOW_M, CENTRE_DISTANCE_M, circle_pose};
 use kestrel_geometry::Camera;
-use kestrel_sim::{PAPER_BASELINE_M, PAPER_CONVERGE_DEG, default_body, paper_rig};
+use kestrel_geometry::rigs::{PAPER_BASELINE_M, PAPER_CONVERGE_DEG, paper_rig, rig_from_cam};
+use kestrel_sim::default_body;
 use kestrel_types::{CameraSpec, Rig};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Point3, Vector3};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -51,26 +52,9 @@ const SIDE_ABOVE_M: f64 = 0.45;
 /// frame, camera 0's).
 fn four_camera_rig() -> anyhow::Result<Rig> {
     let pair = paper_rig();
-    // The rig frame: centred between the pair, x right, y down, z forward
-    // (`kestrel_sim::two_camera_rig`); camera 0 sits at −b/2, turned in by the converge
-    // angle about y.
-    let ref_from_rig = Isometry3::from_parts(
-        Translation3::new(-0.5 * PAPER_BASELINE_M, 0.0, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PAPER_CONVERGE_DEG.to_radians()),
-    )
-    .inverse();
-    // Check that convention against the simulator's own rig (camera 1 at +b/2, turned
-    // in the other way).
-    let rig_from_cam1 = Isometry3::from_parts(
-        Translation3::new(0.5 * PAPER_BASELINE_M, 0.0, 0.0),
-        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -PAPER_CONVERGE_DEG.to_radians()),
-    );
-    let d = (rig_from_cam1.inverse() * ref_from_rig.inverse()).to_homogeneous()
-        - pair.cameras[1].cam_from_ref.to_homogeneous();
-    ensure!(
-        d.abs().max() < 1e-9,
-        "rig frame convention differs from kestrel_sim::paper_rig"
-    );
+    // The rig frame of `two_camera_rig`: centred between the pair, x right, y down,
+    // z forward.
+    let ref_from_rig = rig_from_cam(0, PAPER_BASELINE_M, PAPER_CONVERGE_DEG).inverse();
     let centre = ref_from_rig * Point3::new(0.0, CENTRE_BELOW_M, CENTRE_DISTANCE_M);
     let up = ref_from_rig * -Vector3::y();
     let mut cameras = pair.cameras.clone();

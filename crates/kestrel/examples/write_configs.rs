@@ -1,14 +1,15 @@
 //! Regenerates the shipped example files in `configs/` (`paper_rig.toml`, `quad.toml`,
-//! `example_poses.json`) from the simulator's built-in rig, body and circle. Run from the
-//! workspace root: `cargo run -p kestrel --example write_configs`; `tests/configs.rs`
-//! then checks them (the test itself never writes).
+//! `example_poses.json`) from the paper rig (`kestrel_geometry::rigs::paper_rig`) and
+//! the simulator's body and circle. Run from the workspace root:
+//! `cargo run -p kestrel --example write_configs`; `tests/configs.rs` then checks them
+//! (the test itself never writes).
 
 #[path = "../tests/support/configs.rs"]
 mod configs;
 
 fn main() -> anyhow::Result<()> {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let rig = kestrel_sim::paper_rig();
+    let rig = kestrel_geometry::rigs::paper_rig();
     let body = kestrel_sim::default_body();
     std::fs::write(
         root.join("configs/paper_rig.toml"),

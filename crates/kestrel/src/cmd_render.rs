@@ -4,6 +4,7 @@
 
 use crate::report::progress;
 use anyhow::Context;
+use kestrel_geometry::interpolate_pose;
 use kestrel_io::{read_pose_list, to_line, write_png};
 use kestrel_sim::recording::truth_line;
 use kestrel_sim::render::{
@@ -163,17 +164,6 @@ fn prepare_out(out: &Path, camera_names: &[String], force: bool) -> anyhow::Resu
     Ok(())
 }
 
-/// Pose at `offset_s` from frame `i`, interpolated along the list (clamped at its ends).
-fn pose_at(poses: &[Isometry3<f64>], i: usize, offset_s: f64, fps: f64) -> Isometry3<f64> {
-    let x = (i as f64 + offset_s * fps).clamp(0.0, (poses.len() - 1) as f64);
-    let k = (x.floor() as usize).min(poses.len().saturating_sub(2));
-    let a = poses[k];
-    let Some(b) = poses.get(k + 1) else {
-        return a;
-    };
-    a.lerp_slerp(b, x - k as f64)
-}
-
 /// Runs `kestrel render`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let rig = kestrel_io::read_rig(&args.rig)?;
@@ -266,6 +256,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot create truth.jsonl", args.out.display()))?,
     );
     let mut ts = String::from("frame,t_s\n");
+    // The list on a time axis in frames: frame i's pose at t = i.
+    let by_frame: Vec<(f64, Isometry3<f64>)> = poses
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (k as f64, *p))
+        .collect();
     let start = Instant::now();
     for (i, pose) in poses.iter().enumerate() {
         let t_ns = ns_from_s(i as f64 / args.fps);
@@ -274,7 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for (cam, (renderer, offsets, rng)) in rig.cameras.iter().zip(renderers.iter_mut()) {
             let exposure: Vec<Isometry3<f64>> = offsets
                 .iter()
-                .map(|&o| pose_at(&poses, i, o, args.fps))
+                .filter_map(|&o| interpolate_pose(&by_frame, i as f64 + o * args.fps))
                 .collect();
             let (frame, truth) = renderer
                 .render(&exposure, rng, t_ns, i as u64)

@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
-//! The shipped example files in `configs/` describe the simulator's built-in rig and
-//! body exactly. The test only reads them; `cargo run -p kestrel --example write_configs`
-//! regenerates them.
+//! The shipped example files in `configs/` describe the one rig builder's paper rig
+//! (`kestrel_geometry::rigs::paper_rig`) and the simulator's body exactly. The test only
+//! reads them; `cargo run -p kestrel --example write_configs` regenerates them.
 
 #[path = "support/cli.rs"]
 mod cli;
@@ -12,7 +12,7 @@ use configs::example_poses;
 
 #[test]
 fn shipped_configs_match_the_builtin_scene() {
-    let rig = kestrel_sim::paper_rig();
+    let rig = kestrel_geometry::rigs::paper_rig();
     let body = kestrel_sim::default_body();
     let rig_path = root().join("configs/paper_rig.toml");
     let body_path = root().join("configs/quad.toml");

@@ -4,9 +4,10 @@
 //! through the real detector, triangulation and pose solver, compared to the poses that
 //! were rendered.
 
+use kestrel_geometry::rigs::paper_rig;
 use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, RenderTruth, SensorNoise};
-use kestrel_sim::{default_body, paper_rig, ref_from_world_in_front};
+use kestrel_sim::{default_body, ref_from_world_in_front};
 use kestrel_track::{Tracker, TrackerConfig, blob_of};
 use kestrel_types::{Body, Frame, ImageView, PixelFormat, Rig, rng::Rng};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};

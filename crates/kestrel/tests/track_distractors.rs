@@ -4,9 +4,10 @@
 //! check drops it (the marker is then lost in that frame, or found correctly), and the
 //! pose is never corrupted.
 
+use kestrel_geometry::rigs::paper_rig;
 use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{Distractor, MarkerRenderer, RenderConfig, VehicleModel};
-use kestrel_sim::{default_body, paper_rig, ref_from_world_in_front};
+use kestrel_sim::{default_body, ref_from_world_in_front};
 use kestrel_track::{Tracker, TrackerConfig};
 use kestrel_types::{ImageView, PixelFormat, rng::Rng};
 

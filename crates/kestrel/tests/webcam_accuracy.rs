@@ -34,11 +34,12 @@
 mod circle_flight;
 
 use circle_flight::circle_pose;
+use kestrel_geometry::rigs::paper_rig;
 use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{
     CameraPreset, Distractor, MarkerRenderer, RenderConfig, RenderTruth, SensorNoise, WebcamModel,
 };
-use kestrel_sim::{default_body, paper_rig, ref_from_world_in_front};
+use kestrel_sim::{default_body, ref_from_world_in_front};
 use kestrel_track::{Tracker, TrackerConfig, blob_of};
 use kestrel_types::{Body, Frame, ImageView, Rig, ns_from_s, rng::Rng};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};

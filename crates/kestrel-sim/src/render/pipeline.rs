@@ -2,10 +2,11 @@
 //! scene → glow, vignetting, exposure → sensor and ISP ([`super::webcam::Isp`]) → MJPEG
 //! → the output format. See [`super::WebcamModel`] for the model.
 
-use super::raster::{FastRng, PxRect, merge_rects};
+use super::raster::FastRng;
 use super::webcam::{Isp, WebcamModel, vignetting_map};
 use super::{MarkerRenderer, RenderError, RenderTruth, SensorNoise, yuyv_pair};
 use kestrel_types::{Frame, PixelFormat};
+use kestrel_vision::{PxRect, merge_rects};
 
 /// Side of a JPEG 4:2:0 MCU, pixels: the unit the pipeline works in.
 const MCU: usize = 16;
@@ -132,7 +133,7 @@ impl WebcamState {
         }
         self.dirty_scene.clear();
         // 2. This frame's objects, times exposure and vignetting.
-        let src: &[f32] = if r.kernel.len() > 1 {
+        let src: &[f32] = if r.blur.radius() > 0 {
             &r.blurred
         } else {
             &r.signal

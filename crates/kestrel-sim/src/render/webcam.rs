@@ -3,7 +3,8 @@
 
 use super::RenderError;
 use super::jpeg::{JpegCodec, floor_small};
-use super::raster::{FastRng, PxRect};
+use super::raster::FastRng;
+use kestrel_vision::PxRect;
 use std::str::FromStr;
 
 /// Named camera models for the CLI and scenario files.
@@ -479,7 +480,7 @@ impl Isp {
         };
         let chans = if model.bayer { 1 } else { 3 };
         let spill_kernel = if model.bloom.fraction > 0.0 {
-            super::raster::gaussian_kernel(model.bloom.sigma_px)
+            kestrel_vision::blur::gaussian_kernel::<f32, f64>(model.bloom.sigma_px)
         } else {
             Vec::new()
         };

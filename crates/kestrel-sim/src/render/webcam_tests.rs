@@ -1,10 +1,11 @@
 //! Tests of the webcam model, each stage against an analytic or external reference.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::needless_range_loop)]
 
-use super::raster::{FastRng, NOISE_TABLE_LEN, PxRect};
+use super::raster::{FastRng, NOISE_TABLE_LEN};
 use super::webcam::{Isp, vignetting_map};
 use super::*;
 use kestrel_types::Intrinsics;
+use kestrel_vision::PxRect;
 
 const F: f64 = 554.256;
 
@@ -411,7 +412,7 @@ fn full_well_clips_and_bloom_spills_the_configured_share() {
         &normals(1),
     );
     assert_eq!(out[c], 255);
-    let k = super::raster::gaussian_kernel(1.0);
+    let k = kestrel_vision::blur::gaussian_kernel::<f32, f64>(1.0);
     let centre_share = (k[k.len() / 2] * k[k.len() / 2]) as f64;
     let spilled: f64 = out.iter().step_by(3).map(|&x| x as f64).sum::<f64>() - 255.0;
     let expected = 40.0 * (1.0 - centre_share);
