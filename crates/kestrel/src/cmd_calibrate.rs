@@ -10,13 +10,12 @@
 //! reason, like a view without the board.
 
 use anyhow::{Context, bail};
+use kestrel_calib::session::file_name;
 use kestrel_calib::{
-    BoardSize, CameraCalibration, CameraYaml, Coverage, DetectParams, GrayImage, LmParams, Quality,
-    assess, calibrate_camera, calibrate_rig, find_chessboard, parse_opencv_yaml,
-    parse_ros_camera_info, write_opencv_yaml, write_ros_camera_info,
+    BoardSize, CameraResult, CameraViews, CameraYaml, DetectParams, GrayImage, KnownIntrinsics,
+    LmParams, RgbMap, Session, SessionOptions, calibrate_views, coverage_map, find_chessboard,
+    parse_opencv_yaml, parse_ros_camera_info, views_csv, write_opencv_yaml, write_ros_camera_info,
 };
-use kestrel_types::{CameraSpec, Intrinsics, Rig};
-use nalgebra::{Isometry3, Point2};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -231,12 +230,6 @@ fn discover(
     Ok(cams)
 }
 
-fn file_name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
-}
-
 /// The innermost cause of an error (the decoder's words), without the outer context.
 fn root_cause(e: &anyhow::Error) -> String {
     e.chain()
@@ -289,25 +282,6 @@ fn load_gray(path: &Path) -> anyhow::Result<GrayImage> {
     )?)
 }
 
-struct ViewResult {
-    key: String,
-    file: PathBuf,
-    corners: Result<Vec<Point2<f64>>, String>,
-    rms_px: Option<f64>,
-}
-
-struct CamResult {
-    name: String,
-    width: u32,
-    height: u32,
-    views: Vec<ViewResult>,
-    calib: Option<CameraCalibration>,
-    intrinsics: Intrinsics,
-    source: String,
-    /// Coverage, warnings and advice (calibrated cameras only).
-    quality: Option<(Coverage, Quality)>,
-}
-
 fn read_camera_yaml(path: &Path) -> anyhow::Result<CameraYaml> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
@@ -331,13 +305,20 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
     if !(square_m.is_finite() && square_m > 0.0) {
         bail!("--square-m: expected a positive length in metres, got {square_m}");
     }
-    let mut known: BTreeMap<String, (PathBuf, CameraYaml)> = BTreeMap::new();
+    let mut known: BTreeMap<String, KnownIntrinsics> = BTreeMap::new();
     for spec in &a.intrinsics {
         let Some((name, file)) = spec.split_once('=') else {
             bail!("--intrinsics `{spec}`: expected NAME=FILE");
         };
         let path = PathBuf::from(file);
-        known.insert(name.to_string(), (path.clone(), read_camera_yaml(&path)?));
+        let yaml = read_camera_yaml(&path)?;
+        known.insert(
+            name.to_string(),
+            KnownIntrinsics {
+                intrinsics: yaml.intrinsics,
+                source: path.display().to_string(),
+            },
+        );
     }
     if let Some(out) = &a.out {
         check_writable(out, "--out")?;
@@ -361,139 +342,35 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         bail!("--intrinsics: no camera `{k}` among {}", order.join(", "));
     }
     let obj = board.object_points(square_m);
+    let opts = SessionOptions {
+        board: board_text,
+        refine_jointly: a.refine_jointly,
+        lm: LmParams::default(),
+    };
     let params = DetectParams::default();
-    let mut cams: Vec<CamResult> = Vec::new();
+    let mut cams: Vec<CameraResult> = Vec::new();
     for name in &order {
-        let files = found.remove(name).unwrap_or_default();
-        let mut size: Option<(u32, u32, PathBuf)> = None;
-        let mut views = Vec::new();
-        for (key, file) in files {
+        let mut views = CameraViews::new(name.as_str());
+        for (key, file) in found.remove(name).unwrap_or_default() {
             let img = match load_gray(&file) {
                 Ok(img) => img,
                 Err(e) => {
                     let reason = format!("cannot read the image: {}", root_cause(&e));
                     eprintln!("{:<28} skipped: {reason}", file_name(&file));
-                    views.push(ViewResult {
-                        key,
-                        file,
-                        corners: Err(reason),
-                        rms_px: None,
-                    });
+                    views.push_unreadable(key, file, reason);
                     continue;
                 }
             };
-            let (w, h) = (img.width as u32, img.height as u32);
-            match &size {
-                None => size = Some((w, h, file.clone())),
-                Some((w0, h0, f0)) if (*w0, *h0) != (w, h) => bail!(
-                    "camera `{name}`: {} is {w}×{h} but {} is {w0}×{h0}; all images of a camera must have one size",
-                    file.display(),
-                    f0.display()
-                ),
-                _ => {}
-            }
             let corners = find_chessboard(&img, board, &params).map_err(|e| e.to_string());
-            eprintln!(
-                "{:<28} {}",
-                file_name(&file),
-                match &corners {
-                    Ok(_) => "found".to_string(),
-                    Err(e) => format!("rejected: {e}"),
-                }
-            );
-            views.push(ViewResult {
-                key,
-                file,
-                corners,
-                rms_px: None,
-            });
+            let line = match &corners {
+                Ok(_) => "found".to_string(),
+                Err(e) => format!("rejected: {e}"),
+            };
+            let (w, h) = (img.width as u32, img.height as u32);
+            views.push_image(key, file.clone(), w, h, corners)?;
+            eprintln!("{:<28} {line}", file_name(&file));
         }
-        let Some((width, height, _)) = size else {
-            let why = views
-                .first()
-                .and_then(|v| v.corners.as_ref().err().cloned())
-                .unwrap_or_default();
-            bail!(
-                "camera `{name}`: none of its {} images could be read (e.g. {}: {why})",
-                views.len(),
-                views
-                    .first()
-                    .map(|v| v.file.display().to_string())
-                    .unwrap_or_default()
-            );
-        };
-        let good: Vec<Vec<Point2<f64>>> = views
-            .iter()
-            .filter_map(|v| v.corners.as_ref().ok().cloned())
-            .collect();
-        let mut quality = None;
-        let (calib, intrinsics, source) = if let Some((path, y)) = known.get(name) {
-            if (y.intrinsics.width, y.intrinsics.height) != (width, height) {
-                bail!(
-                    "{}: intrinsics for {}×{} images, but camera `{name}`'s images are {width}×{height}",
-                    path.display(),
-                    y.intrinsics.width,
-                    y.intrinsics.height
-                );
-            }
-            (None, y.intrinsics, format!("{}", path.display()))
-        } else {
-            if good.is_empty() {
-                let first = views
-                    .first()
-                    .map(|v| v.file.display().to_string())
-                    .unwrap_or_default();
-                let reason = views
-                    .first()
-                    .and_then(|v| v.corners.as_ref().err().cloned())
-                    .unwrap_or_default();
-                bail!(
-                    "camera `{name}`: the {} board was never found in its {} images (e.g. {first}: {reason}); \
-                     check --board (inner corners, COLSxROWS)",
-                    board_text,
-                    views.len()
-                );
-            }
-            if good.len() < 3 {
-                let list: Vec<String> = views
-                    .iter()
-                    .map(|v| {
-                        format!(
-                            "{} ({})",
-                            v.file.display(),
-                            if v.corners.is_ok() {
-                                "found"
-                            } else {
-                                "not found"
-                            }
-                        )
-                    })
-                    .collect();
-                bail!(
-                    "camera `{name}`: {} usable views, need at least 3: {}",
-                    good.len(),
-                    list.join(", ")
-                );
-            }
-            let c = calibrate_camera(&obj, &good, width, height, &LmParams::default())
-                .with_context(|| format!("camera `{name}`: calibration failed"))?;
-            for (k, v) in views.iter_mut().filter(|v| v.corners.is_ok()).enumerate() {
-                v.rms_px = c.per_view_rms_px.get(k).copied();
-            }
-            let i = c.intrinsics;
-            quality = Some(assess(&c, &good, views.len()));
-            (Some(c), i, "calibrated".to_string())
-        };
-        cams.push(CamResult {
-            name: name.clone(),
-            width,
-            height,
-            views,
-            calib,
-            intrinsics,
-            source,
-            quality,
-        });
+        cams.push(calibrate_views(views, known.get(name), &obj, &opts)?);
     }
 
     // Per-view table.
@@ -504,21 +381,16 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         );
         eprintln!("  {:<24} {:>6} {:>9}", "view", "found", "rms_px");
         for v in &c.views {
-            let f = v
-                .file
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
             eprintln!(
                 "  {:<24} {:>6} {:>9}",
-                f,
+                file_name(&v.file),
                 if v.corners.is_ok() { "yes" } else { "no" },
                 v.rms_px
                     .map(|r| format!("{r:.3}"))
                     .unwrap_or_else(|| "-".into())
             );
         }
-        if let Some(k) = &c.calib {
+        if let Some(k) = &c.calibration {
             let i = &k.intrinsics;
             let s = &k.intrinsics_std;
             let d = &i.distortion;
@@ -546,140 +418,56 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
     }
 
     // Extrinsics.
-    let mut cam_from_ref = vec![Isometry3::identity(); cams.len()];
-    let mut intrinsics: Vec<Intrinsics> = cams.iter().map(|c| c.intrinsics).collect();
+    let session = Session::new(cams, &obj, &opts)?;
     let mut stereo_json = Vec::new();
     let mut rejected_json: Vec<Value> = Vec::new();
-    if cams.len() >= 2 {
-        let keys: std::collections::BTreeSet<&String> = cams
-            .iter()
-            .flat_map(|c| c.views.iter().map(|v| &v.key))
-            .collect();
-        let mut obs = Vec::new();
-        let mut obs_keys = Vec::new();
-        for key in keys {
-            let row: Vec<Option<Vec<Point2<f64>>>> = cams
-                .iter()
-                .map(|c| {
-                    c.views
-                        .iter()
-                        .find(|v| &v.key == key)
-                        .and_then(|v| v.corners.as_ref().ok().cloned())
-                })
-                .collect();
-            if row.iter().filter(|o| o.is_some()).count() >= 2 {
-                obs.push(row);
-                obs_keys.push(key.clone());
-            }
-        }
-        for (ci, c) in cams.iter().enumerate().skip(1) {
-            let shared = obs
-                .iter()
-                .filter(|r| r[0].is_some() && r[ci].is_some())
-                .count();
-            if shared == 0 {
-                bail!(
-                    "camera `{}` shares no view in which both it and `{}` found the board (views are matched by file number/stem)",
-                    c.name,
-                    cams[0].name
-                );
-            }
-        }
-        let rig = calibrate_rig(
-            &obj,
-            &intrinsics,
-            &obs,
-            a.refine_jointly,
-            &LmParams::default(),
-        )
-        .context("rig (stereo) calibration failed")?;
-        cam_from_ref = rig.cam_from_ref.clone();
-        intrinsics = rig.intrinsics.clone();
-        for r in &rig.rejected {
-            let key = &obs_keys[r.view];
-            let file = |ci: usize| {
-                cams[ci]
-                    .views
-                    .iter()
-                    .find(|v| &v.key == key)
-                    .map(|v| file_name(&v.file))
-                    .unwrap_or_default()
-            };
-            let msg = format!(
-                "view {key}: {} and {} disagree on where the board is (transfer RMS {:.1} px through the other views' extrinsics): not the same board, or its corners numbered from the other end; {} left out of the extrinsics",
-                file(0),
-                file(r.camera),
-                r.transfer_rms_px,
-                file(r.camera)
-            );
-            eprintln!("warning: {msg}");
+    if let Some(st) = &session.stereo {
+        for r in &st.rejected {
+            eprintln!("warning: {}", r.message());
             rejected_json.push(json!({
-                "view": key,
-                "camera": cams[r.camera].name,
-                "file": file(r.camera),
-                "reference_file": file(0),
+                "view": r.view,
+                "camera": r.camera_name,
+                "file": r.file,
+                "reference_file": r.reference_file,
                 "transfer_rms_px": r.transfer_rms_px,
             }));
         }
         eprintln!(
             "\nrig: {} multi-camera views, rms {:.3} px",
-            obs.len(),
-            rig.rms_px
+            st.views, st.rms_px
         );
-        for (ci, c) in cams.iter().enumerate().skip(1) {
-            let p = &cam_from_ref[ci];
-            let r = p.rotation.to_rotation_matrix().into_inner();
-            let t = p.translation.vector;
-            let views_used = obs.iter().filter(|o| o[ci].is_some()).count()
-                - rig.rejected.iter().filter(|r| r.camera == ci).count();
-            // RMS over this pair's observations (camera 0 and camera ci), OpenCV
-            // stereoCalibrate's definition; for a two-camera rig it is the rig RMS.
-            let n0 = obs.iter().filter(|o| o[0].is_some()).count() as f64;
-            let ni = views_used as f64;
-            let (r0, ri) = (rig.per_camera_rms_px[0], rig.per_camera_rms_px[ci]);
-            let pair_rms = ((r0 * r0 * n0 + ri * ri * ni) / (n0 + ni).max(1.0)).sqrt();
+        for p in &st.pairs {
+            let r = p.cam_from_ref.rotation.to_rotation_matrix().into_inner();
+            let t = p.cam_from_ref.translation.vector;
             eprintln!(
                 "  {} from {}: rms {:.3} px (this camera {:.3} px), T = [{:.5}, {:.5}, {:.5}] m (|T| {:.5} m), rotation {:.3}°",
-                c.name,
-                cams[0].name,
-                pair_rms,
-                rig.per_camera_rms_px[ci],
+                p.name,
+                p.reference,
+                p.rms_px,
+                p.camera_rms_px,
                 t.x,
                 t.y,
                 t.z,
-                t.norm(),
-                p.rotation.angle().to_degrees()
+                p.baseline_m,
+                p.cam_from_ref.rotation.angle().to_degrees()
             );
             stereo_json.push(json!({
-                "name": c.name,
-                "reference": cams[0].name,
-                "views_used": views_used,
-                "rms_px": pair_rms,
-                "camera_rms_px": rig.per_camera_rms_px[ci],
-                "rig_rms_px": rig.rms_px,
+                "name": p.name,
+                "reference": p.reference,
+                "views_used": p.views_used,
+                "rms_px": p.rms_px,
+                "camera_rms_px": p.camera_rms_px,
+                "rig_rms_px": p.rig_rms_px,
                 "rotation": (0..3).map(|i| (0..3).map(|j| r[(i, j)]).collect::<Vec<f64>>()).collect::<Vec<_>>(),
                 "translation": [t.x, t.y, t.z],
-                "baseline_m": t.norm(),
-                "std_rotation_rad": &rig.extrinsics_std[ci][..3],
-                "std_translation_m": &rig.extrinsics_std[ci][3..],
+                "baseline_m": p.baseline_m,
+                "std_rotation_rad": p.std_rotation_rad,
+                "std_translation_m": p.std_translation_m,
             }));
         }
     }
-
-    let rig = Rig {
-        cameras: cams
-            .iter()
-            .enumerate()
-            .map(|(i, c)| CameraSpec {
-                name: c.name.clone(),
-                intrinsics: intrinsics[i],
-                cam_from_ref: cam_from_ref[i],
-                device: None,
-            })
-            .collect(),
-        ref_from_world: None,
-    };
-    let text = kestrel_config::rig_to_toml(&rig);
+    let (rig, cams) = (&session.rig, &session.cameras);
+    let text = kestrel_config::rig_to_toml(rig);
     // Check that what we write reads back.
     kestrel_config::parse_rig(&text, "generated rig")
         .context("internal: the generated rig does not parse")?;
@@ -696,7 +484,7 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
         notes.push(n);
     }
     if let Some(dir) = &a.report {
-        write_report(dir, &cams)?;
+        write_report(dir, cams)?;
     }
     for (dir_opt, ros) in [(&a.opencv_yaml, false), (&a.ros_yaml, true)] {
         let Some(d) = dir_opt else { continue };
@@ -722,19 +510,19 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
             .iter()
             .enumerate()
             .map(|(i, c)| {
-                let k = &intrinsics[i];
+                let k = &rig.cameras[i].intrinsics;
                 json!({
                     "name": c.name,
                     "width": c.width,
                     "height": c.height,
                     "intrinsics_source": c.source,
                     "views_total": c.views.len(),
-                    "views_found": c.views.iter().filter(|v| v.corners.is_ok()).count(),
-                    "views_used": c.calib.as_ref().map(|k| k.per_view_rms_px.len()).unwrap_or(0),
-                    "rms_px": c.calib.as_ref().map(|k| k.rms_px),
+                    "views_found": c.views_found(),
+                    "views_used": c.views_used(),
+                    "rms_px": c.calibration.as_ref().map(|k| k.rms_px),
                     "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
                     "distortion": k.distortion,
-                    "std": c.calib.as_ref().map(|k| json!({
+                    "std": c.calibration.as_ref().map(|k| json!({
                         "fx": k.intrinsics_std[0], "fy": k.intrinsics_std[1],
                         "cx": k.intrinsics_std[2], "cy": k.intrinsics_std[3],
                         "distortion": &k.intrinsics_std[4..],
@@ -770,32 +558,14 @@ fn run_images(a: ImagesArgs) -> anyhow::Result<()> {
 
 /// The quality report of `--report DIR`: per calibrated camera a coverage map PNG and
 /// the per-view residuals as CSV.
-fn write_report(dir: &Path, cams: &[CamResult]) -> anyhow::Result<()> {
+fn write_report(dir: &Path, cams: &[CameraResult]) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     for c in cams {
-        let mut csv = String::from("file,found,rms_px,reason\n");
-        for v in &c.views {
-            let reason = v.corners.as_ref().err().cloned().unwrap_or_default();
-            csv.push_str(&format!(
-                "{},{},{},\"{}\"\n",
-                file_name(&v.file),
-                v.corners.is_ok(),
-                v.rms_px.map(|r| format!("{r:.4}")).unwrap_or_default(),
-                reason.replace('"', "'")
-            ));
-        }
         let p = dir.join(format!("{}_views.csv", c.name));
-        write_file(&p, csv.as_bytes(), "per-view residuals")?;
+        write_file(&p, views_csv(c).as_bytes(), "per-view residuals")?;
         eprintln!("wrote {}", p.display());
         let Some((cov, _)) = &c.quality else { continue };
-        let corners: Vec<Point2<f64>> = c
-            .views
-            .iter()
-            .filter_map(|v| v.corners.as_ref().ok())
-            .flatten()
-            .copied()
-            .collect();
-        let png = coverage_png(cov, &corners)?;
+        let png = png(coverage_map(cov, &c.found_corners()))?;
         let p = dir.join(format!("{}_coverage.png", c.name));
         write_file(&p, &png, "coverage map")?;
         eprintln!("wrote {}", p.display());
@@ -803,46 +573,10 @@ fn write_report(dir: &Path, cams: &[CamResult]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A coverage map: the image (at most 640 px wide) in cells shaded by how many corners
-/// were observed there (black: none, through blue to yellow: the most), observed
-/// corners as small white crosses, the cell grid in grey.
-fn coverage_png(cov: &Coverage, corners: &[Point2<f64>]) -> anyhow::Result<Vec<u8>> {
-    let scale = (640.0 / cov.width.max(1) as f64).min(1.0);
-    let (w, h) = (
-        ((cov.width as f64 * scale).round() as u32).max(1),
-        ((cov.height as f64 * scale).round() as u32).max(1),
-    );
-    let max = cov.counts.iter().copied().max().unwrap_or(0).max(1) as f64;
-    let mut img = image::RgbImage::new(w, h);
-    for (x, y, px) in img.enumerate_pixels_mut() {
-        let c = ((x as usize * cov.cols) / w as usize).min(cov.cols - 1);
-        let r = ((y as usize * cov.rows) / h as usize).min(cov.rows - 1);
-        let n = cov.counts[r * cov.cols + c];
-        let edge = (x as usize * cov.cols) % (w as usize) < cov.cols
-            || (y as usize * cov.rows) % (h as usize) < cov.rows;
-        *px = if edge {
-            image::Rgb([70, 70, 70])
-        } else if n == 0 {
-            image::Rgb([0, 0, 0])
-        } else {
-            let t = (n as f64).ln_1p() / max.ln_1p();
-            image::Rgb([
-                (40.0 + 215.0 * t) as u8,
-                (60.0 + 160.0 * t) as u8,
-                (160.0 * (1.0 - t)) as u8,
-            ])
-        };
-    }
-    for p in corners {
-        let (x, y) = ((p.x + 0.5) * scale, (p.y + 0.5) * scale);
-        // A small cross per observed corner.
-        for (dx, dy) in [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)] {
-            let (xx, yy) = (x.floor() as i64 + dx, y.floor() as i64 + dy);
-            if xx >= 0 && yy >= 0 && xx < w as i64 && yy < h as i64 {
-                img.put_pixel(xx as u32, yy as u32, image::Rgb([255, 255, 255]));
-            }
-        }
-    }
+/// Encodes a coverage map as PNG.
+fn png(map: RgbMap) -> anyhow::Result<Vec<u8>> {
+    let img = image::RgbImage::from_raw(map.width, map.height, map.rgb)
+        .context("internal: the coverage map's pixels do not fill its size")?;
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
         .context("internal: cannot encode the coverage map")?;
