@@ -68,6 +68,9 @@ pub struct RigCalibration {
     pub rms_px: f64,
     /// Reprojection RMS of each camera's observations, pixels.
     pub per_camera_rms_px: Vec<f64>,
+    /// Per camera, the views the fit used (rejected observations and views left with
+    /// nothing that ties two cameras together are not counted).
+    pub per_camera_views: Vec<usize>,
     /// Per-view RMS over the cameras that saw it, pixels.
     pub per_view_rms_px: Vec<f64>,
     /// LM iterations used.
@@ -915,6 +918,7 @@ pub fn calibrate_rig(
         cam_from_ref: prob.extr.clone(),
         extrinsics_std,
         rms_px: (cost / (prob.obs.len() as f64 * npts)).sqrt(),
+        per_camera_views: cam_sum.iter().map(|c| c.1).collect(),
         per_camera_rms_px: cam_sum.into_iter().map(rms).collect(),
         per_view_rms_px: view_sum.into_iter().map(rms).collect(),
         iterations,

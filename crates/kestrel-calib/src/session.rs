@@ -439,14 +439,14 @@ impl Session {
                     }
                 })
                 .collect();
-            let n0 = obs.iter().filter(|o| o[0].is_some()).count();
+            // The views each camera's RMS is over: what the fit used.
+            let n0 = fit.per_camera_views.first().copied().unwrap_or(0);
             let pairs = cameras
                 .iter()
                 .enumerate()
                 .skip(1)
                 .map(|(ci, c)| {
-                    let views_used = obs.iter().filter(|o| o[ci].is_some()).count()
-                        - fit.rejected.iter().filter(|r| r.camera == ci).count();
+                    let views_used = fit.per_camera_views.get(ci).copied().unwrap_or(0);
                     let (r0, ri) = (fit.per_camera_rms_px[0], fit.per_camera_rms_px[ci]);
                     let s = fit.extrinsics_std[ci];
                     StereoPair {

@@ -407,18 +407,15 @@ fn a_view_of_another_board_is_rejected_with_both_files_named() {
     );
     assert_eq!(st.pairs[0].views_used, 9);
     assert_eq!(st.views, 10);
-    // The pair RMS by hand from the fit's figures. The fit drops view 03 whole (only
-    // left is left in it), so left's RMS r0 is over 9 views like right's r1, and the
-    // fit's RMS² = (9·r0² + 9·r1²) / 18 gives r0² = 2·rms² − r1². The pair's definition
-    // (as `kestrel calibrate` has always printed it) counts left's views in the matched
-    // rows: n0 = 10 (view 03 included), n1 = views_used = 9.
-    let (rms, r1) = (st.rms_px, st.pairs[0].camera_rms_px);
-    let r0_sq = 2.0 * rms * rms - r1 * r1;
-    let hand = ((10.0 * r0_sq + 9.0 * r1 * r1) / 19.0).sqrt();
+    // The fit drops view 03 whole (only left is left in it), so both cameras' RMS are
+    // over 9 views, and for two cameras the pair RMS is the rig RMS. (Regression: the
+    // pair RMS counted left's view 03 too, n0 = 10, and printed 0.27361 px for a rig
+    // RMS of 0.27357 px.)
     assert!(
-        (st.pairs[0].rms_px - hand).abs() < 1e-12,
-        "{} vs {hand}",
-        st.pairs[0].rms_px
+        (st.pairs[0].rms_px - st.rms_px).abs() < 1e-12,
+        "{} vs {}",
+        st.pairs[0].rms_px,
+        st.rms_px
     );
 }
 
