@@ -326,6 +326,44 @@ fn the_origin_is_the_standing_pose_and_moving_or_unreadable_runs_are_refused_wit
     );
 }
 
+/// Two fake 640x480 30 fps cameras, "fake-left" and "fake-right" (`right_offset_ns`
+/// behind), each with `n` frames drawn from `pose(i)` and encoded by `encode`; with their
+/// clock, the first capture time and the frame period.
+fn fake_cameras(
+    format: kestrel_capture::CaptureFormat,
+    n: usize,
+    right_offset_ns: u64,
+    encode: fn(&Frame) -> Vec<u8>,
+) -> (
+    Vec<kestrel_capture::FakeCamera>,
+    kestrel_capture::ManualClock,
+    u64,
+    u64,
+) {
+    use kestrel_capture::{FakeCamera, Interval, ManualClock, Mode};
+    let (rig, body) = rig_body();
+    let mode = Mode {
+        format,
+        width: 640,
+        height: 480,
+        interval: Interval::from_fps(30),
+    };
+    let clock = ManualClock::new(0);
+    let t0 = 1_000_000_000;
+    let period = mode.interval.ns();
+    let mut cams = Vec::new();
+    for (c, name, offset) in [(0, "fake-left", 0), (1, "fake-right", right_offset_ns)] {
+        let mut cam = FakeCamera::new(name, mode, clock.clone());
+        for i in 0..n {
+            let t = t0 + i as u64 * period + offset;
+            let bytes: std::sync::Arc<[u8]> = encode(&draw(&rig, &body, c, &pose(i), t)).into();
+            cam.push_frame(t, 8_000_000, bytes);
+        }
+        cams.push(cam);
+    }
+    (cams, clock, t0, period)
+}
+
 /// YUYV bytes of an RGB frame (BT.601 full range; each pair's chroma from its mean).
 fn yuyv_of(f: &Frame) -> Vec<u8> {
     f.data
@@ -348,34 +386,10 @@ fn live_cameras_drive_the_same_loop_with_drops_and_an_unplug() {
     // set 3 is invalid naming the right camera, the others are within 5 mm of the drawn
     // poses, the drop is counted, and the unplug ends the run with an error naming the
     // camera — after the poses sink was finished (the file holds every line).
-    use kestrel_capture::{
-        CaptureFormat, FakeCamera, Interval, LiveSource, ManualClock, Mode, PairingConfig,
-    };
-    use std::sync::Arc;
-    let (rig, body) = rig_body();
-    let mode = Mode {
-        format: CaptureFormat::Yuyv,
-        width: 640,
-        height: 480,
-        interval: Interval::from_fps(30),
-    };
-    let clock = ManualClock::new(0);
-    let t0 = 1_000_000_000;
-    let period = mode.interval.ns();
-    let mut cams = Vec::new();
-    for (c, name, offset) in [(0, "fake-left", 0), (1, "fake-right", 4_000_000)] {
-        let mut cam = FakeCamera::new(name, mode, clock.clone());
-        for i in 0..10 {
-            let t = t0 + i as u64 * period + offset;
-            let bytes: Arc<[u8]> = yuyv_of(&draw(&rig, &body, c, &pose(i), t)).into();
-            cam.push_frame(t, 8_000_000, bytes);
-        }
-        if c == 1 {
-            cam.drop_seq(3);
-            cam.unplug_at_seq(7);
-        }
-        cams.push(cam);
-    }
+    use kestrel_capture::{CaptureFormat, LiveSource, PairingConfig};
+    let (mut cams, clock, t0, period) = fake_cameras(CaptureFormat::Yuyv, 10, 4_000_000, yuyv_of);
+    cams[1].drop_seq(3);
+    cams[1].unplug_at_seq(7);
     let mut src = LiveSource::new(cams, clock.clone(), PairingConfig::default()).unwrap();
     let (mut station, mut sink) = station_and_sink();
     let stop = AtomicBool::new(false);
@@ -443,33 +457,11 @@ fn mjpeg_cameras_record_and_replay_to_the_same_poses() {
     // disc's centre by well under 0.1 px), the recording holds the MJPEG bytes as captured
     // (a `CompressedImage` per frame), and replaying it through the same loop (the same
     // decoder, tables inserted again) gives poses.jsonl byte for byte.
-    use kestrel_capture::{
-        CaptureFormat, FakeCamera, Interval, LiveSource, ManualClock, MjpegDecoder, MjpegOutput,
-        Mode, PairingConfig,
-    };
+    use kestrel_capture::{CaptureFormat, LiveSource, MjpegDecoder, MjpegOutput, PairingConfig};
     use kestrel_record::{McapRecorder, McapSource, RecorderConfig};
-    use std::sync::Arc;
-    let (rig, body) = rig_body();
-    let mode = Mode {
-        format: CaptureFormat::Mjpeg,
-        width: 640,
-        height: 480,
-        interval: Interval::from_fps(30),
-    };
-    let clock = ManualClock::new(0);
-    let t0 = 1_000_000_000;
-    let period = mode.interval.ns();
+    let rig = rig_body().0;
     let n = 6;
-    let mut cams = Vec::new();
-    for (c, name, offset) in [(0, "fake-left", 0), (1, "fake-right", 3_000_000)] {
-        let mut cam = FakeCamera::new(name, mode, clock.clone());
-        for i in 0..n {
-            let t = t0 + i as u64 * period + offset;
-            let bytes: Arc<[u8]> = uvc_mjpeg_of(&draw(&rig, &body, c, &pose(i), t)).into();
-            cam.push_frame(t, 8_000_000, bytes);
-        }
-        cams.push(cam);
-    }
+    let (cams, clock, _, _) = fake_cameras(CaptureFormat::Mjpeg, n, 3_000_000, uvc_mjpeg_of);
     let dir = std::env::temp_dir().join(format!("kestrel-pipeline-mjpeg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mcap = dir.join("live.mcap");

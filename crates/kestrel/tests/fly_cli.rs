@@ -32,6 +32,33 @@ fn pymavlink(test: &str) -> bool {
     ok
 }
 
+/// Starts `support/fly_vehicle.py ARGS`: the child, the UDP port it listens on, and a
+/// thread collecting the JSON lines it prints while it runs (a full pipe would stall it,
+/// and its heartbeats, until the end).
+fn spawn_vehicle(
+    args: &[&str],
+) -> (
+    std::process::Child,
+    String,
+    std::thread::JoinHandle<Vec<Value>>,
+) {
+    let script = root().join("crates/kestrel/tests/support/fly_vehicle.py");
+    let mut vehicle = std::process::Command::new("python3")
+        .arg(script)
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
+    let port = lines.next().unwrap().unwrap();
+    let printed = std::thread::spawn(move || {
+        lines
+            .map(|l| serde_json::from_str::<Value>(&l.unwrap()).unwrap())
+            .collect::<Vec<Value>>()
+    });
+    (vehicle, port, printed)
+}
+
 const RAMP: &str = r#"name = "ramp"
 duration_s = 20.0
 
@@ -62,22 +89,7 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
     let scenario = dir.join("ramp.toml");
     std::fs::write(&scenario, RAMP).unwrap();
     // and a vehicle that answers 0.5 s after our first datagram,
-    let script = root().join("crates/kestrel/tests/support/fly_vehicle.py");
-    let mut vehicle = std::process::Command::new("python3")
-        .arg(script)
-        .args(["7.5", "0.5"])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
-    let port = lines.next().unwrap().unwrap();
-    // Read what the vehicle prints while it runs: a full pipe would stall it (and its
-    // heartbeats) until the end.
-    let printed = std::thread::spawn(move || {
-        lines
-            .map(|l| serde_json::from_str::<Value>(&l.unwrap()).unwrap())
-            .collect::<Vec<Value>>()
-    });
+    let (mut vehicle, port, printed) = spawn_vehicle(&["7.5", "0.5"]);
     // when flying it, with the link kept up 4 s after the frames end, recording the run,
     let poses = dir.join("p.jsonl");
     let recording = dir.join("fly.mcap");
@@ -251,22 +263,7 @@ fn fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking()
     std::fs::write(&scenario, RAMP).unwrap();
     // and a PX4 vehicle (pymavlink) that answers after 0.3 s and obeys mode and arming
     // commands as PX4 does (arming only in OFFBOARD),
-    let script = root().join("crates/kestrel/tests/support/fly_vehicle.py");
-    let mut vehicle = std::process::Command::new("python3")
-        .arg(script)
-        .args(["7", "0.3", "obey"])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = std::io::BufReader::new(vehicle.stdout.take().unwrap()).lines();
-    let port = lines.next().unwrap().unwrap();
-    // Read what the vehicle prints while it runs: a full pipe would stall it (and its
-    // heartbeats) until the end.
-    let printed = std::thread::spawn(move || {
-        lines
-            .map(|l| serde_json::from_str::<Value>(&l.unwrap()).unwrap())
-            .collect::<Vec<Value>>()
-    });
+    let (mut vehicle, port, printed) = spawn_vehicle(&["7", "0.3", "obey"]);
     // when flying with --engage,
     let o = kestrel(&[
         "fly",
