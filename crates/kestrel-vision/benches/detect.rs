@@ -5,9 +5,11 @@
 //! - `full_frame/*`: the detector with no history (reset before each frame).
 //! - `roi/*`: steady-state ROI tracking of the 4 markers.
 //! - `full_frame/{rgb8,yuyv}_bright_background`: the same scene brightened by 140 DN
-//!   (a grey wall, Y ≈ 150), where the dark-pixel early reject never fires and every
-//!   block of pixels must be shown to miss the colour boxes (worst case of the
-//!   classification).
+//!   (a grey wall, Y ≈ 150; the markers, brightened too, leave their boxes), where the
+//!   dark-pixel early reject never fires and every block of pixels must be shown to
+//!   miss the colour boxes (worst case of the classification).
+//! - `{full_frame,roi}/{rgb8,yuyv}_grey_wall`: the four markers on that grey wall
+//!   (found, then tracked in their regions of interest).
 //! - `naive_baseline/rgb8`: per-pixel float RGB→YUV of the whole frame into a buffer,
 //!   then one thresholding pass per colour with a plain centroid — the textbook
 //!   pipeline, for a ratio measured in the same run.
@@ -54,9 +56,9 @@ fn yuv_f([r, g, b]: [f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// Linear canvas with four anti-aliased discs (r = 9 px), σ = 3 DN noise.
-fn canvas() -> Vec<[f64; 3]> {
-    let mut px = vec![[12.0, 14.0, 18.0]; W * H];
+/// Linear canvas with four anti-aliased discs (r = 9 px) on the background `bg`.
+fn canvas(bg: [f64; 3]) -> Vec<[f64; 3]> {
+    let mut px = vec![bg; W * H];
     let centres = [
         (200.3, 180.6),
         (420.7, 190.2),
@@ -236,59 +238,68 @@ fn png_rgb8(w: usize, h: usize, rgb: &[u8]) -> Vec<u8> {
     out
 }
 
-fn bench(c: &mut Criterion) {
-    let mut rng = Rng::new(1);
-    let px = canvas();
-    let rgb = rgb8(&px, &mut rng);
-    let yuv = yuyv(&px, &mut rng);
+/// Benchmarks detection of `data` with no history as `full_frame/{name}` and, when
+/// `tracked` (the four markers are found), steady-state ROI tracking as `roi/{name}`.
+fn bench_frame(c: &mut Criterion, name: &str, data: &[u8], format: PixelFormat, tracked: bool) {
+    let view = ImageView {
+        width: W as u32,
+        height: H as u32,
+        format,
+        data,
+    };
     let cfg = DetectorConfig::default();
-    for (name, data, format) in [
-        ("rgb8", &rgb, PixelFormat::Rgb8),
-        ("yuyv", &yuv, PixelFormat::Yuyv),
-    ] {
-        let view = ImageView {
-            width: W as u32,
-            height: H as u32,
-            format,
-            data,
-        };
-        let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
+    let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
+    if tracked {
         assert_eq!(det.process(&view, 0).unwrap().blobs.len(), 4);
-        c.bench_function(&format!("full_frame/{name}"), |b| {
-            b.iter(|| {
-                det.reset();
-                black_box(det.process(black_box(&view), 0).unwrap())
-            })
-        });
+    }
+    c.bench_function(&format!("full_frame/{name}"), |b| {
+        b.iter(|| {
+            det.reset();
+            black_box(det.process(black_box(&view), 0).unwrap())
+        })
+    });
+    if tracked {
         det.process(&view, 0).unwrap();
         assert!(det.tracking_all());
         c.bench_function(&format!("roi/{name}"), |b| {
             b.iter(|| black_box(det.process(black_box(&view), 0).unwrap()))
         });
     }
+}
+
+fn bench(c: &mut Criterion) {
+    let mut rng = Rng::new(1);
+    let px = canvas([12.0, 14.0, 18.0]);
+    let rgb = rgb8(&px, &mut rng);
+    let yuv = yuyv(&px, &mut rng);
+    bench_frame(c, "rgb8", &rgb, PixelFormat::Rgb8, true);
+    bench_frame(c, "yuyv", &yuv, PixelFormat::Yuyv, true);
     // Worst case for the dark-pixel early reject: a bright grey background (Y ≈ 150),
     // so no chunk is dark and every block must be tested against the colour boxes.
     let bright: Vec<u8> = rgb.iter().map(|&b| b.saturating_add(140)).collect();
     let bright_px: Vec<[f64; 3]> = px.iter().map(|p| p.map(|c| c + 140.0)).collect();
     let bright_yuv = yuyv(&bright_px, &mut rng);
-    for (name, data, format) in [
-        ("rgb8", &bright, PixelFormat::Rgb8),
-        ("yuyv", &bright_yuv, PixelFormat::Yuyv),
-    ] {
-        let view = ImageView {
-            width: W as u32,
-            height: H as u32,
-            format,
-            data,
-        };
-        let mut det = MarkerDetector::new(cfg, classes(), W as u32, H as u32).unwrap();
-        c.bench_function(&format!("full_frame/{name}_bright_background"), |b| {
-            b.iter(|| {
-                det.reset();
-                black_box(det.process(black_box(&view), 0).unwrap())
-            })
-        });
-    }
+    bench_frame(
+        c,
+        "rgb8_bright_background",
+        &bright,
+        PixelFormat::Rgb8,
+        false,
+    );
+    bench_frame(
+        c,
+        "yuyv_bright_background",
+        &bright_yuv,
+        PixelFormat::Yuyv,
+        false,
+    );
+    // The markers on a grey wall (Y ≈ 154): the bright background with the markers
+    // still in their boxes, found and then tracked in their regions of interest.
+    let wall_px = canvas([152.0, 154.0, 158.0]);
+    let wall = rgb8(&wall_px, &mut rng);
+    let wall_yuv = yuyv(&wall_px, &mut rng);
+    bench_frame(c, "rgb8_grey_wall", &wall, PixelFormat::Rgb8, true);
+    bench_frame(c, "yuyv_grey_wall", &wall_yuv, PixelFormat::Yuyv, true);
     if std::env::var_os("KESTREL_BENCH_DUMP").is_some_and(|v| v == "1") {
         dump(&[
             ("rgb8_dark.png", &rgb),

@@ -6,9 +6,9 @@
 //! (the pixel pair shares U and V). RGB pixels are converted one at a time with
 //! [`yuv_from_rgb_fixed`] (exact integer BT.601 full range), never a whole frame.
 //!
-//! # Speed on any background: block rejection and a coarse RGB table
+//! # Speed on any background: block rejection, bands and a coarse RGB table
 //!
-//! The masks are computed exactly as described above; three shortcuts only avoid work
+//! The masks are computed exactly as described above; four shortcuts only avoid work
 //! where the answer is known to be 0 or known to be one mask, and each is exact:
 //!
 //! 1. **Block rejection** (RGB and YUYV). A row is processed in blocks of 64 pixels
@@ -49,9 +49,27 @@
 //!    left, between the first and the last lit chunk, goes through the block test, or,
 //!    when it is at most two chunks (a marker's row in its region of interest), pixel
 //!    by pixel. The row functions return the range that holds every hit.
+//! 4. **Bands** (RGB and YUYV, [`classify_rect`], the detector's scans). The rows of a
+//!    rectangle go in bands of [`BAND_ROWS`], and each row's dark ends are trimmed as
+//!    above. Where the lit rows of a band look like a lit background (their lit ranges
+//!    span four chunks or more and fill half of the band's rows × that span), the
+//!    largest and smallest value of every byte column of that span over the band's
+//!    rows are taken, in one pass (strips of 64 columns held in registers): two "rows"
+//!    that bound every pixel of the band byte by byte. The block test of shortcut 1 on
+//!    them — per group of four 16-pixel chunks and, where a group fails, per chunk; for
+//!    YUYV with the neighbouring pairs' chroma, which the column extremes hold too —
+//!    clears the chunks that hold no hit in *any* row of the band: the RGB (YUYV: Y, U,
+//!    V) box of a chunk's column extremes contains every pixel of that chunk in every
+//!    row, so the argument of shortcut 1 holds as it is. Each row then classifies only
+//!    the pieces of its lit range in chunks not cleared. On a lit background this pays
+//!    the per-block cost of shortcut 1 (fold, interval bound, box test: ≈ 20 ns a
+//!    64-pixel block, ≈ 8× the cost of reading it) once per band instead of once per
+//!    row; a marker on a dark background is left to the rows' trimming, which cuts
+//!    closer to it than chunks do.
 //!
 //! All are exact by construction, and the tests in this module check them against
-//! [`ColourLut::mask_rgb`] on all 2²⁴ colours and on random rows and windows. Building
+//! [`ColourLut::mask_rgb`] on all 2²⁴ colours and on random rows, windows and
+//! rectangles. Building
 //! the table costs one pass over the 32 768 cells with ≤ 9 lookups per channel
 //! (≈ 1 ms, once per [`ColourLut::new`]).
 
@@ -334,7 +352,19 @@ pub(crate) fn classify_row_rgb(
     x1: usize,
     mask: &mut [u16],
 ) -> Option<(usize, usize)> {
-    let hits = classify_hits_rgb(lut, row, x0, x1, mask);
+    classify_row::<3>(lut, row, x0, x1, mask)
+}
+
+/// [`classify_row_rgb`] (`BPP` 3) or [`classify_row_yuyv`] (`BPP` 2).
+#[inline(always)]
+fn classify_row<const BPP: usize>(
+    lut: &ColourLut,
+    row: &[u8],
+    x0: usize,
+    x1: usize,
+    mask: &mut [u16],
+) -> Option<(usize, usize)> {
+    let hits = classify_hits::<BPP>(lut, row, x0, x1, mask);
     fill_outside(hits, &mut mask[..x1 - x0]);
     hits
 }
@@ -348,47 +378,97 @@ fn fill_outside(hits: Option<(usize, usize)>, mask: &mut [u16]) {
     mask[b.max(a)..n].fill(0);
 }
 
-/// [`classify_row_rgb`] for callers that only read the hit range: `mask[a..b]` is
-/// written, the rest of `mask[..x1 - x0]` is left as it was (all of it with `None`).
+/// [`classify_row_rgb`] (`BPP` 3) or [`classify_row_yuyv`] (`BPP` 2) for callers that
+/// only read the hit range: `mask[a..b]` is written, the rest of `mask[..x1 - x0]` is
+/// left as it was (all of it with `None`).
 ///
-/// The dark ends of the row are trimmed first (see the module docs, and
-/// [`trim_dark`]): a chunk none of whose bytes reaches the gate has no hit. Only the
+/// The dark ends of the row are trimmed first ([`lit_range`]): a chunk none of whose
+/// bytes (YUYV: luma bytes) reaches the gate has no hit, whatever its chroma. Only the
 /// rest goes through the block test, so a dark row of a region of interest costs a few
-/// vector compares.
-#[inline]
-pub(crate) fn classify_hits_rgb(
+/// vector compares. For YUYV chunk starts stay pair-aligned (`n` and the chunk size are
+/// even).
+#[inline(always)]
+fn classify_hits<const BPP: usize>(
     lut: &ColourLut,
     row: &[u8],
     x0: usize,
     x1: usize,
     mask: &mut [u16],
 ) -> Option<(usize, usize)> {
-    let px = &row[x0 * 3..x1 * 3];
+    let (a, b) = lit_range::<BPP>(lut, row, x0, x1)?;
+    classify_span::<BPP>(lut, row, x0 + a, x0 + b, &mut mask[a..b]).then_some((a, b))
+}
+
+/// The pixels `a..b` of `x0..x1` (relative to `x0`) left when the dark ends of the
+/// row segment are trimmed (see [`trim_dark`]; a short segment is first tested whole);
+/// `None` when it is dark.
+#[inline(always)]
+fn lit_range<const BPP: usize>(
+    lut: &ColourLut,
+    row: &[u8],
+    x0: usize,
+    x1: usize,
+) -> Option<(usize, usize)> {
+    let px = &row[BPP * x0..BPP * x1];
     let n = x1 - x0;
-    if n <= SHORT_ROW_PX && !any_lit::<3>(px, lut.gate) {
+    if n <= SHORT_ROW_PX && !any_lit::<BPP>(px, lut.gate) {
         return None;
     }
-    // Fixed-size chunks, so that the test compiles to a few vector instructions.
-    let dark = |a: usize, len: usize| {
-        let rest = &px[3 * a..];
-        let lit = if len == BLOCK_PX {
-            match rest.first_chunk::<{ 3 * BLOCK_PX }>() {
-                Some(c) => any_at_least(c, lut.gate),
-                None => any_at_least(rest, lut.gate),
-            }
-        } else {
-            match rest.first_chunk::<{ 3 * CHUNK_PX }>() {
-                Some(c) => any_at_least(c, lut.gate),
-                None => any_at_least(rest, lut.gate),
-            }
-        };
-        !lit
+    let (a, b) = trim_dark(n, |a, len| !lit::<BPP>(&px[BPP * a..], len, lut.gate));
+    (a < b).then_some((a, b))
+}
+
+/// The masks of the pixels `x0..x1` of a row into `mask` without the trimming
+/// ([`classify_span_rgb`], [`classify_span_yuyv`]); returns whether any is a hit.
+#[inline(always)]
+fn classify_span<const BPP: usize>(
+    lut: &ColourLut,
+    row: &[u8],
+    x0: usize,
+    x1: usize,
+    mask: &mut [u16],
+) -> bool {
+    if BPP == 2 {
+        classify_span_yuyv(lut, row, x0, x1, mask)
+    } else {
+        classify_span_rgb(lut, &row[BPP * x0..BPP * x1], mask)
+    }
+}
+
+/// Whether any of the first `len` pixels of `px` (all of them when fewer remain)
+/// reaches `gate` (the dark reject of a chunk or a block; see [`lit_bytes`]). A chunk
+/// or a block is tested as a fixed-size array, which compiles to a few vector
+/// instructions.
+#[inline(always)]
+fn lit<const BPP: usize>(px: &[u8], len: usize, gate: u8) -> bool {
+    let c = match (BPP, len) {
+        (3, BLOCK_PX) => px
+            .first_chunk::<{ 3 * BLOCK_PX }>()
+            .map(|c| lit_bytes::<BPP>(c, gate)),
+        (3, CHUNK_PX) => px
+            .first_chunk::<{ 3 * CHUNK_PX }>()
+            .map(|c| lit_bytes::<BPP>(c, gate)),
+        (_, BLOCK_PX) => px
+            .first_chunk::<{ 2 * BLOCK_PX }>()
+            .map(|c| lit_bytes::<BPP>(c, gate)),
+        (_, CHUNK_PX) => px
+            .first_chunk::<{ 2 * CHUNK_PX }>()
+            .map(|c| lit_bytes::<BPP>(c, gate)),
+        _ => None,
     };
-    let (a, b) = trim_dark(n, dark);
-    if a == b {
-        return None;
+    c.unwrap_or_else(|| lit_bytes::<BPP>(&px[..(BPP * len).min(px.len())], gate))
+}
+
+/// Whether a byte of the pixels `c` (`BPP` bytes a pixel: 3 RGB, 2 YUYV) reaches
+/// `gate`: for RGB any byte, for YUYV any luma byte ([`any_at_least`],
+/// [`any_luma_at_least`]).
+#[inline(always)]
+fn lit_bytes<const BPP: usize>(c: &[u8], gate: u8) -> bool {
+    if BPP == 2 {
+        any_luma_at_least(c, gate)
+    } else {
+        any_at_least(c, gate)
     }
-    classify_span_rgb(lut, &px[3 * a..3 * b], &mut mask[a..b]).then_some((a, b))
 }
 
 /// Whether any pixel of `px` (`BPP` bytes a pixel: 3 RGB, 2 YUYV) reaches the gate: for
@@ -400,30 +480,21 @@ pub(crate) fn classify_hits_rgb(
 #[inline(always)]
 fn any_lit<const BPP: usize>(px: &[u8], gate: u8) -> bool {
     // Each test on a fixed-size array, so that it compiles to vector instructions.
-    #[inline(always)]
-    fn test<const BPP: usize, const N: usize>(c: &[u8; N], gate: u8) -> bool {
-        if BPP == 2 {
-            any_luma_at_least(c, gate)
-        } else {
-            any_at_least(c, gate)
-        }
-    }
     let (blocks, rest) = px.as_chunks::<192>();
     let mut lit = false;
     for b in blocks {
-        lit |= test::<BPP, 192>(b, gate);
+        lit |= lit_bytes::<BPP>(b, gate);
     }
     let (chunks, tail) = rest.as_chunks::<48>();
     for c in chunks {
-        lit |= test::<BPP, 48>(c, gate);
+        lit |= lit_bytes::<BPP>(c, gate);
     }
     if !tail.is_empty() {
         // 48 bytes are whole pixels (pairs) of either format, so the last 48 bytes
         // start on a pixel (pair) boundary.
         lit |= match px.last_chunk::<48>() {
-            Some(c) => test::<BPP, 48>(c, gate),
-            None if BPP == 2 => any_luma_at_least(px, gate),
-            None => any_at_least(px, gate),
+            Some(c) => lit_bytes::<BPP>(c, gate),
+            None => lit_bytes::<BPP>(px, gate),
         };
     }
     lit
@@ -501,7 +572,7 @@ fn classify_blocks_rgb(lut: &ColourLut, px: &[u8], out: &mut [u16]) -> bool {
             .chunks(3 * BATCH * block_px)
             .zip(o.chunks_mut(BATCH * block_px))
         {
-            rgb_extremes(pb, 3 * block_px, &mut ext);
+            rgb_extremes(pb, pb, 3 * block_px, &mut ext);
             for ((c, oc), e) in pb
                 .chunks_exact(3 * block_px)
                 .zip(ob.chunks_exact_mut(block_px))
@@ -518,24 +589,31 @@ fn classify_blocks_rgb(lut: &ColourLut, px: &[u8], out: &mut [u16]) -> bool {
     any != 0
 }
 
-/// Per block of `block_bytes` (whole 48-byte chunks) of `px`: the element-wise maximum
-/// (`e[..48]`) and minimum (`e[48..]`) over its chunks; byte `i` of every chunk is
-/// channel `i mod 3`. Kept out of line so that the compiler keeps the extremes in
-/// vector registers (inlined into the block test, it splits them into scalars).
+/// Per block of `block_bytes` (whole 48-byte chunks): the element-wise maximum of its
+/// chunks of `hi` (`e[..48]`) and minimum of its chunks of `lo` (`e[48..]`); byte `i`
+/// of every chunk is channel `i mod 3`. A row passes itself as both; the band test
+/// passes its column maxima and minima. Kept out of line so that the compiler keeps
+/// the extremes in vector registers (inlined into the block test, it splits them into
+/// scalars).
 #[inline(never)]
-fn rgb_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 6 * CHUNK_PX]; BATCH]) {
-    for (blk, e) in px.chunks_exact(block_bytes).zip(ext.iter_mut()) {
-        let (mut hi, mut lo) = ([0u8; 3 * CHUNK_PX], [u8::MAX; 3 * CHUNK_PX]);
-        for c in blk.chunks_exact(3 * CHUNK_PX) {
-            for (h, &b) in hi.iter_mut().zip(c) {
+fn rgb_extremes(hi: &[u8], lo: &[u8], block_bytes: usize, ext: &mut [[u8; 6 * CHUNK_PX]]) {
+    let blocks = hi
+        .chunks_exact(block_bytes)
+        .zip(lo.chunks_exact(block_bytes));
+    for ((bh, bl), e) in blocks.zip(ext.iter_mut()) {
+        let (mut h, mut l) = ([0u8; 3 * CHUNK_PX], [u8::MAX; 3 * CHUNK_PX]);
+        for c in bh.chunks_exact(3 * CHUNK_PX) {
+            for (h, &b) in h.iter_mut().zip(c) {
                 *h = (*h).max(b);
             }
-            for (l, &b) in lo.iter_mut().zip(c) {
+        }
+        for c in bl.chunks_exact(3 * CHUNK_PX) {
+            for (l, &b) in l.iter_mut().zip(c) {
                 *l = (*l).min(b);
             }
         }
-        e[..3 * CHUNK_PX].copy_from_slice(&hi);
-        e[3 * CHUNK_PX..].copy_from_slice(&lo);
+        e[..3 * CHUNK_PX].copy_from_slice(&h);
+        e[3 * CHUNK_PX..].copy_from_slice(&l);
     }
 }
 
@@ -543,13 +621,7 @@ fn rgb_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 6 * CHUNK_PX]; BA
 /// entry a pixel) with its extremes `e` from [`rgb_extremes`]; returns the OR.
 #[inline(always)]
 fn rgb_block(lut: &ColourLut, px: &[u8], o: &mut [u16], e: &[u8; 6 * CHUNK_PX]) -> u16 {
-    let (hi, lo) = e.split_at(3 * CHUNK_PX);
-    if !any_at_least(hi, lut.gate) {
-        o.fill(0);
-        return 0;
-    }
-    let (ql, qh) = yuv_bounds(fold_rgb(lo, u8::min), fold_rgb(hi, u8::max));
-    if !lut.meets_any(ql, qh) {
+    if rgb_misses(lut, e) {
         o.fill(0);
         return 0;
     }
@@ -569,6 +641,19 @@ fn rgb_block(lut: &ColourLut, px: &[u8], o: &mut [u16], e: &[u8; 6 * CHUNK_PX]) 
         }
     }
     any
+}
+
+/// Whether no colour in the RGB box spanned by the lane extremes `e` (from
+/// [`rgb_extremes`]) is a hit of any class: the dark reject, then the box test (see the
+/// module docs).
+#[inline(always)]
+fn rgb_misses(lut: &ColourLut, e: &[u8; 6 * CHUNK_PX]) -> bool {
+    let (hi, lo) = e.split_at(3 * CHUNK_PX);
+    if !any_at_least(hi, lut.gate) {
+        return true;
+    }
+    let (ql, qh) = yuv_bounds(fold_rgb(lo, u8::min), fold_rgb(hi, u8::max));
+    !lut.meets_any(ql, qh)
 }
 
 /// Reduces 48 interleaved RGB bytes to one value per channel with `f` (min or max):
@@ -622,50 +707,7 @@ pub(crate) fn classify_row_yuyv(
     x1: usize,
     mask: &mut [u16],
 ) -> Option<(usize, usize)> {
-    let hits = classify_hits_yuyv(lut, row, x0, x1, mask);
-    fill_outside(hits, &mut mask[..x1 - x0]);
-    hits
-}
-
-/// [`classify_row_yuyv`] for callers that only read the hit range (as
-/// [`classify_hits_rgb`]). The dark ends are trimmed first as for RGB: 16-pixel chunks
-/// whose every `Y` is below the gate (the smallest `Y` any class admits) have no hit
-/// whatever their chroma.
-#[inline]
-pub(crate) fn classify_hits_yuyv(
-    lut: &ColourLut,
-    row: &[u8],
-    x0: usize,
-    x1: usize,
-    mask: &mut [u16],
-) -> Option<(usize, usize)> {
-    let n = x1 - x0;
-    let px = &row[2 * x0..2 * x1];
-    if n <= SHORT_ROW_PX && !any_lit::<2>(px, lut.gate) {
-        return None;
-    }
-    // Fixed-size chunks, so that the test compiles to a few vector instructions.
-    let dark = |a: usize, len: usize| {
-        let rest = &px[2 * a..];
-        let lit = if len == BLOCK_PX {
-            match rest.first_chunk::<{ 2 * BLOCK_PX }>() {
-                Some(c) => any_luma_at_least(c, lut.gate),
-                None => any_luma_at_least(rest, lut.gate),
-            }
-        } else {
-            match rest.first_chunk::<{ 2 * CHUNK_PX }>() {
-                Some(c) => any_luma_at_least(c, lut.gate),
-                None => any_luma_at_least(rest, lut.gate),
-            }
-        };
-        !lit
-    };
-    // Chunk starts stay even (pair-aligned): `n` and the chunk size are even.
-    let (a, b) = trim_dark(n, dark);
-    if a == b {
-        return None;
-    }
-    classify_span_yuyv(lut, row, x0 + a, x0 + b, &mut mask[a..b]).then_some((a, b))
+    classify_row::<2>(lut, row, x0, x1, mask)
 }
 
 /// Whether any luma byte (even offset) of the YUYV bytes `c` is ≥ `gate` (as
@@ -701,7 +743,8 @@ fn classify_span_yuyv(lut: &ColourLut, row: &[u8], x0: usize, x1: usize, mask: &
     let mut k0 = x0 / 2;
     for (o, block_px) in [(oblocks, BLOCK_PX), (ochunks, CHUNK_PX)] {
         for ob in o.chunks_mut(BATCH * block_px) {
-            yuyv_extremes(&row[4 * k0..4 * k0 + 2 * ob.len()], 2 * block_px, &mut ext);
+            let px = &row[4 * k0..4 * k0 + 2 * ob.len()];
+            yuyv_extremes(px, px, 2 * block_px, &mut ext);
             for (oc, e) in ob.chunks_exact_mut(block_px).zip(&ext) {
                 any |= yuyv_block(lut, row, k0, oc, e);
                 k0 += block_px / 2;
@@ -712,24 +755,29 @@ fn classify_span_yuyv(lut: &ColourLut, row: &[u8], x0: usize, x1: usize, mask: &
     any != 0
 }
 
-/// Per block of `block_bytes` (whole 16-byte lanes) of `px`: the element-wise maximum
-/// (`e[..16]`) and minimum (`e[16..]`) over its lanes; byte `i` of every lane is Y, U,
-/// Y, V for `i mod 4` = 0, 1, 2, 3. Out of line for the reason given at
-/// [`rgb_extremes`].
+/// Per block of `block_bytes` (whole 16-byte lanes): the element-wise maximum of its
+/// lanes of `hi` (`e[..16]`) and minimum of its lanes of `lo` (`e[16..]`), as
+/// [`rgb_extremes`]; byte `i` of every lane is Y, U, Y, V for `i mod 4` = 0, 1, 2, 3.
+/// Out of line for the reason given there.
 #[inline(never)]
-fn yuyv_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 32]; BATCH]) {
-    for (blk, e) in px.chunks_exact(block_bytes).zip(ext.iter_mut()) {
-        let (mut hi, mut lo) = ([0u8; 16], [u8::MAX; 16]);
-        for c in blk.chunks_exact(16) {
-            for (h, &b) in hi.iter_mut().zip(c) {
+fn yuyv_extremes(hi: &[u8], lo: &[u8], block_bytes: usize, ext: &mut [[u8; 32]]) {
+    let blocks = hi
+        .chunks_exact(block_bytes)
+        .zip(lo.chunks_exact(block_bytes));
+    for ((bh, bl), e) in blocks.zip(ext.iter_mut()) {
+        let (mut h, mut l) = ([0u8; 16], [u8::MAX; 16]);
+        for c in bh.chunks_exact(16) {
+            for (h, &b) in h.iter_mut().zip(c) {
                 *h = (*h).max(b);
             }
-            for (l, &b) in lo.iter_mut().zip(c) {
+        }
+        for c in bl.chunks_exact(16) {
+            for (l, &b) in l.iter_mut().zip(c) {
                 *l = (*l).min(b);
             }
         }
-        e[..16].copy_from_slice(&hi);
-        e[16..].copy_from_slice(&lo);
+        e[..16].copy_from_slice(&h);
+        e[16..].copy_from_slice(&l);
     }
 }
 
@@ -738,33 +786,43 @@ fn yuyv_extremes(px: &[u8], block_bytes: usize, ext: &mut [[u8; 32]; BATCH]) {
 /// block provably hits no class; returns the OR.
 #[inline(always)]
 fn yuyv_block(lut: &ColourLut, row: &[u8], k0: usize, o: &mut [u16], e: &[u8; 32]) -> u16 {
+    if yuyv_misses(lut, e, neighbour_chroma(row, row, k0, o.len() / 2)) {
+        o.fill(0);
+        return 0;
+    }
+    yuyv_pairs(lut, row, k0, o)
+}
+
+/// The smallest and the largest `[U, V]` of the pairs just left and right of the pairs
+/// `k0..k0 + pairs` (those that exist), from the bytes `lo` and `hi` of a row (a row
+/// passes itself as both, the band test its column minima and maxima): their chroma
+/// enters the interpolation of the block's edge pixels.
+#[inline(always)]
+fn neighbour_chroma(lo: &[u8], hi: &[u8], k0: usize, pairs: usize) -> ([u8; 2], [u8; 2]) {
+    let (mut nl, mut nh) = ([u8::MAX; 2], [0u8; 2]);
+    for k in [k0.checked_sub(1), Some(k0 + pairs)].into_iter().flatten() {
+        if let (Some(l), Some(h)) = (lo.get(4 * k..4 * k + 4), hi.get(4 * k..4 * k + 4)) {
+            nl = [nl[0].min(l[1]), nl[1].min(l[3])];
+            nh = [nh[0].max(h[1]), nh[1].max(h[3])];
+        }
+    }
+    (nl, nh)
+}
+
+/// Whether no pixel of a YUYV block with lane extremes `e` (from [`yuyv_extremes`])
+/// is a hit of any class, its chroma range widened by the neighbouring pairs' `nb`
+/// (from [`neighbour_chroma`]).
+#[inline(always)]
+fn yuyv_misses(lut: &ColourLut, e: &[u8; 32], (nl, nh): ([u8; 2], [u8; 2])) -> bool {
     let (hi, lo) = e.split_at(16);
     let (mut l4, mut h4) = ([0u8; 4], [0u8; 4]);
     for i in 0..4 {
         l4[i] = lo[i].min(lo[i + 4]).min(lo[i + 8].min(lo[i + 12]));
         h4[i] = hi[i].max(hi[i + 4]).max(hi[i + 8].max(hi[i + 12]));
     }
-    let (mut ql, mut qh) = (
-        [l4[0].min(l4[2]), l4[1], l4[3]],
-        [h4[0].max(h4[2]), h4[1], h4[3]],
-    );
-    // Chroma of the neighbouring pairs enters the edge pixels' interpolation.
-    for k in [k0.checked_sub(1), Some(k0 + o.len() / 2)]
-        .into_iter()
-        .flatten()
-    {
-        if let Some(p) = row.get(4 * k..4 * k + 4) {
-            ql[1] = ql[1].min(p[1]);
-            qh[1] = qh[1].max(p[1]);
-            ql[2] = ql[2].min(p[3]);
-            qh[2] = qh[2].max(p[3]);
-        }
-    }
-    if !lut.meets_any(ql, qh) {
-        o.fill(0);
-        return 0;
-    }
-    yuyv_pairs(lut, row, k0, o)
+    let ql = [l4[0].min(l4[2]), l4[1].min(nl[0]), l4[3].min(nl[1])];
+    let qh = [h4[0].max(h4[2]), h4[1].max(nh[0]), h4[3].max(nh[1])];
+    !lut.meets_any(ql, qh)
 }
 
 /// Masks of the pixel pairs `k0..` of a YUYV row into `o` (two entries a pair), with
@@ -793,6 +851,319 @@ fn yuyv_pairs(lut: &ColourLut, row: &[u8], k0: usize, o: &mut [u16]) -> u16 {
         any |= m[0] | m[1];
     }
     any
+}
+
+/// Rows per band of the band test (see the module docs).
+const BAND_ROWS: usize = 16;
+
+/// Fewest 16-pixel chunks the lit ranges of a band's rows must span for the band test
+/// to run (see [`classify_rect`]).
+const BAND_TEST_MIN_CHUNKS: usize = 4;
+
+/// Scratch of the band test (see the module docs); one per detector, reused.
+#[derive(Debug, Clone)]
+pub(crate) struct Band {
+    /// Per byte column of the tested pixels (YUYV: with the pairs just left and right
+    /// of them): the largest and the smallest value over the band's rows.
+    hi: Vec<u8>,
+    lo: Vec<u8>,
+    /// Bit `j % 64` of word `j / 64`: 16-pixel chunk `j` of the tested pixels (the
+    /// last, shorter one tested as the 16 pixels that end them) holds no hit in any
+    /// row of the band.
+    skip: Vec<u64>,
+}
+
+impl Band {
+    /// Scratch for rows of up to `row_bytes` bytes.
+    pub fn new(row_bytes: usize) -> Self {
+        Band {
+            hi: Vec::with_capacity(row_bytes),
+            lo: Vec::with_capacity(row_bytes),
+            skip: Vec::with_capacity(row_bytes / (3 * CHUNK_PX * 64) + 2),
+        }
+    }
+}
+
+/// Classifies the pixels `cols` of the rows `rows` (`row_bytes` bytes each, YUYV or
+/// RGB; for YUYV `cols` starts and ends even) of `data` into `mask` one row at a
+/// time, and calls `emit(y, hits, mask)` for each row in order, with the hit range as
+/// [`classify_hits`] returns it (`mask[a..b]` written, the rest not; relative to
+/// `cols.start`).
+///
+/// The rows go in bands of [`BAND_ROWS`]. Each row's dark ends are trimmed first, as
+/// in the row functions. Where the lit ranges of a band's rows span at least
+/// [`BAND_TEST_MIN_CHUNKS`] chunks and fill at least half of the band's rows × that
+/// span (a lit background), the band test clears the chunks of the span with no hit
+/// in any of its rows, and each row classifies only what is left of its lit range
+/// (see the module docs). A marker on a dark background is left to the rows'
+/// trimming, which cuts closer to it than chunks do and needs no band test.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn classify_rect(
+    lut: &ColourLut,
+    band: &mut Band,
+    data: &[u8],
+    row_bytes: usize,
+    yuyv: bool,
+    cols: std::ops::Range<usize>,
+    rows: std::ops::Range<usize>,
+    mask: &mut [u16],
+    emit: impl FnMut(usize, Option<(usize, usize)>, &[u16]),
+) {
+    let (x0, x1) = (cols.start, cols.end);
+    let mask = &mut mask[..x1 - x0];
+    if yuyv {
+        rect::<2>(lut, band, data, row_bytes, (x0, x1), rows, mask, emit);
+    } else {
+        rect::<3>(lut, band, data, row_bytes, (x0, x1), rows, mask, emit);
+    }
+}
+
+/// [`classify_rect`] for YUYV (`BPP` 2) or RGB (`BPP` 3).
+#[allow(clippy::too_many_arguments)]
+fn rect<const BPP: usize>(
+    lut: &ColourLut,
+    band: &mut Band,
+    data: &[u8],
+    row_bytes: usize,
+    (x0, x1): (usize, usize),
+    rows: std::ops::Range<usize>,
+    mask: &mut [u16],
+    mut emit: impl FnMut(usize, Option<(usize, usize)>, &[u16]),
+) {
+    let row_at = |y: usize| &data[y * row_bytes..(y + 1) * row_bytes];
+    let mut y0 = rows.start;
+    while y0 < rows.end {
+        let y1 = (y0 + BAND_ROWS).min(rows.end);
+        let mut lit = [None; BAND_ROWS];
+        let (mut a0, mut b0, mut area) = (x1 - x0, 0, 0);
+        for (l, y) in lit.iter_mut().zip(y0..y1) {
+            *l = lit_range::<BPP>(lut, row_at(y), x0, x1);
+            if let Some((a, b)) = *l {
+                (a0, b0, area) = (a0.min(a), b0.max(b), area + b - a);
+            }
+        }
+        // A lit background: the lit ranges fill half their bounding box or more.
+        let tested = b0 >= a0 + BAND_TEST_MIN_CHUNKS * CHUNK_PX
+            && 2 * area >= (y1 - y0) * (b0 - a0)
+            && band.test(
+                lut,
+                &data[y0 * row_bytes..y1 * row_bytes],
+                row_bytes,
+                BPP == 2,
+                x0 + a0,
+                x0 + b0,
+            );
+        for (&l, y) in lit.iter().zip(y0..y1) {
+            let hits = l.and_then(|(a, b)| {
+                if tested {
+                    band.classify_row::<BPP>(lut, row_at(y), x0, a0, (a, b), mask)
+                } else {
+                    classify_span::<BPP>(lut, row_at(y), x0 + a, x0 + b, &mut mask[a..b])
+                        .then_some((a, b))
+                }
+            });
+            emit(y, hits, mask);
+        }
+        y0 = y1;
+    }
+}
+
+impl Band {
+    /// The band test of the rows `rows` (whole rows of `row_bytes` bytes) over the
+    /// pixels `x0..x1` (at least 16): sets `skip`; returns whether it cleared any
+    /// chunk.
+    fn test(
+        &mut self,
+        lut: &ColourLut,
+        rows: &[u8],
+        row_bytes: usize,
+        yuyv: bool,
+        x0: usize,
+        x1: usize,
+    ) -> bool {
+        let n = x1 - x0;
+        let chunks = n.div_ceil(CHUNK_PX);
+        self.skip.resize(chunks.div_ceil(64), 0);
+        self.skip.fill(0);
+        // Byte columns: the pixels', and for YUYV the pairs just left and right of
+        // them (their chroma enters the edge pixels). Pixel `x0 + x` is at byte
+        // `off + 2 x` of `hi`/`lo`, pair `k` at byte `4 k` (`off` is 0 or 4).
+        let (b0, b1) = if yuyv {
+            ((2 * x0).saturating_sub(4), (2 * x1 + 4).min(row_bytes))
+        } else {
+            (3 * x0, 3 * x1)
+        };
+        let (hi, lo, skip) = (&mut self.hi, &mut self.lo, &mut self.skip);
+        hi.resize(b1 - b0, 0);
+        lo.resize(b1 - b0, 0);
+        column_extremes(rows, row_bytes, b0, hi, lo);
+        if yuyv {
+            let off = 2 * x0 - b0;
+            let mut ext = [[0u8; 32]; 4];
+            mark_chunks(
+                skip,
+                n,
+                &mut ext,
+                |x, chunks, per, ext| {
+                    let (a, b) = (off + 2 * x, off + 2 * (x + CHUNK_PX * chunks));
+                    yuyv_extremes(&hi[a..b], &lo[a..b], 2 * CHUNK_PX * per, ext);
+                },
+                |x, chunks, e| {
+                    let nb = neighbour_chroma(lo, hi, (off + 2 * x) / 4, CHUNK_PX / 2 * chunks);
+                    yuyv_misses(lut, e, nb)
+                },
+            );
+        } else {
+            let mut ext = [[0u8; 6 * CHUNK_PX]; 4];
+            mark_chunks(
+                skip,
+                n,
+                &mut ext,
+                |x, chunks, per, ext| {
+                    let (a, b) = (3 * x, 3 * (x + CHUNK_PX * chunks));
+                    rgb_extremes(&hi[a..b], &lo[a..b], 3 * CHUNK_PX * per, ext);
+                },
+                |_, _, e| rgb_misses(lut, e),
+            );
+        }
+        skip.iter().any(|&w| w != 0)
+    }
+
+    /// The hit range (relative to `x0`) of one row of the band tested last, whose lit
+    /// range is `a..b` (relative to `x0`, inside the tested pixels, which start at
+    /// `x0 + t0`): its pieces in chunks the band test did not clear are classified,
+    /// the masks between the pieces that hold hits are zeroed.
+    fn classify_row<const BPP: usize>(
+        &self,
+        lut: &ColourLut,
+        row: &[u8],
+        x0: usize,
+        t0: usize,
+        (a, b): (usize, usize),
+        mask: &mut [u16],
+    ) -> Option<(usize, usize)> {
+        // Chunks of the tested pixels that meet `a..b`.
+        let (ja, jb) = ((a - t0) / CHUNK_PX, (b - t0).div_ceil(CHUNK_PX));
+        let mut hits: Option<(usize, usize)> = None;
+        let mut j = next_bit(&self.skip, ja, jb, false);
+        while j < jb {
+            let j1 = next_bit(&self.skip, j, jb, true);
+            let (s, e) = ((t0 + CHUNK_PX * j).max(a), (t0 + CHUNK_PX * j1).min(b));
+            if classify_span::<BPP>(lut, row, x0 + s, x0 + e, &mut mask[s..e]) {
+                hits = Some(match hits {
+                    Some((h0, h1)) => {
+                        mask[h1..s].fill(0);
+                        (h0, e)
+                    }
+                    None => (s, e),
+                });
+            }
+            j = next_bit(&self.skip, j1, jb, false);
+        }
+        hits
+    }
+}
+
+/// The first `i` in `j..n` whose bit in `bits` is `set`, or `n`.
+#[inline]
+fn next_bit(bits: &[u64], mut j: usize, n: usize, set: bool) -> usize {
+    let flip = if set { 0 } else { u64::MAX };
+    while j < n {
+        let w = (bits[j / 64] ^ flip) >> (j % 64);
+        if w != 0 {
+            return (j + w.trailing_zeros() as usize).min(n);
+        }
+        j = (j / 64 + 1) * 64;
+    }
+    n
+}
+
+/// The groups of the band test over an `n`-pixel row segment (`n ≥ 16`): up to four
+/// whole chunks from the left, then the last, shorter chunk as the 16 pixels that end
+/// the segment; `f(j, x, chunks)` for each, with its first chunk `j`, first pixel `x`
+/// and number of chunks.
+#[inline(always)]
+fn for_groups(n: usize, mut f: impl FnMut(usize, usize, usize)) {
+    let full = n / CHUNK_PX;
+    let mut j = 0;
+    while j < full {
+        let g = (full - j).min(4);
+        f(j, CHUNK_PX * j, g);
+        j += g;
+    }
+    if !n.is_multiple_of(CHUNK_PX) {
+        f(full, n - CHUNK_PX, 1);
+    }
+}
+
+/// Sets the bits of `skip` of the chunks the box test clears, group by group (see
+/// [`for_groups`]): a group is tested whole and, when that fails, chunk by chunk.
+/// `ext(x, chunks, per, buf)` writes the lane extremes of the `chunks` chunks from
+/// pixel `x`, taken `per` chunks at a time, into `buf`; `misses(x, chunks, e)` tells
+/// whether the pixels `x..x + 16 chunks` with the lane extremes `e` hold no hit.
+#[inline(always)]
+fn mark_chunks<const N: usize>(
+    skip: &mut [u64],
+    n: usize,
+    buf: &mut [[u8; N]; 4],
+    ext: impl Fn(usize, usize, usize, &mut [[u8; N]]),
+    misses: impl Fn(usize, usize, &[u8; N]) -> bool,
+) {
+    for_groups(n, |j, x, g| {
+        ext(x, g, g, buf);
+        let mut set = |i: usize| skip[i / 64] |= 1 << (i % 64);
+        if misses(x, g, &buf[0]) {
+            (j..j + g).for_each(&mut set);
+        } else if g > 1 {
+            ext(x, g, 1, buf);
+            for (i, e) in buf[..g].iter().enumerate() {
+                if misses(x + CHUNK_PX * i, 1, e) {
+                    set(j + i);
+                }
+            }
+        }
+    });
+}
+
+/// Per byte column `c0..c0 + hi.len()` of the whole rows `rows` (`row_bytes` bytes
+/// each): the largest value over the rows into `hi`, the smallest into `lo` (as long).
+/// Strips of 64 columns are accumulated over the rows in registers; the last strip
+/// overlaps the one before rather than ending in a scalar tail (a column taken twice
+/// gives the same extremes). Fewer than 64 columns (never in the band test, whose
+/// segments span four chunks or more) go one byte at a time.
+#[inline(never)]
+fn column_extremes(rows: &[u8], row_bytes: usize, c0: usize, hi: &mut [u8], lo: &mut [u8]) {
+    const S: usize = 64;
+    let n = hi.len().min(lo.len());
+    let n_rows = rows.len() / row_bytes;
+    if n < S {
+        hi.fill(0);
+        lo.fill(u8::MAX);
+        for y in 0..n_rows {
+            let p = &rows[y * row_bytes + c0..];
+            for ((h, l), &b) in hi.iter_mut().zip(lo.iter_mut()).zip(p) {
+                *h = (*h).max(b);
+                *l = (*l).min(b);
+            }
+        }
+        return;
+    }
+    let last = (!n.is_multiple_of(S)).then(|| n - S);
+    for s in (0..n / S).map(|i| S * i).chain(last) {
+        let (mut ah, mut al) = ([0u8; S], [u8::MAX; S]);
+        // Indexed rows: as fast as one read of the band (an iterator over the rows
+        // here costs 1.7x that).
+        for y in 0..n_rows {
+            if let Some(p) = rows[y * row_bytes + c0 + s..].first_chunk::<S>() {
+                for k in 0..S {
+                    ah[k] = ah[k].max(p[k]);
+                    al[k] = al[k].min(p[k]);
+                }
+            }
+        }
+        hi[s..s + S].copy_from_slice(&ah);
+        lo[s..s + S].copy_from_slice(&al);
+    }
 }
 
 #[cfg(test)]
@@ -1029,6 +1400,170 @@ mod tests {
                 }
                 check_hit_range(hits, &mask[..x1 - x0]);
             }
+        }
+    }
+
+    /// An RGB image of `w × h` noisy pixels and its YUYV twin (chroma of the even pixel
+    /// of each pair), from `base(x, y)`.
+    fn image(
+        w: usize,
+        h: usize,
+        rng: &mut Rng,
+        base: impl Fn(usize, usize) -> [f64; 3],
+    ) -> (Vec<u8>, Vec<u8>) {
+        let mut rgb = Vec::with_capacity(3 * w * h);
+        let mut yuyv = Vec::with_capacity(2 * w * h);
+        for y in 0..h {
+            for x in 0..w {
+                let p =
+                    base(x, y).map(|c| (c + 3.0 * rng.normal()).round().clamp(0.0, 255.0) as u8);
+                rgb.extend_from_slice(&p);
+                let [l, u, v] = yuv_from_rgb_fixed(p[0], p[1], p[2]);
+                yuyv.extend_from_slice(&[l, if x % 2 == 0 { u } else { v }]);
+            }
+        }
+        (rgb, yuyv)
+    }
+
+    /// Every row [`classify_rect`] hands out equals the exact per-pixel masks inside its
+    /// hit range, and the range holds every hit.
+    fn check_rect(
+        lut: &ColourLut,
+        band: &mut Band,
+        data: &[u8],
+        w: usize,
+        yuyv: bool,
+        cols: std::ops::Range<usize>,
+        rows: std::ops::Range<usize>,
+    ) {
+        let bpp = if yuyv { 2 } else { 3 };
+        let mut mask = vec![0xAAAAu16; w];
+        let mut next = rows.start;
+        classify_rect(
+            lut,
+            band,
+            data,
+            bpp * w,
+            yuyv,
+            cols.clone(),
+            rows.clone(),
+            &mut mask,
+            |y, hits, m| {
+                assert_eq!(y, next);
+                next += 1;
+                let row = &data[bpp * w * y..bpp * w * (y + 1)];
+                let want: Vec<u16> = cols
+                    .clone()
+                    .map(|x| match yuyv {
+                        true => yuyv_reference(lut, row, x),
+                        false => lut.mask_rgb(row[3 * x], row[3 * x + 1], row[3 * x + 2]),
+                    })
+                    .collect();
+                check_hit_range(hits, &want);
+                if let Some((a, b)) = hits {
+                    assert_eq!(
+                        &m[a..b],
+                        &want[a..b],
+                        "yuyv {yuyv}: row {y} of {cols:?} x {rows:?}"
+                    );
+                }
+            },
+        );
+        assert_eq!(next, rows.end);
+    }
+
+    /// Random images in random rectangles (RGB ones also on odd columns): patches of
+    /// random colour, some dark; and a bright grey wall with marker-coloured discs and
+    /// specks, where the band test clears most chunks. The band path gives every row
+    /// the exact per-pixel masks.
+    #[test]
+    fn rect_rows_equal_exact_masks() {
+        let mut rng = Rng::new(17);
+        let marker = [
+            [255.0, 40.0, 40.0],
+            [40.0, 255.0, 60.0],
+            [60.0, 100.0, 255.0],
+        ];
+        for (set, boxes) in box_sets().into_iter().enumerate() {
+            let lut = ColourLut::new(&boxes);
+            let mut band = Band::new(3 * 400);
+            for trial in 0..120 {
+                let (w, h) = (
+                    2 * (1 + (rng.uniform() * 200.0) as usize),
+                    1 + (rng.uniform() * 50.0) as usize,
+                );
+                let (rgb, yuyv) = if trial % 2 == 0 {
+                    // Patches of up to 40 px by 12 rows.
+                    let cells: Vec<[f64; 3]> = (0..100)
+                        .map(|_| {
+                            let s = if rng.uniform() < 0.3 { 40.0 } else { 255.0 };
+                            [0, 1, 2].map(|_| rng.uniform() * s)
+                        })
+                        .collect();
+                    let (pw, ph) = (
+                        1 + (rng.uniform() * 40.0) as usize,
+                        1 + (rng.uniform() * 12.0) as usize,
+                    );
+                    image(w, h, &mut rng, |x, y| cells[(x / pw + 7 * (y / ph)) % 100])
+                } else {
+                    // A grey wall with discs of up to 8 px radius and single specks.
+                    let discs: Vec<(f64, f64, f64, [f64; 3])> = (0..3)
+                        .map(|k| {
+                            (
+                                rng.uniform() * w as f64,
+                                rng.uniform() * h as f64,
+                                rng.uniform() * 8.0,
+                                marker[k],
+                            )
+                        })
+                        .collect();
+                    image(w, h, &mut rng, |x, y| {
+                        let (u, v) = (x as f64, y as f64);
+                        discs
+                            .iter()
+                            .find(|d| (u - d.0).hypot(v - d.1) <= d.2)
+                            .map_or([150.0, 152.0, 156.0], |d| d.3)
+                    })
+                };
+                let x0 = 2 * (rng.uniform() * (w / 2) as f64) as usize;
+                let x1 = (x0 + 2 * (rng.uniform() * ((w - x0) / 2 + 1) as f64) as usize).min(w);
+                let y0 = (rng.uniform() * h as f64) as usize;
+                let y1 = (y0 + 1 + (rng.uniform() * (h - y0) as f64) as usize).min(h);
+                check_rect(&lut, &mut band, &yuyv, w, true, x0..x1, y0..y1);
+                let (x0, x1) = match trial % 4 {
+                    1 | 2 => (x0.saturating_sub(1), (x1 + 1).min(w)),
+                    _ => (x0, x1),
+                };
+                check_rect(&lut, &mut band, &rgb, w, false, x0..x1, y0..y1);
+                let _ = set;
+            }
+        }
+    }
+
+    /// On a bright grey wall (every byte above the gate) with one marker-coloured disc,
+    /// the band test clears every chunk but those the disc's columns meet, in RGB and
+    /// in YUYV.
+    #[test]
+    fn band_test_clears_a_grey_wall_but_the_marker() {
+        let lut = ColourLut::new(&box_sets()[3]);
+        let (w, h) = (320, 16);
+        let mut rng = Rng::new(4);
+        let (rgb, yuyv) = image(w, h, &mut rng, |x, y| {
+            if (x as f64 - 100.0).hypot(y as f64 - 8.0) <= 5.0 {
+                [255.0, 40.0, 40.0]
+            } else {
+                [150.0, 152.0, 156.0]
+            }
+        });
+        for (data, bpp, yuv) in [(&rgb, 3, false), (&yuyv, 2, true)] {
+            let mut band = Band::new(bpp * w);
+            assert!(band.test(&lut, data, bpp * w, yuv, 0, w));
+            let kept: Vec<usize> = (0..w / CHUNK_PX)
+                .filter(|j| band.skip[0] & 1 << j == 0)
+                .collect();
+            // The disc spans x 95..=105: chunks 5 and 6 (YUYV: its chroma also reaches
+            // the pair just outside it, still inside them).
+            assert_eq!(kept, [5, 6], "yuyv {yuv}");
         }
     }
 

@@ -288,8 +288,9 @@ pub struct DetectorConfig {
     /// Run the limb check (see [`DetectorConfig::min_occluder_edge_pts`]) on blobs that
     /// take the soft-centroid path. Default true. Off, a thin slice of the limb hidden by
     /// a boom or a motor moves the centre by up to ≈ ½ px (the vehicle test's partly
-    /// hidden markers: median 0.15 px instead of 0.08 px) and costs ≈ ⅓ less time per
-    /// tracked marker.
+    /// hidden markers: median 0.15 px instead of 0.08 px), or, where it leaves hits
+    /// outside the blob's circle, gets the blob rejected as not circular (11 of the 40
+    /// limb-check scenes of the tests), and costs ≈ ⅓ less time per tracked marker.
     pub limb_check: bool,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
@@ -756,6 +757,7 @@ pub struct MarkerDetector {
     plan: Vec<Search>,
     full_pass: bool,
     row_mask: Vec<u16>,
+    band: classify::Band,
     tracks: Vec<Option<Track>>,
     rois: Vec<Option<PxRect>>,
     best: Vec<Option<Candidate>>,
@@ -839,6 +841,7 @@ impl MarkerDetector {
             plan: vec![Search::Auto; n],
             full_pass: false,
             row_mask: vec![0; width as usize],
+            band: classify::Band::new(3 * width as usize),
             tracks: vec![None; n],
             rois: vec![None; n],
             best: vec![None; n],
@@ -1257,23 +1260,22 @@ impl MarkerDetector {
     /// Classifies and labels one rectangle.
     fn scan_region(&mut self, src: &Src<'_>, rect: PxRect, row_bytes: usize) {
         self.labeller.clear();
-        let n = rect.u1 - rect.u0;
-        let mask = &mut self.row_mask[..n];
-        for y in rect.v0..rect.v1 {
-            let row = &src.data[y * row_bytes..(y + 1) * row_bytes];
-            let hits = if src.yuyv {
-                classify::classify_hits_yuyv(&self.lut, row, rect.u0, rect.u1, mask)
-            } else {
-                classify::classify_hits_rgb(&self.lut, row, rect.u0, rect.u1, mask)
-            };
-            match hits {
+        let labeller = &mut self.labeller;
+        classify::classify_rect(
+            &self.lut,
+            &mut self.band,
+            src.data,
+            row_bytes,
+            src.yuyv,
+            rect.u0..rect.u1,
+            rect.v0..rect.v1,
+            &mut self.row_mask,
+            |y, hits, mask| match hits {
                 // Outside `a..b` the masks are 0: no runs there.
-                Some((a, b)) => self
-                    .labeller
-                    .push_row(y as u32, (rect.u0 + a) as u32, &mask[a..b]),
-                None => self.labeller.break_rows(),
-            }
-        }
+                Some((a, b)) => labeller.push_row(y as u32, (rect.u0 + a) as u32, &mask[a..b]),
+                None => labeller.break_rows(),
+            },
+        );
     }
 
     /// How well `blob` fits its marker (lower is better): the distance to the marker's
@@ -1541,6 +1543,7 @@ impl MarkerDetector {
                 let limb = match soft {
                     Some(soft)
                         if known.is_none()
+                            && cfg.limb_check
                             && cfg.occlusion_recovery
                             && r_bb >= cfg.min_recovery_radius_px =>
                     {

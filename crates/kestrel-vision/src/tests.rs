@@ -1102,27 +1102,10 @@ fn thin_occluder_on_the_limb_is_recovered() {
     let (w, h) = (64usize, 64usize);
     let mut det = MarkerDetector::new(DetectorConfig::default(), sim_classes(), 64, 64).unwrap();
     let mut rng = Rng::new(41);
-    let dark = [45.0, 45.0, 48.0];
     let (mut errs, mut shifts) = (Vec::new(), Vec::new());
     let mut flagged = 0;
     for trial in 0..80 {
-        let k = trial % 4;
-        let r = rng.range(3.5, 8.0);
-        let (cu, cv) = (rng.range(30.0, 34.0), rng.range(30.0, 34.0));
-        let ang = rng.range(0.0, std::f64::consts::TAU);
-        let mut c = Canvas::new(w, h, SIM_GREY);
-        c.disc(cu, cv, r, SIM_MARKERS[k].0);
-        let (ca, sa) = (ang.cos(), ang.sin());
-        if trial % 2 == 0 {
-            // Motor: everything beyond a chord at depth 0.8–0.9 r.
-            let d = rng.range(0.8, 0.9) * r;
-            let (mu, mv) = (cu + (d + r) * ca, cv + (d + r) * sa);
-            c.rect(mu, mv, r, 2.0 * r, ang, dark);
-        } else {
-            // Boom: a strip ½ r wide from the centre out past the rim.
-            let (bu, bv) = (cu + r * ca, cv + r * sa);
-            c.rect(bu, bv, r, 0.25 * r, ang, dark);
-        }
+        let (c, k, (cu, cv), r) = thin_occluder_scene(trial, &mut rng);
         // Coverage centroid of what is left of the marker (independent of the detector).
         let mk = SIM_MARKERS[k].0;
         let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
@@ -1174,6 +1157,83 @@ fn thin_occluder_on_the_limb_is_recovered() {
         "thin occluders: median {me:.4} px, visible centroid median {ms:.4} px, {flagged} of 80 flagged"
     );
     assert!(me <= 0.1, "median {me}");
+}
+
+/// The limb check's scene (see [`thin_occluder_on_the_limb_is_recovered`]): a 64×64
+/// canvas with marker `k` (trial mod 4) of radius `r` at `(cu, cv)`, the top of its
+/// limb cut off by a motor (even trials) or crossed by a boom (odd ones).
+fn thin_occluder_scene(trial: usize, rng: &mut Rng) -> (Canvas, usize, (f64, f64), f64) {
+    let dark = [45.0, 45.0, 48.0];
+    let k = trial % 4;
+    let r = rng.range(3.5, 8.0);
+    let (cu, cv) = (rng.range(30.0, 34.0), rng.range(30.0, 34.0));
+    let ang = rng.range(0.0, std::f64::consts::TAU);
+    let mut c = Canvas::new(64, 64, SIM_GREY);
+    c.disc(cu, cv, r, SIM_MARKERS[k].0);
+    let (ca, sa) = (ang.cos(), ang.sin());
+    if trial.is_multiple_of(2) {
+        // Motor: everything beyond a chord at depth 0.8–0.9 r.
+        let d = rng.range(0.8, 0.9) * r;
+        let (mu, mv) = (cu + (d + r) * ca, cv + (d + r) * sa);
+        c.rect(mu, mv, r, 2.0 * r, ang, dark);
+    } else {
+        // Boom: a strip ½ r wide from the centre out past the rim.
+        let (bu, bv) = (cu + r * ca, cv + r * sa);
+        c.rect(bu, bv, r, 0.25 * r, ang, dark);
+    }
+    (c, k, (cu, cv), r)
+}
+
+/// Regression (the switch was never read): given `limb_check: false`, when detecting
+/// the limb check's scenes, then no blob is flagged `recovered`: a blob the default
+/// configuration leaves unflagged comes out identical, and one it flags is either kept
+/// with its whole-disc centre or, when its hidden slice fails the outline test that the
+/// limb fit would have answered, rejected with a reason. The default configuration
+/// flags many of the same frames (the scenes do exercise the check).
+#[test]
+fn limb_check_off_leaves_round_blobs_unflagged() {
+    let classes = sim_classes();
+    let mut on = MarkerDetector::new(DetectorConfig::default(), classes.clone(), 64, 64).unwrap();
+    let off_cfg = DetectorConfig {
+        limb_check: false,
+        ..DetectorConfig::default()
+    };
+    let mut off = MarkerDetector::new(off_cfg, classes, 64, 64).unwrap();
+    let mut rng = Rng::new(41);
+    let mut flagged_on = 0;
+    for trial in 0..40 {
+        let (c, k, _, _) = thin_occluder_scene(trial, &mut rng);
+        let data = c.to_rgb8(2.0, &mut rng);
+        let img = view(&data, 64, 64, PixelFormat::Rgb8);
+        on.reset();
+        off.reset();
+        let find = |d: Detections| d.blobs.into_iter().find(|b| b.marker == k);
+        let b_on = find(on.process(&img, 0).unwrap()).unwrap();
+        let b_off = find(off.process(&img, 0).unwrap());
+        match &b_off {
+            Some(b) => assert!(
+                !b.recovered,
+                "trial {trial}: limb check off, yet flagged: {b:?}"
+            ),
+            None => assert!(
+                b_on.recovered && off.rejected().iter().any(|r| r.marker == k),
+                "trial {trial}: marker {k} lost without a reason"
+            ),
+        }
+        if b_on.recovered {
+            flagged_on += 1;
+        } else {
+            assert_eq!(
+                Some(b_on),
+                b_off,
+                "trial {trial}: an unflagged blob changed"
+            );
+        }
+    }
+    assert!(
+        flagged_on >= 10,
+        "only {flagged_on} of 40 flagged with the limb check on"
+    );
 }
 
 // ------------------------------------------------------------------------------------
