@@ -172,6 +172,7 @@ fn track<S: FrameSource>(
         None => None,
     };
     let linger_s = fly.as_ref().map_or(0.0, |f| f.linger_s);
+    let fly_mode = fly.is_some();
     let mavlink = match &args.mavlink {
         Some(url) => {
             let mut m = open_mavlink(url, args.mavlink_vision_position_estimate, args.live)?;
@@ -218,6 +219,17 @@ fn track<S: FrameSource>(
     if let Some(r) = recording_sink.as_mut() {
         sinks.push(r);
     }
+    // Live and paced (`fly`) runs: what the vehicle says, once a second.
+    let mut vehicle_line = match &mavlink {
+        Some(m) if args.live || fly_mode => Some(VehicleLine {
+            link: m.clone(),
+            last: None,
+        }),
+        _ => None,
+    };
+    if let Some(v) = vehicle_line.as_mut() {
+        sinks.push(v);
+    }
     let start = Instant::now();
     let stop = crate::cmd_live::stop_on_ctrl_c()?;
     let summary = kestrel_pipeline::run(
@@ -230,6 +242,7 @@ fn track<S: FrameSource>(
     );
     drop(sinks);
     drop(recording_sink);
+    drop(vehicle_line);
     if let Some(t) = ticker {
         // Ctrl-C: hold where the vehicle is. The frames ran out: tracking is lost, and the
         // state machine holds, then lands, as it would live.
@@ -374,6 +387,33 @@ impl Sink for RecordingSink<'_> {
     fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
         self.vehicle_messages()?;
         self.recording.finish()
+    }
+}
+
+/// Prints the vehicle's status (armed, mode, position, attitude, last text) on stderr
+/// about once a second of wall time, from the frame loop.
+struct VehicleLine {
+    link: std::sync::Arc<std::sync::Mutex<MavSink>>,
+    last: Option<Instant>,
+}
+
+impl Sink for VehicleLine {
+    fn on_set(
+        &mut self,
+        _set: &FrameSet,
+        _out: &kestrel_track::StationOutput,
+        _ctx: &kestrel_pipeline::SetContext<'_>,
+    ) -> Result<(), kestrel_pipeline::PipelineError> {
+        if self.last.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {
+            self.last = Some(Instant::now());
+            if let Ok(m) = self.link.lock() {
+                eprintln!("{}", m.status().line());
+            }
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
+        Ok(())
     }
 }
 

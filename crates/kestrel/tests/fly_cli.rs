@@ -343,6 +343,16 @@ fn fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking()
     );
     let status = doc["mavlink"]["vehicle"].as_str().unwrap();
     assert!(status.contains("ARMED"), "{status}");
+    // While flying, the vehicle's status line went to stderr once a second: disarmed
+    // before the engage, armed after it.
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("vehicle 1:"))
+        .collect();
+    assert!(lines.len() >= 3, "{err}");
+    assert!(lines.first().unwrap().contains("disarmed"), "{lines:?}");
+    assert!(lines.iter().any(|l| l.contains("ARMED")), "{lines:?}");
 }
 
 /// The `/vehicle/*` messages of a recording: (topic, log time, JSON).
