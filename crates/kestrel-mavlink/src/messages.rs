@@ -312,6 +312,8 @@ pub struct CommandAck {
 
 /// A decoded message.
 #[derive(Debug, Clone, PartialEq)]
+// Serialised as the message's own fields (its type is the recording's topic).
+#[cfg_attr(feature = "sink", derive(serde::Serialize), serde(untagged))]
 pub enum Message {
     /// `HEARTBEAT`.
     Heartbeat(Heartbeat),

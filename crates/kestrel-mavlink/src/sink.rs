@@ -173,43 +173,24 @@ pub fn record_vehicle_messages(
     recording: &mut kestrel_pipeline::McapSink,
 ) -> Result<(), PipelineError> {
     #[derive(serde::Serialize)]
-    struct Logged<'a, T: serde::Serialize> {
+    struct Logged<'a> {
         t_ns: u64,
         system_id: u8,
         component_id: u8,
         #[serde(flatten)]
-        fields: &'a T,
+        fields: &'a Message,
     }
     for m in messages {
-        let topic = format!("/vehicle/{}", m.message.name());
-        macro_rules! put {
-            ($v:expr) => {
-                recording.write_json(
-                    &topic,
-                    m.t_ns,
-                    &Logged {
-                        t_ns: m.t_ns,
-                        system_id: m.system_id,
-                        component_id: m.component_id,
-                        fields: $v,
-                    },
-                )?
-            };
-        }
-        match &m.message {
-            Message::Heartbeat(v) => put!(v),
-            Message::Odometry(v) => put!(v.as_ref()),
-            Message::VisionPositionEstimate(v) => put!(v.as_ref()),
-            Message::VisionSpeedEstimate(v) => put!(v),
-            Message::Timesync(v) => put!(v),
-            Message::Attitude(v) => put!(v),
-            Message::LocalPositionNed(v) => put!(v),
-            Message::HighresImu(v) => put!(v),
-            Message::StatusText(v) => put!(v),
-            Message::SetPositionTargetLocalNed(v) => put!(v.as_ref()),
-            Message::CommandLong(v) => put!(v),
-            Message::CommandAck(v) => put!(v),
-        }
+        recording.write_json(
+            &format!("/vehicle/{}", m.message.name()),
+            m.t_ns,
+            &Logged {
+                t_ns: m.t_ns,
+                system_id: m.system_id,
+                component_id: m.component_id,
+                fields: &m.message,
+            },
+        )?;
     }
     Ok(())
 }
@@ -495,20 +476,17 @@ impl<L: Datagram, C: Clock> MavlinkSink<L, C> {
     }
 
     fn handle(&mut self, header: FrameHeader, msg: Message) {
-        if self.vehicle_log.is_some() {
-            let t_ns = self.clock.now_ns();
-            if let Some(log) = self.vehicle_log.as_mut() {
-                if log.len() < VEHICLE_LOG_CAP {
-                    log.push(VehicleMessage {
-                        t_ns,
-                        system_id: header.system_id,
-                        component_id: header.component_id,
-                        message: msg.clone(),
-                    });
-                    self.stats.logged += 1;
-                } else {
-                    self.stats.log_dropped += 1;
-                }
+        if let Some(log) = self.vehicle_log.as_mut() {
+            if log.len() < VEHICLE_LOG_CAP {
+                log.push(VehicleMessage {
+                    t_ns: self.clock.now_ns(),
+                    system_id: header.system_id,
+                    component_id: header.component_id,
+                    message: msg.clone(),
+                });
+                self.stats.logged += 1;
+            } else {
+                self.stats.log_dropped += 1;
             }
         }
         match msg {

@@ -172,7 +172,8 @@ fn track<S: FrameSource>(
         None => None,
     };
     let linger_s = fly.as_ref().map_or(0.0, |f| f.linger_s);
-    let fly_mode = fly.is_some();
+    // Live and paced (`fly`) runs print what the vehicle says, once a second.
+    let status_line = args.live || fly.is_some();
     let mavlink = match &args.mavlink {
         Some(url) => {
             let mut m = open_mavlink(url, args.mavlink_vision_position_estimate, args.live)?;
@@ -187,7 +188,11 @@ fn track<S: FrameSource>(
         }
         None => None,
     };
-    let mut link_sink = mavlink.clone().map(SharedSink);
+    let mut link_sink = mavlink.clone().map(|link| SharedSink {
+        link,
+        status_line,
+        last_status: None,
+    });
     // With setpoints, a timer serves the link between frames (heartbeats, setpoints, the
     // vehicle's messages): the cameras may stall, the vehicle must not notice.
     let ticker_done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -219,17 +224,6 @@ fn track<S: FrameSource>(
     if let Some(r) = recording_sink.as_mut() {
         sinks.push(r);
     }
-    // Live and paced (`fly`) runs: what the vehicle says, once a second.
-    let mut vehicle_line = match &mavlink {
-        Some(m) if args.live || fly_mode => Some(VehicleLine {
-            link: m.clone(),
-            last: None,
-        }),
-        _ => None,
-    };
-    if let Some(v) = vehicle_line.as_mut() {
-        sinks.push(v);
-    }
     let start = Instant::now();
     let stop = crate::cmd_live::stop_on_ctrl_c()?;
     let summary = kestrel_pipeline::run(
@@ -242,7 +236,6 @@ fn track<S: FrameSource>(
     );
     drop(sinks);
     drop(recording_sink);
-    drop(vehicle_line);
     if let Some(t) = ticker {
         // Ctrl-C: hold where the vehicle is. The frames ran out: tracking is lost, and the
         // state machine holds, then lands, as it would live.
@@ -390,35 +383,14 @@ impl Sink for RecordingSink<'_> {
     }
 }
 
-/// Prints the vehicle's status (armed, mode, position, attitude, last text) on stderr
-/// about once a second of wall time, from the frame loop.
-struct VehicleLine {
+/// The vehicle link shared with its timer thread; with `status_line`, it also prints the
+/// vehicle's status (armed, mode, position, attitude, last text) on stderr about once a
+/// second of wall time.
+struct SharedSink {
     link: std::sync::Arc<std::sync::Mutex<MavSink>>,
-    last: Option<Instant>,
+    status_line: bool,
+    last_status: Option<Instant>,
 }
-
-impl Sink for VehicleLine {
-    fn on_set(
-        &mut self,
-        _set: &FrameSet,
-        _out: &kestrel_track::StationOutput,
-        _ctx: &kestrel_pipeline::SetContext<'_>,
-    ) -> Result<(), kestrel_pipeline::PipelineError> {
-        if self.last.is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0) {
-            self.last = Some(Instant::now());
-            if let Ok(m) = self.link.lock() {
-                eprintln!("{}", m.status().line());
-            }
-        }
-        Ok(())
-    }
-    fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
-        Ok(())
-    }
-}
-
-/// The vehicle link shared with its timer thread.
-struct SharedSink(std::sync::Arc<std::sync::Mutex<MavSink>>);
 
 impl Sink for SharedSink {
     fn on_set(
@@ -427,14 +399,22 @@ impl Sink for SharedSink {
         out: &kestrel_track::StationOutput,
         ctx: &kestrel_pipeline::SetContext<'_>,
     ) -> Result<(), kestrel_pipeline::PipelineError> {
-        match self.0.lock() {
-            Ok(mut m) => m.on_set(set, out, ctx),
-            // A panicked timer thread: the link is gone, the tracking goes on.
-            Err(_) => Ok(()),
+        // A panicked timer thread: the link is gone, the tracking goes on.
+        let Ok(mut m) = self.link.lock() else {
+            return Ok(());
+        };
+        if self.status_line
+            && self
+                .last_status
+                .is_none_or(|t| t.elapsed().as_secs_f64() >= 1.0)
+        {
+            self.last_status = Some(Instant::now());
+            eprintln!("{}", m.status().line());
         }
+        m.on_set(set, out, ctx)
     }
     fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
-        match self.0.lock() {
+        match self.link.lock() {
             Ok(mut m) => m.finish(),
             Err(_) => Ok(()),
         }
