@@ -274,22 +274,9 @@ pub struct EstimateRecord {
     pub yaw_rad: f64,
 }
 
-/// One blob in `detections.jsonl`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct BlobRecord {
-    /// Marker index.
-    pub marker: usize,
-    /// Centre (u, v), pixels.
-    pub center_px: [f64; 2],
-    /// Radius, pixels.
-    pub radius_px: f64,
-    /// Hits.
-    pub pixel_count: u32,
-    /// Roundness.
-    pub roundness: f64,
-    /// From occlusion recovery.
-    pub recovered: bool,
-}
+/// One blob in `detections.jsonl`: the recording crate's record (the same fields as
+/// its `/kestrel/detections` messages).
+pub use kestrel_record::BlobRecord;
 
 /// `detections.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -538,12 +525,6 @@ impl Recording {
             RunRecord::Truth(r) => self.truth.push(*r),
             RunRecord::Link(r) => self.link.push(r),
         }
-    }
-
-    /// The true vehicle state at `t_ns` (the recorded tick at or before it).
-    pub fn state_at(&self, t_ns: u64) -> Option<&StateRecord> {
-        let i = self.state.partition_point(|r| r.t_ns <= t_ns);
-        i.checked_sub(1).map(|i| &self.state[i])
     }
 
     /// The true `world_from_body` of a `truth.jsonl` line (its `ref_from_body` seen from

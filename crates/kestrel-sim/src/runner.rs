@@ -919,18 +919,7 @@ pub fn run_into(
                 }
                 if let Some(seen) = out.station.detections.get(c) {
                     let blobs = match seen {
-                        Ok(det) => det
-                            .blobs
-                            .iter()
-                            .map(|b| BlobRecord {
-                                marker: b.marker,
-                                center_px: [b.center_px.x, b.center_px.y],
-                                radius_px: b.radius_px,
-                                pixel_count: b.pixel_count,
-                                roundness: b.roundness,
-                                recovered: b.recovered,
-                            })
-                            .collect(),
+                        Ok(det) => det.blobs.iter().map(BlobRecord::from).collect(),
                         Err(_) => Vec::new(),
                     };
                     sink.record(RunRecord::Detection(DetectionRecord {

@@ -122,6 +122,14 @@ fn recording_round_trips_through_its_files() {
             assert!(close(&va, &vb), "{na}: {la} vs {lb}");
         }
     }
+    // The same files on disk read back through the folder reader equal the in-memory read.
+    let dir = std::env::temp_dir().join(format!("kestrel-sim-roundtrip-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, text) in &files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    assert_eq!(Recording::read(&dir).unwrap(), back);
+    std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(back.state.len(), rec.state.len());
     assert_eq!(back.poses.len(), rec.poses.len());
     assert_eq!(back.truth.len(), rec.truth.len());

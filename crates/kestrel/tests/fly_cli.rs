@@ -59,6 +59,36 @@ fn spawn_vehicle(
     (vehicle, port, printed)
 }
 
+/// A flight's inputs: the paper rig and quad, `n` rendered frame sets (ideal camera,
+/// `extra` render options) and the [`RAMP`] schedule, in a scratch folder.
+struct Flight {
+    dir: std::path::PathBuf,
+    rig: std::path::PathBuf,
+    body: std::path::PathBuf,
+    frames: std::path::PathBuf,
+    scenario: std::path::PathBuf,
+}
+
+impl Flight {
+    fn new(name: &str, n: usize, extra: &[&str]) -> Flight {
+        let dir = cli::tmp_dir("kestrel-fly", name);
+        let frames = dir.join("frames");
+        let mut args = vec!["--camera-model", "ideal"];
+        args.extend_from_slice(extra);
+        let o = cli::render_example(&dir, &frames, n, &args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let scenario = dir.join("ramp.toml");
+        std::fs::write(&scenario, RAMP).unwrap();
+        Flight {
+            rig: root().join("configs/paper_rig.toml"),
+            body: root().join("configs/quad.toml"),
+            dir,
+            frames,
+            scenario,
+        }
+    }
+}
+
 const RAMP: &str = r#"name = "ramp"
 duration_s = 20.0
 
@@ -77,17 +107,10 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
     if !pymavlink("fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost") {
         return;
     }
-    let dir = cli::tmp_dir("kestrel-fly", "ramp");
-    let (rig, body) = (
-        root().join("configs/paper_rig.toml"),
-        root().join("configs/quad.toml"),
-    );
     // Given 45 frame sets (1.5 s at 30 FPS) and a schedule ramping x at 0.1 m/s,
-    let frames = dir.join("frames");
-    let o = cli::render_example(&dir, &frames, 45, &["--camera-model", "ideal"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let scenario = dir.join("ramp.toml");
-    std::fs::write(&scenario, RAMP).unwrap();
+    let f = Flight::new("ramp", 45, &[]);
+    let (rig, body, frames, scenario) = (&f.rig, &f.body, &f.frames, &f.scenario);
+    let dir = &f.dir;
     // and a vehicle that answers 0.5 s after our first datagram,
     let (mut vehicle, port, printed) = spawn_vehicle(&["7.5", "0.5"]);
     // when flying it, with the link kept up 4 s after the frames end, recording the run,
@@ -96,17 +119,17 @@ fn fly_streams_the_schedule_holds_and_lands_when_tracking_is_lost() {
     let o = kestrel(&[
         "fly",
         "--rig",
-        s(&rig),
+        s(rig),
         "--body",
-        s(&body),
+        s(body),
         "--frames",
-        s(&frames),
+        s(frames),
         "--out",
         s(&poses),
         "--mavlink",
         &format!("udpout:127.0.0.1:{port}"),
         "--scenario",
-        s(&scenario),
+        s(scenario),
         "--linger-s",
         "4",
         "--record",
@@ -245,22 +268,10 @@ fn fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking()
     if !pymavlink("fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking") {
         return;
     }
-    let dir = cli::tmp_dir("kestrel-fly", "engage");
-    let (rig, body) = (
-        root().join("configs/paper_rig.toml"),
-        root().join("configs/quad.toml"),
-    );
-    // Given 90 frame sets at 20 FPS (4.5 s of tracking) and the hover schedule,
-    let frames = dir.join("frames");
-    let o = cli::render_example(
-        &dir,
-        &frames,
-        90,
-        &["--camera-model", "ideal", "--fps", "20"],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let scenario = dir.join("ramp.toml");
-    std::fs::write(&scenario, RAMP).unwrap();
+    // Given 90 frame sets at 20 FPS (4.5 s of tracking) and the ramp schedule,
+    let f = Flight::new("engage", 90, &["--fps", "20"]);
+    let (rig, body, frames, scenario) = (&f.rig, &f.body, &f.frames, &f.scenario);
+    let dir = &f.dir;
     // and a PX4 vehicle (pymavlink) that answers after 0.3 s and obeys mode and arming
     // commands as PX4 does (arming only in OFFBOARD),
     let (mut vehicle, port, printed) = spawn_vehicle(&["7", "0.3", "obey"]);
@@ -268,17 +279,17 @@ fn fly_engage_switches_a_px4_vehicle_to_offboard_then_arms_it_and_stops_asking()
     let o = kestrel(&[
         "fly",
         "--rig",
-        s(&rig),
+        s(rig),
         "--body",
-        s(&body),
+        s(body),
         "--frames",
-        s(&frames),
+        s(frames),
         "--out",
         s(&dir.join("p.jsonl")),
         "--mavlink",
         &format!("udpout:127.0.0.1:{port}"),
         "--scenario",
-        s(&scenario),
+        s(scenario),
         "--engage",
         "--linger-s",
         "1",
