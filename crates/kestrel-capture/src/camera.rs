@@ -303,6 +303,58 @@ pub struct CapturedFrame<'a> {
     pub data: &'a [u8],
     /// The driver flagged the buffer as corrupted (`V4L2_BUF_FLAG_ERROR`).
     pub corrupt: bool,
+    /// When the frame was taken from the driver, on the capture clock, when the camera
+    /// stamps it itself ([`crate::CaptureThread`] does, the moment its thread gets the
+    /// frame); `None`: [`crate::LiveSource`] stamps the time it received the frame.
+    pub t_dequeued_ns: Option<TimeNs>,
+}
+
+/// A [`CapturedFrame`] with its own bytes (in a reused buffer), stamped with the time
+/// Kestrel took it from the driver: how frames wait in queues.
+#[derive(Debug)]
+pub(crate) struct OwnedFrame {
+    pub seq: u64,
+    pub t_capture_ns: TimeNs,
+    /// When Kestrel took it from the driver (the camera's own stamp, or when the reader
+    /// got it).
+    pub t_dequeued_ns: TimeNs,
+    pub format: CaptureFormat,
+    pub width: u32,
+    pub height: u32,
+    pub bytes: Vec<u8>,
+    pub corrupt: bool,
+}
+
+impl OwnedFrame {
+    /// `frame` copied into `bytes` (cleared first), stamped `t_dequeued_ns`.
+    pub fn copy_of(frame: &CapturedFrame<'_>, t_dequeued_ns: TimeNs, mut bytes: Vec<u8>) -> Self {
+        bytes.clear();
+        bytes.extend_from_slice(frame.data);
+        OwnedFrame {
+            seq: frame.seq,
+            t_capture_ns: frame.t_capture_ns,
+            t_dequeued_ns,
+            format: frame.format,
+            width: frame.width,
+            height: frame.height,
+            bytes,
+            corrupt: frame.corrupt,
+        }
+    }
+
+    /// The frame as a camera hands it out, with its stamp.
+    pub fn as_captured(&self) -> CapturedFrame<'_> {
+        CapturedFrame {
+            seq: self.seq,
+            t_capture_ns: self.t_capture_ns,
+            format: self.format,
+            width: self.width,
+            height: self.height,
+            data: &self.bytes,
+            corrupt: self.corrupt,
+            t_dequeued_ns: Some(self.t_dequeued_ns),
+        }
+    }
 }
 
 /// The outcome of waiting for a frame.

@@ -322,6 +322,7 @@ impl Camera for FakeCamera {
                     height: self.mode.height,
                     data: &frame.data,
                     corrupt: frame.corrupt,
+                    t_dequeued_ns: None,
                 }))
             }
         }

@@ -8,6 +8,9 @@
 //!   capture time within half a frame interval, dropped frames counted from sequence gaps,
 //!   a missing camera's slot left empty, MJPEG decoded (raw bytes kept for recordings),
 //!   and a [`CaptureStats`] status for the CLI.
+//! - [`CaptureThread`]: a camera read by a thread of its own, so each frame is taken from
+//!   the driver and stamped the moment it is ready (`kestrel track --live` wraps every
+//!   camera in one); the MJPEG frames of a set are decoded in parallel by `LiveSource`.
 //! - [`mjpeg`]: the standard Huffman tables UVC cameras leave out, and [`MjpegDecoder`].
 //!
 //! Time is injected through [`Clock`]: the algorithm never reads the wall clock. The live
@@ -34,6 +37,7 @@ mod error;
 mod fake;
 mod live;
 pub mod mjpeg;
+mod thread;
 #[cfg(feature = "v4l2")]
 mod v4l2;
 
@@ -48,5 +52,6 @@ pub use error::CaptureError;
 pub use fake::{FakeCamera, FakeEvent, FakeFrame};
 pub use live::{CameraStats, CaptureStats, LiveSource, PairingConfig};
 pub use mjpeg::{MjpegDecoder, MjpegOutput, insert_default_huffman_tables};
+pub use thread::{CaptureThread, QUEUE_FRAMES};
 #[cfg(feature = "v4l2")]
 pub use v4l2::{CameraListing, DeviceInfo, V4l2Camera, list_cameras, list_devices};

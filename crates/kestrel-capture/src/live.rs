@@ -15,6 +15,7 @@ use std::fmt;
 
 use kestrel_types::{Frame, FrameSet, FrameSlot, FrameSource, PixelFormat, RawEncoding, TimeNs};
 
+use crate::camera::OwnedFrame;
 use crate::{Camera, CaptureError, CaptureFormat, Clock, Grab, MjpegDecoder, MjpegOutput};
 
 /// How frames are paired, waited for and decoded.
@@ -33,6 +34,9 @@ pub struct PairingConfig {
     pub mjpeg_output: MjpegOutput,
     /// Keep the MJPEG bytes in each slot's `raw` (for recordings).
     pub keep_raw: bool,
+    /// Decode the MJPEG frames of a set side by side, one thread per camera (off: one
+    /// after the other on the calling thread, e.g. on a single core).
+    pub parallel_decode: bool,
 }
 
 impl Default for PairingConfig {
@@ -43,6 +47,7 @@ impl Default for PairingConfig {
             stall_ns: 3_000_000_000,
             mjpeg_output: MjpegOutput::Rgb8,
             keep_raw: true,
+            parallel_decode: true,
         }
     }
 }
@@ -127,20 +132,14 @@ impl fmt::Display for CaptureStats {
 }
 
 /// A frame taken from a camera and waiting for its set.
-#[derive(Debug)]
-struct Pending {
-    seq: u64,
-    t_capture_ns: TimeNs,
-    format: CaptureFormat,
-    width: u32,
-    height: u32,
-    bytes: Vec<u8>,
-}
+type Pending = OwnedFrame;
 
 /// One camera and its queue.
 #[derive(Debug)]
 struct Lane<C> {
     camera: C,
+    /// This camera's own decoder, so that the cameras of a set decode in parallel.
+    decoder: MjpegDecoder,
     pending: VecDeque<Pending>,
     /// Byte buffers to reuse for pending frames.
     pool: Vec<Vec<u8>>,
@@ -157,13 +156,17 @@ const MAX_PENDING: usize = 4;
 
 /// N cameras as one [`FrameSource`] (see the module notes for the pairing rule). Each slot
 /// gets its camera's frame with its own capture time and sequence number, the MJPEG bytes
-/// in `raw`, `t_available_ns` after decoding, and `dropped_before` counting sequence gaps,
-/// late and corrupt frames since the previous set.
+/// in `raw`, `t_available_ns` when the frame was taken from the driver (before decoding;
+/// exact when the camera runs in its own [`crate::CaptureThread`], otherwise when this
+/// source polled it), and `dropped_before` counting sequence gaps, late and corrupt frames
+/// since the previous set. The MJPEG frames of a set are decoded in parallel, one thread
+/// per camera; [`LiveSource::last_decode_ns`] is how long that took.
 #[derive(Debug)]
 pub struct LiveSource<C: Camera, K: Clock> {
     lanes: Vec<Lane<C>>,
     clock: K,
-    decoder: MjpegDecoder,
+    /// Wall time of the last set's decoding, on `clock`.
+    last_decode_ns: TimeNs,
     window_ns: TimeNs,
     max_latency_ns: TimeNs,
     interval_ns: TimeNs,
@@ -210,6 +213,7 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
             .into_iter()
             .map(|camera| Lane {
                 camera,
+                decoder: MjpegDecoder::new(config.mjpeg_output),
                 pending: VecDeque::new(),
                 pool: Vec::new(),
                 spare_frame: None,
@@ -222,7 +226,7 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
         Ok(LiveSource {
             lanes,
             clock,
-            decoder: MjpegDecoder::new(config.mjpeg_output),
+            last_decode_ns: 0,
             window_ns: config.window_ns.unwrap_or(interval_ns / 2),
             max_latency_ns: config.max_latency_ns.unwrap_or(2 * interval_ns),
             interval_ns,
@@ -237,6 +241,13 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
     /// The counters so far.
     pub fn stats(&self) -> &CaptureStats {
         &self.stats
+    }
+
+    /// How long decoding the last set's frames took (all cameras, in parallel), ns on the
+    /// source's clock: the part of "frame available → pose" spent before the set is handed
+    /// over.
+    pub fn last_decode_ns(&self) -> TimeNs {
+        self.last_decode_ns
     }
 
     /// The pairing window in use, ns.
@@ -274,7 +285,9 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
                 return Ok(false);
             }
         };
-        lane.last_frame_at_ns = now_before.max(self.clock.now_ns());
+        let now_after = self.clock.now_ns();
+        lane.last_frame_at_ns = now_before.max(now_after);
+        let t_dequeued_ns = frame.t_dequeued_ns.unwrap_or(now_after);
         stats.record_capture(frame.t_capture_ns);
         if let Some(last) = lane.last_seq
             && frame.seq > last + 1
@@ -301,17 +314,9 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
             lane.dropped_since_set += 1;
             lane.pool.push(old.bytes);
         }
-        let mut bytes = lane.pool.pop().unwrap_or_default();
-        bytes.clear();
-        bytes.extend_from_slice(frame.data);
-        lane.pending.push_back(Pending {
-            seq: frame.seq,
-            t_capture_ns: frame.t_capture_ns,
-            format: frame.format,
-            width: frame.width,
-            height: frame.height,
-            bytes,
-        });
+        let bytes = lane.pool.pop().unwrap_or_default();
+        lane.pending
+            .push_back(OwnedFrame::copy_of(&frame, t_dequeued_ns, bytes));
         Ok(true)
     }
 
@@ -321,8 +326,9 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
         self.next_index += 1;
         set.slots.resize_with(self.lanes.len(), FrameSlot::default);
         let mut missing = false;
+        // 1. Each camera's frame for the set, and a buffer to decode it into.
+        let mut work: Vec<Option<(Pending, Frame)>> = Vec::with_capacity(self.lanes.len());
         for (i, (lane, slot)) in self.lanes.iter_mut().zip(set.slots.iter_mut()).enumerate() {
-            let stats = &mut self.stats.cameras[i];
             if let RawEncoding::Mjpeg(bytes) = std::mem::take(&mut slot.raw) {
                 lane.pool.push(bytes);
             }
@@ -341,8 +347,9 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
                     lane.spare_frame = Some(frame);
                 }
                 slot.dropped_before = std::mem::take(&mut lane.dropped_since_set);
-                stats.missing += 1;
+                self.stats.cameras[i].missing += 1;
                 missing = true;
+                work.push(None);
                 continue;
             };
             let mut frame = slot
@@ -361,31 +368,28 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
             frame.camera = i;
             frame.seq = pending.seq;
             frame.t_ns = pending.t_capture_ns;
-            let ok = match pending.format {
-                CaptureFormat::Yuyv => {
-                    let expected = pending.width as usize * pending.height as usize * 2;
-                    if pending.bytes.len() == expected {
-                        frame.width = pending.width;
-                        frame.height = pending.height;
-                        frame.format = PixelFormat::Yuyv;
-                        frame.data.clear();
-                        frame.data.extend_from_slice(&pending.bytes);
-                        true
-                    } else {
-                        false
-                    }
-                }
-                CaptureFormat::Mjpeg => {
-                    let what = format!("camera {} frame {}", lane.camera.device(), pending.seq);
-                    self.decoder
-                        .decode_into(&pending.bytes, &mut frame, &what)
-                        .is_ok()
-                }
+            work.push(Some((pending, frame)));
+        }
+        // 2. Decode, the cameras side by side.
+        let t_decode = self.clock.now_ns();
+        let ok = decode_all(&mut self.lanes, &mut work, self.config.parallel_decode);
+        self.last_decode_ns = self.clock.now_ns().saturating_sub(t_decode);
+        // 3. Into the slots.
+        for (i, ((lane, slot), (item, ok))) in self
+            .lanes
+            .iter_mut()
+            .zip(set.slots.iter_mut())
+            .zip(work.into_iter().zip(ok))
+            .enumerate()
+        {
+            let Some((pending, frame)) = item else {
+                continue;
             };
+            let stats = &mut self.stats.cameras[i];
             if ok {
                 stats.paired += 1;
                 slot.frame = Some(frame);
-                slot.t_available_ns = Some(self.clock.now_ns());
+                slot.t_available_ns = Some(pending.t_dequeued_ns);
                 slot.dropped_before = std::mem::take(&mut lane.dropped_since_set);
                 if pending.format == CaptureFormat::Mjpeg && self.config.keep_raw {
                     slot.raw = RawEncoding::Mjpeg(pending.bytes);
@@ -413,11 +417,92 @@ impl<C: Camera, K: Clock> LiveSource<C, K> {
     }
 }
 
+/// Decodes (MJPEG) or copies (YUYV) each camera's frame of a set into its buffer; whether
+/// each worked. With two or more MJPEG frames, each decodes on its own thread (the last on
+/// this one), so a set's decode takes about one frame's time instead of the sum.
+fn decode_all<C: Camera>(
+    lanes: &mut [Lane<C>],
+    work: &mut [Option<(Pending, Frame)>],
+    parallel: bool,
+) -> Vec<bool> {
+    let jobs: Vec<(&str, &mut MjpegDecoder, &mut (Pending, Frame))> = lanes
+        .iter_mut()
+        .zip(work.iter_mut())
+        .filter_map(|(lane, item)| {
+            let item = item.as_mut()?;
+            Some((lane.camera.device(), &mut lane.decoder, item))
+        })
+        .collect();
+    let mjpeg = jobs
+        .iter()
+        .filter(|(_, _, (p, _))| p.format == CaptureFormat::Mjpeg)
+        .count();
+    let mut results: Vec<bool> = if parallel && mjpeg >= 2 {
+        std::thread::scope(|scope| {
+            let mut jobs = jobs;
+            let last = jobs.pop();
+            let handles: Vec<_> = jobs
+                .into_iter()
+                .map(|(device, decoder, item)| {
+                    scope.spawn(move || decode_one(device, decoder, item))
+                })
+                .collect();
+            let last_ok = last.map(|(device, decoder, item)| decode_one(device, decoder, item));
+            // A decoder that panicked gave no frame: the slot counts as corrupt.
+            let mut oks: Vec<bool> = handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or(false))
+                .collect();
+            oks.extend(last_ok);
+            oks
+        })
+    } else {
+        jobs.into_iter()
+            .map(|(device, decoder, item)| decode_one(device, decoder, item))
+            .collect()
+    };
+    // Back to one entry per camera (`false` for cameras without a frame: never read).
+    let mut it = results.drain(..);
+    work.iter()
+        .map(|item| item.is_some() && it.next().unwrap_or(false))
+        .collect()
+}
+
+/// One camera's frame into `frame`: YUYV copied (when its size is right), MJPEG decoded.
+fn decode_one(
+    device: &str,
+    decoder: &mut MjpegDecoder,
+    (pending, frame): &mut (Pending, Frame),
+) -> bool {
+    match pending.format {
+        CaptureFormat::Yuyv => {
+            let expected = pending.width as usize * pending.height as usize * 2;
+            if pending.bytes.len() != expected {
+                return false;
+            }
+            frame.width = pending.width;
+            frame.height = pending.height;
+            frame.format = PixelFormat::Yuyv;
+            frame.data.clear();
+            frame.data.extend_from_slice(&pending.bytes);
+            true
+        }
+        CaptureFormat::Mjpeg => {
+            let what = format!("camera {device} frame {}", pending.seq);
+            decoder.decode_into(&pending.bytes, frame, &what).is_ok()
+        }
+    }
+}
+
 impl<C: Camera, K: Clock> FrameSource for LiveSource<C, K> {
     type Error = CaptureError;
 
     fn camera_count(&self) -> usize {
         self.lanes.len()
+    }
+
+    fn decode_ns(&self) -> Option<TimeNs> {
+        Some(self.last_decode_ns)
     }
 
     fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, CaptureError> {

@@ -555,6 +555,7 @@ impl Camera for V4l2Camera {
             height: mode.height,
             data: &data[..used],
             corrupt,
+            t_dequeued_ns: None,
         }))
     }
 }

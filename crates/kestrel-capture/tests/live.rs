@@ -84,6 +84,20 @@ fn collect(source: &mut LiveSource<FakeCamera, ManualClock>) -> Vec<FrameSet> {
     sets
 }
 
+/// The sets, and the source clock's time when each was handed out.
+fn collect_emitted(
+    source: &mut LiveSource<FakeCamera, ManualClock>,
+    clock: &ManualClock,
+) -> (Vec<FrameSet>, Vec<u64>) {
+    let mut set = FrameSet::new(source.camera_count());
+    let (mut sets, mut at) = (Vec::new(), Vec::new());
+    while source.next_set(&mut set).unwrap() {
+        sets.push(set.clone());
+        at.push(clock.now_ns());
+    }
+    (sets, at)
+}
+
 fn seqs(set: &FrameSet) -> Vec<Option<u64>> {
     set.slots
         .iter()
@@ -99,7 +113,7 @@ fn frames_within_half_an_interval_pair_and_the_skew_is_reported() {
     assert_eq!(source.window_ns(), WINDOW);
 
     // When all sets are read.
-    let sets = collect(&mut source);
+    let (sets, emitted_at) = collect_emitted(&mut source, &clock);
 
     // Then each set pairs frame i of both, with its own capture times, 5 ms apart.
     assert_eq!(sets.len(), 10);
@@ -114,11 +128,17 @@ fn frames_within_half_an_interval_pair_and_the_skew_is_reported() {
         assert_eq!(right.t_ns, START + i * T + 5 * MS);
         assert_eq!(set.skew_ns(), 5 * MS);
         assert_eq!(set.t_capture_ns(), Some(left.t_ns));
-        // Available when the later camera's frame arrived (capture + 10 ms).
-        for slot in &set.slots {
-            assert_eq!(slot.t_available_ns, Some(right.t_ns + 10 * MS));
+        // Each frame is stamped when this source took it from its camera: not before it
+        // arrived (capture + 10 ms), not after the set went out. The later camera's frame
+        // completes the set, so it goes out the moment that frame arrives. (Read from one
+        // thread, the earlier camera's frame is stamped when the source next polls it;
+        // a `CaptureThread` per camera stamps it on arrival.)
+        for (slot, t) in set.slots.iter().zip([left.t_ns, right.t_ns]) {
+            let available = slot.t_available_ns.unwrap();
+            assert!((t + 10 * MS..=emitted_at[i as usize]).contains(&available));
             assert_eq!(slot.dropped_before, 0);
         }
+        assert_eq!(emitted_at[i as usize], right.t_ns + 10 * MS);
     }
     let stats = source.stats();
     assert_eq!((stats.sets, stats.incomplete_sets), (10, 0));
@@ -156,7 +176,7 @@ fn a_dropped_frame_leaves_its_slot_empty_and_is_counted_from_the_sequence_gap() 
     });
 
     // When all sets are read.
-    let sets = collect(&mut source);
+    let (sets, emitted_at) = collect_emitted(&mut source, &clock);
 
     // Then set 3 has no right frame and says one was dropped; set 4 goes on normally.
     assert_eq!(sets.len(), 8);
@@ -164,10 +184,11 @@ fn a_dropped_frame_leaves_its_slot_empty_and_is_counted_from_the_sequence_gap() 
     assert_eq!(sets[3].slots[1].dropped_before, 1);
     assert_eq!(sets[3].slots[1].t_available_ns, None);
     // Set 3 went out as soon as right's frame 4 showed that frame 3 will not come.
-    assert_eq!(
-        sets[3].slots[0].t_available_ns,
-        Some(START + 4 * T + 15 * MS)
-    );
+    assert_eq!(emitted_at[3], START + 4 * T + 15 * MS);
+    // Left's frame 3 was taken after it arrived (capture + 10 ms) and before the set
+    // went out.
+    let available = sets[3].slots[0].t_available_ns.unwrap();
+    assert!((START + 3 * T + 10 * MS..=emitted_at[3]).contains(&available));
     assert_eq!(seqs(&sets[4]), vec![Some(4), Some(4)]);
     assert_eq!(sets[4].slots[1].dropped_before, 0);
     let stats = source.stats();
@@ -208,15 +229,12 @@ fn a_late_frame_misses_its_set_which_goes_out_after_the_pairing_window() {
         LiveSource::new(vec![left, right], clock.clone(), PairingConfig::default()).unwrap();
 
     // When all sets are read.
-    let sets = collect(&mut source);
+    let (sets, emitted_at) = collect_emitted(&mut source, &clock);
 
     // Then set 2 went out without the right frame once the window and the latency
     // allowance had passed.
     assert_eq!(seqs(&sets[2]), vec![Some(2), None]);
-    assert_eq!(
-        sets[2].slots[0].t_available_ns,
-        Some(START + 2 * T + WINDOW + MAX_LATENCY)
-    );
+    assert_eq!(emitted_at[2], START + 2 * T + WINDOW + MAX_LATENCY);
     // The stalled frame arrived after its set and was dropped as late; the cameras pair
     // again by the end.
     let stats = source.stats();
@@ -252,15 +270,12 @@ fn a_camera_that_starts_late_leaves_the_first_sets_incomplete() {
         LiveSource::new(vec![left, right], clock.clone(), PairingConfig::default()).unwrap();
 
     // When all sets are read.
-    let sets = collect(&mut source);
+    let (sets, emitted_at) = collect_emitted(&mut source, &clock);
 
     // Then sets 0..=4 have only the left frame, set 0 emitted after the window and the
     // latency allowance; sets 5..=9 are complete.
     assert_eq!(sets.len(), 10);
-    assert_eq!(
-        sets[0].slots[0].t_available_ns,
-        Some(START + WINDOW + MAX_LATENCY)
-    );
+    assert_eq!(emitted_at[0], START + WINDOW + MAX_LATENCY);
     for (i, set) in sets.iter().enumerate() {
         let i = i as u64;
         if i < 5 {
@@ -449,13 +464,14 @@ fn random_scripts_keep_the_pairing_invariants() {
         let mut source = LiveSource::new(cams, clock.clone(), PairingConfig::default()).unwrap();
         let window = source.window_ns();
         let sets = collect(&mut source);
-        let mut last_t_available = 0;
+        let mut last_t_available = vec![0; n_cams];
         for set in &sets {
             assert!(set.skew_ns() <= window, "seed {seed}");
-            for slot in &set.slots {
-                if let Some(t) = slot.t_available_ns {
-                    assert!(t >= last_t_available, "seed {seed}");
-                    last_t_available = t;
+            for (c, slot) in set.slots.iter().enumerate() {
+                if let (Some(t), Some(f)) = (slot.t_available_ns, slot.frame.as_ref()) {
+                    // Each camera's frames become available in order, after capture.
+                    assert!(t >= last_t_available[c] && t >= f.t_ns, "seed {seed}");
+                    last_t_available[c] = t;
                 }
             }
         }

@@ -10,8 +10,8 @@ use std::sync::Arc;
 
 use kestrel_capture::mjpeg::DEFAULT_DHT_SEGMENT;
 use kestrel_capture::{
-    CaptureFormat, FakeCamera, Interval, LiveSource, ManualClock, MjpegDecoder, MjpegOutput, Mode,
-    PairingConfig, insert_default_huffman_tables,
+    CaptureFormat, CaptureThread, FakeCamera, Interval, LiveSource, ManualClock, MjpegDecoder,
+    MjpegOutput, Mode, PairingConfig, QUEUE_FRAMES, insert_default_huffman_tables,
 };
 use kestrel_types::rng::Rng;
 use kestrel_types::{Frame, FrameSet, FrameSource, PixelFormat, RawEncoding};
@@ -286,6 +286,89 @@ fn live_mjpeg_frames_are_decoded_and_their_bytes_kept_for_recording() {
     assert_eq!(set.slots[0].frame.as_ref().unwrap().seq, 2);
     assert!(!source.next_set(&mut set).unwrap());
     assert_eq!(source.stats().cameras[0].corrupt, 1);
+}
+
+/// Given two MJPEG cameras, each read by its own capture thread, with different pictures
+/// and a bad frame in one; when the sets are read, then every frame decodes to its own
+/// camera's picture (the two decode side by side and must not be mixed up), the bad
+/// frame is a counted missing frame, and each slot is stamped with the moment its own
+/// frame arrived (capture + that camera's transfer time).
+#[test]
+fn two_cameras_in_capture_threads_decode_side_by_side_each_to_its_own_picture() {
+    for parallel_decode in [true, false] {
+        two_cameras_in_capture_threads(parallel_decode);
+    }
+}
+
+fn two_cameras_in_capture_threads(parallel_decode: bool) {
+    let mode = Mode {
+        format: CaptureFormat::Mjpeg,
+        width: 160,
+        height: 120,
+        interval: Interval::from_fps(30),
+    };
+    let pictures: Vec<Vec<u8>> = (0..2)
+        .map(|seed| encoded_by_image_crate(160, 120, 40 + seed))
+        .collect();
+    let latency_ns = [12_000_000, 21_000_000];
+    let garbage: Arc<[u8]> = b"\xFF\xD8\xFF\xD9".to_vec().into();
+    let cameras: Vec<_> = (0..2)
+        .map(|c| {
+            // Each camera on its own clock: the threads stamp with it, independently.
+            let clock = ManualClock::new(0);
+            let mut cam = FakeCamera::new(&format!("mjpeg-{c}"), mode, clock.clone());
+            let stripped: Arc<[u8]> = strip_dht(&pictures[c]).into();
+            // At most QUEUE_FRAMES: a fake camera has all its frames ready at once, and a
+            // thread holding more would drop the oldest (a real one paces them).
+            for i in 0..QUEUE_FRAMES as u64 {
+                let bytes = if c == 1 && i == 2 {
+                    garbage.clone()
+                } else {
+                    stripped.clone()
+                };
+                cam.push_frame(
+                    i * mode.interval.ns() + c as u64 * 3_000_000,
+                    latency_ns[c],
+                    bytes,
+                );
+            }
+            CaptureThread::new(cam, clock)
+        })
+        .collect();
+    // The source's own clock stands still: with a long latency allowance, sets go out
+    // when every camera is decided, whatever the threads' timing.
+    let config = PairingConfig {
+        max_latency_ns: Some(10_000_000_000),
+        parallel_decode,
+        ..PairingConfig::default()
+    };
+    let mut source = LiveSource::new(cameras, ManualClock::new(0), config).unwrap();
+    let reference: Vec<Vec<u8>> = pictures
+        .iter()
+        .map(|p| reference_rgb(p).into_raw())
+        .collect();
+    let mut set = FrameSet::new(2);
+    let mut sets = 0;
+    while source.next_set(&mut set).unwrap() {
+        for (c, slot) in set.slots.iter().enumerate() {
+            if c == 1 && sets == 2 {
+                assert!(slot.frame.is_none(), "the bad frame gives no picture");
+                assert_eq!(slot.dropped_before, 1);
+                continue;
+            }
+            let frame = slot.frame.as_ref().unwrap();
+            assert_eq!(frame.seq, sets);
+            assert!(
+                frame.data == reference[c],
+                "set {sets} camera {c}: another picture"
+            );
+            assert_eq!(slot.t_available_ns, Some(frame.t_ns + latency_ns[c]));
+        }
+        sets += 1;
+    }
+    assert_eq!(sets, QUEUE_FRAMES as u64);
+    assert_eq!(source.stats().cameras[1].corrupt, 1);
+    assert_eq!(source.stats().cameras[0].paired, QUEUE_FRAMES as u64);
 }
 
 #[test]

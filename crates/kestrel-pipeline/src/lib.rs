@@ -59,6 +59,11 @@ pub struct SetContext<'a> {
     /// From the set being handed over by the source to its pose being out, on the stage
     /// clock (`None` when the clock does not measure).
     pub latency_ns: Option<u64>,
+    /// How long the frames took to decode before the set was handed over: measured by
+    /// the source where it decodes after the frames arrived (live cameras, on its clock);
+    /// for files the whole read (the `load` stage: read and decode). "Frame available →
+    /// pose" is `decode_ns + latency_ns`.
+    pub decode_ns: Option<u64>,
     /// The station's frame-of-reference converter (its origin once latched).
     pub world: &'a WorldFrame,
 }
@@ -167,6 +172,7 @@ fn run_inner<S: FrameSource>(
             missing: &missing,
             missing_kind: &missing_kind,
             latency_ns,
+            decode_ns: source.decode_ns().or(load_ns),
             world: station.world(),
         };
         summary.add(&set, &out, &ctx, load_ns);

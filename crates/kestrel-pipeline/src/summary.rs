@@ -88,6 +88,9 @@ pub struct TrackSummary {
     pub stage_ns: [Vec<u64>; 4],
     /// Per-set latency, ns (source hand-over → pose out).
     pub latency_ns: Vec<u64>,
+    /// Per-set latency from the frames being available, decoding included, ns
+    /// ([`SetContext::decode_ns`] + hand-over → pose out).
+    pub latency_with_decode_ns: Vec<u64>,
 }
 
 /// Stage names, in [`TrackSummary::stage_ns`] order.
@@ -113,6 +116,7 @@ impl TrackSummary {
             max_skew_ns: 0,
             stage_ns: Default::default(),
             latency_ns: Vec::new(),
+            latency_with_decode_ns: Vec::new(),
         }
     }
 
@@ -184,12 +188,20 @@ impl TrackSummary {
         }
         if let Some(l) = ctx.latency_ns {
             self.latency_ns.push(l);
+            if let Some(d) = ctx.decode_ns {
+                self.latency_with_decode_ns.push(l + d);
+            }
         }
     }
 
     /// Latency statistics, when measured.
     pub fn latency(&self) -> Option<LatencyStats> {
         LatencyStats::from_ns(&self.latency_ns)
+    }
+
+    /// Statistics of the latency from the frames being available, decoding included.
+    pub fn latency_with_decode(&self) -> Option<LatencyStats> {
+        LatencyStats::from_ns(&self.latency_with_decode_ns)
     }
 
     /// Per stage that was measured: its name and `[mean, median, max, total]` over the
@@ -273,6 +285,7 @@ impl TrackSummary {
             "full_frame_retries": self.full_frame_retries,
             "stage_ms": self.stage_json(),
             "latency_ms": self.latency().map(|l| l.to_json()),
+            "latency_with_decode_ms": self.latency_with_decode().map(|l| l.to_json()),
         })
     }
 
@@ -307,6 +320,12 @@ impl TrackSummary {
         if let Some(l) = self.latency() {
             s.push_str(&format!(
                 "latency (frame set → pose): median {:.3} ms, p99 {:.3} ms, max {:.3} ms\n",
+                l.median_ms, l.p99_ms, l.max_ms
+            ));
+        }
+        if let Some(l) = self.latency_with_decode() {
+            s.push_str(&format!(
+                "latency (frames available → pose, decode included): median {:.3} ms, p99 {:.3} ms, max {:.3} ms\n",
                 l.median_ms, l.p99_ms, l.max_ms
             ));
         }

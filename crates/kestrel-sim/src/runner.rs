@@ -946,6 +946,7 @@ pub fn run_into(
                     missing: &no_misses,
                     missing_kind: &no_misses,
                     latency_ns: None,
+                    decode_ns: None,
                     world: &camera_frame,
                 };
                 sink.frame_set(set, &out.station, &ctx)?;

@@ -450,8 +450,9 @@ pub struct FrameSlot {
     pub frame: Option<Frame>,
     /// The bytes as captured, when the source has them (for recordings).
     pub raw: RawEncoding,
-    /// When the frame became available to Kestrel (after transfer and decode), on the same
-    /// clock as `frame.t_ns`; `None` when the source cannot say (files).
+    /// When the frame became available to Kestrel (transferred and taken from the driver,
+    /// before decoding), on the same clock as `frame.t_ns`; `None` when the source cannot
+    /// say (files).
     pub t_available_ns: Option<TimeNs>,
     /// Frames this camera dropped since the previous set (from sequence-number gaps).
     pub dropped_before: u64,
@@ -512,6 +513,13 @@ pub trait FrameSource {
     /// frame), when the source can say.
     fn missing_reason(&self, camera: usize) -> Option<&(dyn std::error::Error + 'static)> {
         let _ = camera;
+        None
+    }
+    /// How long the source spent decoding the set filled last, measured on its own clock,
+    /// when it decodes after the frames became available and can measure it (live cameras);
+    /// `None` otherwise (files: there the whole read, decode included, is the load time).
+    /// "Frame available → pose" is this plus the time from hand-over to pose.
+    fn decode_ns(&self) -> Option<TimeNs> {
         None
     }
 }

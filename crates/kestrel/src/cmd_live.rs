@@ -141,13 +141,15 @@ mod v4l2 {
     use super::*;
     use anyhow::Context;
     use kestrel_capture::{
-        Camera, CaptureFormat, LiveSource, MonotonicClock, PairingConfig, V4l2Camera, choose_mode,
-        list_cameras, set_manual_exposure,
+        Camera, CaptureFormat, CaptureThread, LiveSource, MonotonicClock, PairingConfig,
+        V4l2Camera, choose_mode, list_cameras, set_manual_exposure,
     };
     use kestrel_types::{FrameSource, Rig};
 
     /// The live source for `track --live`, with a status line.
-    pub struct Live(LiveSource<V4l2Camera, MonotonicClock>);
+    /// The rig's cameras, each read by its own capture thread (so every frame is stamped
+    /// when it arrives), paired by capture time.
+    pub struct Live(LiveSource<CaptureThread<V4l2Camera, MonotonicClock>, MonotonicClock>);
 
     impl FrameSource for Live {
         type Error = kestrel_capture::CaptureError;
@@ -159,6 +161,9 @@ mod v4l2 {
             set: &mut kestrel_types::FrameSet,
         ) -> Result<bool, kestrel_capture::CaptureError> {
             self.0.next_set(set)
+        }
+        fn decode_ns(&self) -> Option<kestrel_types::TimeNs> {
+            self.0.decode_ns()
         }
     }
 
@@ -201,7 +206,7 @@ mod v4l2 {
                 set_manual_exposure(&mut c, ms * 1e-3, args.gain)?;
             }
             eprintln!("camera {:?}: {device} {mode}", spec.name);
-            cams.push(c);
+            cams.push(CaptureThread::new(c, MonotonicClock));
         }
         Ok(Live(LiveSource::new(
             cams,

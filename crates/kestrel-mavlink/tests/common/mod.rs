@@ -125,6 +125,7 @@ pub fn ctx(world: &WorldFrame) -> SetContext<'_> {
         missing: &[],
         missing_kind: &[],
         latency_ns: None,
+        decode_ns: None,
         world,
     }
 }
