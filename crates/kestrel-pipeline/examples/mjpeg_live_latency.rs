@@ -12,8 +12,12 @@
 //! cargo run --release -- render --rig configs/paper_rig.toml --body configs/quad.toml \
 //!     --poses configs/example_poses.json --clutter 10 --out /tmp/lat/frames
 //! cargo run --release -p kestrel-pipeline --example mjpeg_live_latency -- \
-//!     /tmp/lat/frames configs/paper_rig.toml configs/quad.toml 300 2
+//!     /tmp/lat/frames configs/paper_rig.toml configs/quad.toml 300 2 /tmp/lat/run.mcap
+//! cargo run --release -- replay /tmp/lat/run.mcap --json
 //! ```
+//!
+//! With a sixth argument, the last run with side-by-side decoding is also recorded there
+//! (MCAP, the JPEG bytes as "captured"), to replay.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::atomic::AtomicBool;
@@ -25,7 +29,8 @@ use kestrel_capture::{
     ControlInfo, Grab, Interval, LiveSource, Mode, PairingConfig,
 };
 use kestrel_io::{FolderSource, FrameFolder};
-use kestrel_pipeline::{PoseLineBuilder, PosesJsonl, run};
+use kestrel_pipeline::{McapSink, PoseLineBuilder, PosesJsonl, Sink, run};
+use kestrel_record::{McapRecorder, RecorderConfig};
 use kestrel_track::{FrameOfReference, GroundStation, StageClock, StationConfig};
 use kestrel_types::{FrameSet, FrameSource, PixelFormat, TimeNs};
 
@@ -117,12 +122,16 @@ impl Camera for Paced {
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let usage = "usage: mjpeg_live_latency FRAMES_DIR RIG.toml BODY.toml [FRAMES] [ROUNDS]";
+    let usage =
+        "usage: mjpeg_live_latency FRAMES_DIR RIG.toml BODY.toml [FRAMES] [ROUNDS] [OUT.mcap]";
     let dir = std::path::PathBuf::from(args.next().expect(usage));
-    let rig = kestrel_io::read_rig(&std::path::PathBuf::from(args.next().expect(usage))).unwrap();
-    let body = kestrel_io::read_body(&std::path::PathBuf::from(args.next().expect(usage))).unwrap();
+    let rig_path = std::path::PathBuf::from(args.next().expect(usage));
+    let body_path = std::path::PathBuf::from(args.next().expect(usage));
+    let rig = kestrel_io::read_rig(&rig_path).unwrap();
+    let body = kestrel_io::read_body(&body_path).unwrap();
     let frames: usize = args.next().map_or(300, |s| s.parse().expect("FRAMES"));
     let rounds: usize = args.next().map_or(2, |s| s.parse().expect("ROUNDS"));
+    let record_to = args.next().map(std::path::PathBuf::from);
 
     // The rendered frames, JPEG q 80 (4:2:0), per camera.
     let folder = FrameFolder::open(&dir, &rig, 30.0).unwrap();
@@ -191,10 +200,24 @@ fn main() {
                 source: &mut live,
                 ns: Vec::new(),
             };
+            let mut recording = match &record_to {
+                Some(path) if parallel_decode && round + 1 == rounds => {
+                    let mut config =
+                        RecorderConfig::new(rig.cameras.iter().map(|c| c.name.clone()).collect());
+                    config.rig_toml = Some(std::fs::read_to_string(&rig_path).unwrap());
+                    config.body_toml = Some(std::fs::read_to_string(&body_path).unwrap());
+                    Some(McapSink::new(McapRecorder::create(path, config).unwrap()))
+                }
+                _ => None,
+            };
+            let mut sinks: Vec<&mut dyn Sink> = vec![&mut poses];
+            if let Some(r) = recording.as_mut() {
+                sinks.push(r);
+            }
             let summary = run(
                 &mut decode,
                 &mut station,
-                &mut [&mut poses],
+                &mut sinks,
                 &mut Real,
                 &AtomicBool::new(false),
                 &mut |_| {},

@@ -459,9 +459,15 @@ pub struct McapSource {
     reader: McapReader,
     staged: Vec<Staged>,
     decoder: Option<FrameDecoder>,
+    /// One decoder per camera ([`McapSource::with_decoders`]): a set's frames then decode
+    /// side by side.
+    decoders: Vec<FrameDecoder>,
     fixup: Option<JpegFixup>,
     sets: u64,
 }
+
+/// A frame decoded ahead of [`McapSource::fill`]'s checks, and how its decoding went.
+type Predecoded = Option<(Frame, Result<(), DecodeError>)>;
 
 impl McapSource {
     /// Opens a recording (see [`McapReader::open`]).
@@ -477,6 +483,7 @@ impl McapSource {
             reader,
             staged,
             decoder: None,
+            decoders: Vec::new(),
             fixup: None,
             sets: 0,
         })
@@ -485,6 +492,15 @@ impl McapSource {
     /// Decodes compressed frames with `decoder` instead of [`decode_compressed`].
     pub fn with_decoder(mut self, decoder: FrameDecoder) -> Self {
         self.decoder = Some(decoder);
+        self
+    }
+
+    /// Decodes compressed frames with one decoder per camera, each made by `make`, so the
+    /// frames of a set decode side by side, one thread per camera (as the live source
+    /// does). The default decoder ([`decode_compressed`]) already decodes side by side.
+    pub fn with_decoders(mut self, mut make: impl FnMut() -> FrameDecoder) -> Self {
+        self.decoders = (0..self.staged.len()).map(|_| make()).collect();
+        self.decoder = None;
         self
     }
 
@@ -505,7 +521,108 @@ impl McapSource {
         self.sets
     }
 
+    /// Decodes the set's compressed frames into the slots' frame buffers, each camera on
+    /// its own thread, when there are two or more and each camera has a decoder of its own
+    /// (or the stateless default); `None` for the frames [`McapSource::fill`] handles
+    /// itself (raw pixels, a single compressed frame, one shared decoder, or anything it
+    /// will refuse).
+    fn predecode(&mut self, record: &FrameSetRecord, set: &mut FrameSet) -> Vec<Predecoded> {
+        let n = self.staged.len();
+        let mut out: Vec<Predecoded> = (0..n).map(|_| None).collect();
+        let per_camera = self.decoders.len() == n;
+        if !(per_camera || self.decoder.is_none()) || record.slots.len() != n {
+            return out;
+        }
+        set.slots.resize_with(n, Default::default);
+        let mut jobs = Vec::new();
+        for (camera, ((rec, slot), staged)) in record
+            .slots
+            .iter()
+            .zip(set.slots.iter_mut())
+            .zip(&self.staged)
+            .enumerate()
+        {
+            let Some(meta) = &rec.frame else { continue };
+            if meta.raw == RawKind::Pixels || !staged.present || !staged.compressed {
+                continue;
+            }
+            let Some(format) = format_from_name(&meta.format) else {
+                continue;
+            };
+            let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
+                camera,
+                seq: 0,
+                t_ns: 0,
+                width: 0,
+                height: 0,
+                format,
+                data: Vec::new(),
+            });
+            set_meta(&mut frame, camera, meta, format);
+            jobs.push((camera, meta.raw, frame));
+        }
+        if jobs.len() < 2 {
+            // Nothing to overlap: hand the buffers back for `fill`.
+            for (camera, _, frame) in jobs {
+                set.slots[camera].frame = Some(frame);
+            }
+            return out;
+        }
+        let fixup = self.fixup;
+        let staged = &self.staged;
+        let mut decoders: Vec<Option<&mut FrameDecoder>> = if per_camera {
+            self.decoders.iter_mut().map(Some).collect()
+        } else {
+            (0..n).map(|_| None).collect()
+        };
+        let decode =
+            |kind: RawKind, bytes: &[u8], frame: &mut Frame, dec: Option<&mut FrameDecoder>| {
+                match dec {
+                    Some(d) => d(kind, bytes, frame),
+                    None => decode_compressed(kind, bytes, frame, fixup),
+                }
+            };
+        let done: Vec<(usize, Frame, Result<(), DecodeError>)> = std::thread::scope(|scope| {
+            let mut jobs = jobs;
+            let last = jobs.pop();
+            let handles: Vec<_> = jobs
+                .into_iter()
+                .map(|(camera, kind, mut frame)| {
+                    let dec = decoders[camera].take();
+                    let bytes = &staged[camera].bytes;
+                    scope.spawn(move || {
+                        let r = decode(kind, bytes, &mut frame, dec);
+                        (camera, frame, r)
+                    })
+                })
+                .collect();
+            let mut done = Vec::new();
+            if let Some((camera, kind, mut frame)) = last {
+                let r = decode(
+                    kind,
+                    &staged[camera].bytes,
+                    &mut frame,
+                    decoders[camera].take(),
+                );
+                done.push((camera, frame, r));
+            }
+            for h in handles {
+                // A decoder that panicked lost its frame buffer: `fill` makes a new one
+                // and decodes that frame again on this thread, where the panic shows.
+                if let Ok(d) = h.join() {
+                    done.push(d);
+                }
+            }
+            done
+        });
+        for (camera, frame, r) in done {
+            out[camera] = Some((frame, r));
+        }
+        out
+    }
+
     fn fill(&mut self, record: &FrameSetRecord, set: &mut FrameSet) -> Result<(), RecordError> {
+        let mut predecoded = self.predecode(record, set);
         let n = self.staged.len();
         let path = self.reader.path.clone();
         let bad = |message: String| RecordError::Format {
@@ -543,21 +660,31 @@ impl McapSource {
                     record.index, meta.format
                 ))
             })?;
-            let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
-                camera,
-                seq: 0,
-                t_ns: 0,
-                width: 0,
-                height: 0,
-                format,
-                data: Vec::new(),
-            });
-            set_meta(&mut frame, camera, meta, format);
+            let (mut frame, early) = match predecoded[camera].take() {
+                Some((frame, r)) => (frame, Some(r)),
+                None => {
+                    let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
+                        camera,
+                        seq: 0,
+                        t_ns: 0,
+                        width: 0,
+                        height: 0,
+                        format,
+                        data: Vec::new(),
+                    });
+                    set_meta(&mut frame, camera, meta, format);
+                    (frame, None)
+                }
+            };
             let old_raw = std::mem::take(&mut slot.raw);
             if compressed {
-                let decoded = match &mut self.decoder {
-                    Some(d) => d(meta.raw, &staged.bytes, &mut frame),
-                    None => decode_compressed(meta.raw, &staged.bytes, &mut frame, self.fixup),
+                let decoded = match (early, &mut self.decoder, self.decoders.get_mut(camera)) {
+                    (Some(r), _, _) => r,
+                    (None, _, Some(d)) => d(meta.raw, &staged.bytes, &mut frame),
+                    (None, Some(d), None) => d(meta.raw, &staged.bytes, &mut frame),
+                    (None, None, None) => {
+                        decode_compressed(meta.raw, &staged.bytes, &mut frame, self.fixup)
+                    }
                 };
                 let decode_err = |message: String| RecordError::Decode {
                     path: path.clone(),

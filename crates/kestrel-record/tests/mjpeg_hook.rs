@@ -112,3 +112,88 @@ fn jpegs_without_huffman_tables_replay_through_the_fixup_hook() {
     assert_eq!(got, set);
     assert!(!fixed.next_set(&mut got).unwrap());
 }
+
+/// Given a recording of two MJPEG cameras with different pictures and a frame that does
+/// not decode, when it is replayed with the default decoder, with one shared decoder
+/// (frames decoded one after the other) and with a decoder per camera (side by side),
+/// then all three give the same frame sets and fail on the same set and camera.
+#[test]
+fn decoding_side_by_side_gives_the_same_sets_as_one_after_the_other() {
+    let dir = support::temp_dir("mjpeg-parallel");
+    let path = dir.join("run.mcap");
+    let mut rng = Rng::new(11);
+    let (w, h) = (64, 48);
+    let mut recorded = Vec::new();
+    let mut rec = McapRecorder::create(
+        &path,
+        RecorderConfig::new(vec!["left".into(), "right".into()]),
+    )
+    .unwrap();
+    for k in 0..4u64 {
+        let mut set = FrameSet::new(2);
+        set.index = k;
+        for c in 0..2 {
+            let rgb: Vec<u8> = (0..w * h * 3)
+                .map(|i| (i % (241 + c as u32 * 10)) as u8 ^ (rng.next_u64() >> 59) as u8)
+                .collect();
+            let mut jpeg = support::encode_jpeg(&rgb, w, h);
+            if k == 3 && c == 1 {
+                // Cut short: no end-of-image marker, the image crate refuses it.
+                jpeg.truncate(jpeg.len() / 3);
+            }
+            set.slots[c] = FrameSlot {
+                frame: Some(Frame {
+                    camera: c,
+                    seq: k,
+                    t_ns: 1_000 + k * 33_000_000 + c as u64,
+                    width: w,
+                    height: h,
+                    format: PixelFormat::Rgb8,
+                    data: if k == 3 && c == 1 {
+                        vec![0; (w * h * 3) as usize]
+                    } else {
+                        support::decode_jpeg(&jpeg)
+                    },
+                }),
+                raw: RawEncoding::Mjpeg(jpeg),
+                t_available_ns: Some(2_000 + k * 33_000_000 + c as u64),
+                dropped_before: 0,
+            };
+        }
+        rec.write_frame_set(&set).unwrap();
+        recorded.push(set);
+    }
+    rec.finish().unwrap();
+
+    let shared = |kind, bytes: &[u8], frame: &mut Frame| {
+        kestrel_record::decode_compressed(kind, bytes, frame, None)
+    };
+    let sources = [
+        McapSource::open(&path).unwrap(),
+        McapSource::open(&path)
+            .unwrap()
+            .with_decoder(Box::new(shared)),
+        McapSource::open(&path)
+            .unwrap()
+            .with_decoders(|| Box::new(shared)),
+    ];
+    for (which, mut source) in sources.into_iter().enumerate() {
+        let mut got = FrameSet::new(2);
+        for want in &recorded[..3] {
+            assert!(source.next_set(&mut got).unwrap(), "source {which}");
+            assert_eq!(&got, want, "source {which}");
+        }
+        let err = source.next_set(&mut got).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                RecordError::Decode {
+                    set: 3,
+                    camera: 1,
+                    ..
+                }
+            ),
+            "source {which}: {err}"
+        );
+    }
+}

@@ -45,15 +45,16 @@ pub struct Args {
 /// the live pipeline saw: MJPEG through the live decoder (`kestrel-capture`, standard
 /// Huffman tables inserted), PNG through the frame folders' decoder.
 pub fn replay_source(path: &Path) -> anyhow::Result<McapSource> {
-    let mut rgb = MjpegDecoder::new(MjpegOutput::Rgb8);
-    let mut yuyv = MjpegDecoder::new(MjpegOutput::Yuyv);
-    let source = McapSource::open(path)?.with_decoder(Box::new(move |kind, bytes, frame| {
-        match (kind, frame.format) {
+    // One live decoder per camera: a set's frames decode side by side, as live.
+    let source = McapSource::open(path)?.with_decoders(|| {
+        let mut rgb = MjpegDecoder::new(MjpegOutput::Rgb8);
+        let mut yuyv = MjpegDecoder::new(MjpegOutput::Yuyv);
+        Box::new(move |kind, bytes, frame| match (kind, frame.format) {
             (RawKind::Mjpeg, PixelFormat::Yuyv) => Ok(yuyv.decode_into(bytes, frame, "replay")?),
             (RawKind::Mjpeg, _) => Ok(rgb.decode_into(bytes, frame, "replay")?),
             _ => decode_compressed(kind, bytes, frame, None),
-        }
-    }));
+        })
+    });
     Ok(source)
 }
 
