@@ -16,8 +16,10 @@
 //! cargo run --release -- replay /tmp/lat/run.mcap --json
 //! ```
 //!
-//! With a sixth argument, the last run with side-by-side decoding is also recorded there
-//! (MCAP, the JPEG bytes as "captured"), to replay.
+//! Each round flies three runs: decoding side by side, one after the other, and side by
+//! side while recording to MCAP (the JPEG bytes as "captured"; to the sixth argument, or
+//! a temporary file). The last column is the process's CPU time per set (every thread,
+//! from `getrusage`): recording's share of the loop is the third run's against the first.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::sync::atomic::AtomicBool;
@@ -164,10 +166,17 @@ fn main() {
         interval: Interval::from_fps(30),
     };
     println!(
-        "decode\tround\tsets\tvalid\tdecode_ms median/p99\tavailable_to_pose_ms median/p99/max\thandover_to_pose_ms median/p99"
+        "run\tround\tsets\tvalid\tdecode_ms median/p99\tavailable_to_pose_ms median/p99/max\thandover_to_pose_ms median/p99\tcpu_ms_per_set"
     );
+    let record_path =
+        record_to.unwrap_or_else(|| std::env::temp_dir().join("mjpeg_live_latency.mcap"));
+    let runs = [
+        ("parallel", true, false),
+        ("serial", false, false),
+        ("parallel+record", true, true),
+    ];
     for round in 0..rounds {
-        for parallel_decode in [true, false] {
+        for (label, parallel_decode, record) in runs {
             let cameras: Vec<_> = jpegs
                 .iter()
                 .enumerate()
@@ -200,8 +209,8 @@ fn main() {
                 source: &mut live,
                 ns: Vec::new(),
             };
-            let mut recording = match &record_to {
-                Some(path) if parallel_decode && round + 1 == rounds => {
+            let mut recording = match &record_path {
+                path if record => {
                     let mut config =
                         RecorderConfig::new(rig.cameras.iter().map(|c| c.name.clone()).collect());
                     config.rig_toml = Some(std::fs::read_to_string(&rig_path).unwrap());
@@ -214,6 +223,7 @@ fn main() {
             if let Some(r) = recording.as_mut() {
                 sinks.push(r);
             }
+            let cpu_before = cpu_ns();
             let summary = run(
                 &mut decode,
                 &mut station,
@@ -223,18 +233,14 @@ fn main() {
                 &mut |_| {},
             )
             .unwrap();
+            let cpu_ms_per_set = (cpu_ns() - cpu_before) as f64 / 1e6 / summary.sets.max(1) as f64;
             let mut d = decode.ns;
             d.sort_unstable();
             let q = |v: &[u64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize] as f64 / 1e6;
             let a = summary.latency_with_decode().unwrap();
             let h = summary.latency().unwrap();
             println!(
-                "{}\t{round}\t{}\t{}\t{:.3}/{:.3}\t{:.3}/{:.3}/{:.3}\t{:.3}/{:.3}",
-                if parallel_decode {
-                    "parallel"
-                } else {
-                    "serial"
-                },
+                "{label}\t{round}\t{}\t{}\t{:.3}/{:.3}\t{:.3}/{:.3}/{:.3}\t{:.3}/{:.3}\t{cpu_ms_per_set:.3}",
                 summary.sets,
                 summary.valid,
                 q(&d, 0.5),
@@ -243,10 +249,19 @@ fn main() {
                 a.p99_ms,
                 a.max_ms,
                 h.median_ms,
-                h.p99_ms
+                h.p99_ms,
             );
         }
     }
+}
+
+/// CPU time of the whole process so far (every thread, ended ones included), ns.
+fn cpu_ns() -> u64 {
+    use nix::sys::resource::{UsageWho, getrusage};
+    let u = getrusage(UsageWho::RUSAGE_SELF).unwrap();
+    let ns =
+        |t: nix::sys::time::TimeVal| t.tv_sec() as u64 * 1_000_000_000 + t.tv_usec() as u64 * 1_000;
+    ns(u.user_time()) + ns(u.system_time())
 }
 
 /// The live source, keeping each set's decode time.
