@@ -10,6 +10,9 @@
 //!   miss the colour boxes (worst case of the classification).
 //! - `{full_frame,roi}/{rgb8,yuyv}_grey_wall`: the four markers on that grey wall
 //!   (found, then tracked in their regions of interest).
+//! - `roi_known/rgb8_one_hidden`: the search a tracker with a pose makes (each marker
+//!   where the pose puts it, with its known radius), one marker a third hidden by a
+//!   dark bar: its centre comes from the known-radius circle fit.
 //! - `naive_baseline/rgb8`: per-pixel float RGB→YUV of the whole frame into a buffer,
 //!   then one thresholding pass per colour with a plain centroid — the textbook
 //!   pipeline, for a ratio measured in the same run.
@@ -36,7 +39,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use kestrel_types::{ImageView, PixelFormat, YuvBox, rng::Rng};
-use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector};
+use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search};
+use nalgebra::Point2;
 use std::hint::black_box;
 
 const W: usize = 640;
@@ -56,16 +60,18 @@ fn yuv_f([r, g, b]: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// Centres of the four discs, px.
+const CENTRES: [(f64, f64); 4] = [
+    (200.3, 180.6),
+    (420.7, 190.2),
+    (230.1, 330.9),
+    (440.5, 320.4),
+];
+
 /// Linear canvas with four anti-aliased discs (r = 9 px) on the background `bg`.
 fn canvas(bg: [f64; 3]) -> Vec<[f64; 3]> {
     let mut px = vec![bg; W * H];
-    let centres = [
-        (200.3, 180.6),
-        (420.7, 190.2),
-        (230.1, 330.9),
-        (440.5, 320.4),
-    ];
-    for (&(cu, cv), col) in centres.iter().zip(COLOURS) {
+    for (&(cu, cv), col) in CENTRES.iter().zip(COLOURS) {
         let r = 9.0;
         for y in (cv - r - 2.0) as usize..(cv + r + 2.0) as usize {
             for x in (cu - r - 2.0) as usize..(cu + r + 2.0) as usize {
@@ -267,6 +273,34 @@ fn bench_frame(c: &mut Criterion, name: &str, data: &[u8], format: PixelFormat, 
     }
 }
 
+/// Benchmarks the search a tracker with a pose makes (every marker where the pose
+/// puts it, with its known radius: `Search::Known`) on `data` as `roi_known/{name}`;
+/// the first marker must come out recovered (partly hidden), so that the known-radius
+/// fit is what is timed.
+fn bench_known(c: &mut Criterion, name: &str, data: &[u8]) {
+    let view = ImageView {
+        width: W as u32,
+        height: H as u32,
+        format: PixelFormat::Rgb8,
+        data,
+    };
+    let plan: Vec<Search> = CENTRES
+        .iter()
+        .map(|&(u, v)| Search::Known {
+            center_px: Point2::new(u, v),
+            radius_px: 9.0,
+        })
+        .collect();
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), classes(), W as u32, H as u32).unwrap();
+    let first = det.process_with(&view, 0, &plan, false).unwrap();
+    assert_eq!(first.blobs.len(), 4);
+    assert!(first.blobs[0].recovered && !first.blobs[1].recovered);
+    c.bench_function(&format!("roi_known/{name}"), |b| {
+        b.iter(|| black_box(det.process_with(black_box(&view), 0, &plan, false).unwrap()))
+    });
+}
+
 fn bench(c: &mut Criterion) {
     let mut rng = Rng::new(1);
     let px = canvas([12.0, 14.0, 18.0]);
@@ -310,6 +344,18 @@ fn bench(c: &mut Criterion) {
     }
     let boxes: Vec<YuvBox> = classes().iter().map(|c| c.yuv).collect();
     let mut buf = vec![[0f32; 3]; W * H];
+    // The first disc a third hidden by a dark bar (a boom in front of the ball), all
+    // four searched where a pose would predict them, with their known radius: the
+    // hidden one is fitted as a circle of that radius through its visible limb.
+    let mut hidden_px = px.clone();
+    let (cu, cv) = CENTRES[0];
+    for y in (cv - 12.0) as usize..(cv + 12.0) as usize {
+        for x in (cu + 3.0) as usize..(cu + 14.0) as usize {
+            hidden_px[y * W + x] = [25.0, 25.0, 25.0];
+        }
+    }
+    let hidden = rgb8(&hidden_px, &mut rng);
+    bench_known(c, "rgb8_one_hidden", &hidden);
     c.bench_function("naive_baseline/rgb8", |b| {
         b.iter(|| black_box(naive(black_box(&rgb), &mut buf, &boxes)))
     });

@@ -1035,6 +1035,67 @@ pub(crate) struct KnownFit {
 /// good to ≈ 3 % (≈ 0.15 px at r = 5); 0.5 px is ≈ 3σ of both together.
 const KNOWN_BAND_PX: f64 = 0.5;
 
+/// Points per chunk of `known_radius_fit`'s candidate test (between its give-up checks).
+const KNOWN_CHUNK: usize = 8;
+
+/// Limits of `known_radius_fit`'s point classes on squared distances to a candidate
+/// centre, for a radius `r` with `2·KNOWN_BAND_PX < r < 10⁶`: with `e = |p − c| − r` as
+/// `dist` computes it, a point is *on* the circle when `|e| ≤ KNOWN_BAND_PX` and *well
+/// outside* when `e > 2·KNOWN_BAND_PX`. Each limit `(r + t)²` is widened by a relative
+/// [`KNOWN_MARGIN`] on both sides: a squared distance beyond it is on its side of the
+/// limit for `e` too (the square root and the subtraction are correctly rounded and
+/// monotonic, and rounding moves `e` by ≲ 10⁻¹⁶ · r, far less than the margin's
+/// ≈ 5·10⁻¹⁰ · r), so a point so classified gets the same class as by `e`; a point
+/// within a margin is left to the exact test.
+#[derive(Debug, Clone, Copy)]
+struct KnownBands {
+    /// `(r − band)²` widened down and up.
+    on_lo: (f64, f64),
+    /// `(r + band)²` widened.
+    on_hi: (f64, f64),
+    /// `(r + 2·band)²` widened.
+    out: (f64, f64),
+}
+
+/// Relative widening of [`KnownBands`]' limits.
+const KNOWN_MARGIN: f64 = 1e-9;
+
+impl KnownBands {
+    fn new(r: f64) -> Option<Self> {
+        if !(r > 2.0 * KNOWN_BAND_PX && r < 1e6) {
+            return None;
+        }
+        let widen = |t: f64| {
+            let t2 = t * t;
+            (t2 * (1.0 - KNOWN_MARGIN), t2 * (1.0 + KNOWN_MARGIN))
+        };
+        Some(KnownBands {
+            on_lo: widen(r - KNOWN_BAND_PX),
+            on_hi: widen(r + KNOWN_BAND_PX),
+            out: widen(r + 2.0 * KNOWN_BAND_PX),
+        })
+    }
+
+    /// Points of `(xs, ys)` on the circle about `(cu, cv)` and well outside it, or
+    /// `None` when one lies within a margin of a limit.
+    #[inline(always)]
+    fn count(&self, xs: &[f64], ys: &[f64], cu: f64, cv: f64) -> Option<(usize, usize)> {
+        let (mut on, mut out, mut unsure) = (0usize, 0usize, false);
+        for (&x, &y) in xs.iter().zip(ys) {
+            // As `dist` squares (the same operations in the same order).
+            let (dx, dy) = (x - cu, y - cv);
+            let d2 = dx * dx + dy * dy;
+            let is_on = (d2 > self.on_lo.1) & (d2 < self.on_hi.0);
+            let is_out = d2 > self.out.1;
+            let is_neither = (d2 < self.on_lo.0) | ((d2 > self.on_hi.1) & (d2 < self.out.0));
+            on += usize::from(is_on);
+            out += usize::from(is_out);
+            unsure |= !(is_on | is_out | is_neither);
+        }
+        (!unsure).then_some((on, out))
+    }
+}
+
 /// The centre of a ball of known image radius `r` (from a pose: `f·R/depth`) whose limb
 /// is partly hidden. Limb points come from [`limb_fit`]'s rays, cast from the soft centre
 /// out to `r + 2.5` px; an occluder ends its rays *inside* the true circle, never
@@ -1076,8 +1137,51 @@ pub(crate) fn known_radius_fit(
     // tenth well outside (its count on it if so), as `score` would say, but given up as
     // soon as the rest of the points cannot change the answer.
     let max_out = n / 10;
+    // The answer depends only on the final counts of points on the circle and well
+    // outside it (`score`'s), so the points are taken in chunks, each classified by its
+    // squared distance against the band limits squared (no square root; see
+    // `KnownBands`), and the same two give-ups are checked between chunks.
+    let bands = KnownBands::new(r).filter(|_| n <= LIMB_RAYS_MAX);
+    let (mut xs, mut ys) = ([0.0; LIMB_RAYS_MAX], [0.0; LIMB_RAYS_MAX]);
+    if bands.is_some() {
+        for (k, &(x, y)) in pts.iter().enumerate() {
+            xs[k] = x;
+            ys[k] = y;
+        }
+    }
     let beats = |cu: f64, cv: f64, need: usize| -> Option<usize> {
         let (mut on, mut out) = (0, 0);
+        if let Some(b) = &bands {
+            let mut k = 0;
+            while k < n {
+                if on + (n - k) < need {
+                    return None;
+                }
+                let end = (k + KNOWN_CHUNK).min(n);
+                match b.count(&xs[k..end], &ys[k..end], cu, cv) {
+                    Some((c_on, c_out)) => {
+                        on += c_on;
+                        out += c_out;
+                    }
+                    // A point too close to a band limit to tell by its square: exactly.
+                    None => {
+                        for &(x, y) in &pts[k..end] {
+                            let d = dist(x - cu, y - cv) - r;
+                            if d.abs() <= KNOWN_BAND_PX {
+                                on += 1;
+                            } else if d > 2.0 * KNOWN_BAND_PX {
+                                out += 1;
+                            }
+                        }
+                    }
+                }
+                if out > max_out {
+                    return None;
+                }
+                k = end;
+            }
+            return (on >= need).then_some(on);
+        }
         for (k, &(x, y)) in pts.iter().enumerate() {
             if on + (n - k) < need {
                 return None;
@@ -1165,6 +1269,63 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
     use super::*;
     use kestrel_types::rng::Rng;
+
+    /// The classes of `known_radius_fit` by the distance itself, as it had them.
+    fn known_classes_exact(xs: &[f64], ys: &[f64], cu: f64, cv: f64, r: f64) -> (usize, usize) {
+        let (mut on, mut out) = (0, 0);
+        for (&x, &y) in xs.iter().zip(ys) {
+            let d = dist(x - cu, y - cv) - r;
+            if d.abs() <= KNOWN_BAND_PX {
+                on += 1;
+            } else if d > 2.0 * KNOWN_BAND_PX {
+                out += 1;
+            }
+        }
+        (on, out)
+    }
+
+    /// Given points at random distances and points placed on the band limits (to the
+    /// last bits, where the squared test cannot tell), when `KnownBands::count` answers,
+    /// then its counts are those of the distances themselves; it leaves the points on a
+    /// limit to the exact test.
+    #[test]
+    fn known_bands_count_as_the_distances_do() {
+        let mut rng = Rng::new(0x6b6e);
+        let mut unsure = 0;
+        for case in 0..20_000 {
+            let r = 1.01 + 30.0 * rng.uniform();
+            let (cu, cv) = (640.0 * rng.uniform(), 480.0 * rng.uniform());
+            let bands = KnownBands::new(r).unwrap();
+            let (mut xs, mut ys) = ([0.0; KNOWN_CHUNK], [0.0; KNOWN_CHUNK]);
+            for k in 0..KNOWN_CHUNK {
+                let a = std::f64::consts::TAU * rng.uniform();
+                // Some cases put points on a limit, nudged by a few ulps (unsure) or by
+                // 2–3 margins (sure, and right).
+                let limit = [
+                    r - KNOWN_BAND_PX,
+                    r + KNOWN_BAND_PX,
+                    r + 2.0 * KNOWN_BAND_PX,
+                ][k % 9 / 3];
+                let rho = if case % 3 == 0 && k % 3 == 0 {
+                    let ulps = (rng.uniform() * 8.0) as i64 - 4;
+                    f64::from_bits((limit.to_bits() as i64 + ulps) as u64)
+                } else if case % 3 == 1 && k % 3 == 0 {
+                    let side = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                    limit * (1.0 + side * (1.0 + 0.5 * rng.uniform()) * KNOWN_MARGIN)
+                } else {
+                    (r + 3.0 * (rng.uniform() - 0.5)).max(0.0)
+                };
+                xs[k] = cu + rho * a.cos();
+                ys[k] = cv + rho * a.sin();
+            }
+            match bands.count(&xs, &ys, cu, cv) {
+                Some(c) => assert_eq!(c, known_classes_exact(&xs, &ys, cu, cv, r), "case {case}"),
+                None => unsure += 1,
+            }
+        }
+        // The nudged points land within the margin: the exact path is exercised.
+        assert!(unsure > 1000, "{unsure}");
+    }
 
     /// Lower median by sorting: the ⌊n/2⌋-th smallest value.
     fn sorted_median(v: &mut [u8]) -> f64 {
