@@ -292,6 +292,13 @@ pub struct DetectorConfig {
     /// outside the blob's circle, gets the blob rejected as not circular (11 of the 40
     /// limb-check scenes of the tests), and costs ≈ ⅓ less time per tracked marker.
     pub limb_check: bool,
+    /// Take the centre of a blob on the soft-centroid path from a least-squares fit of
+    /// its round edge (see `refine::edge_fit`), seeded by the soft centroid. Default
+    /// true. Off, the soft (coverage-weighted) centroid is the centre: it aliases a
+    /// webcam's nonlinear edge profile (tone curve, clipping, glow, JPEG): median error
+    /// ≈ 0.05 px on sharp renders and ≈ 0.11 px on the webcam preset, against ≈ 0.02
+    /// and ≈ 0.09 px fitted; the fit costs ≈ 2 µs per tracked marker (r ≈ 9 px).
+    pub edge_fit: bool,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
     /// ray ends beyond the cut with probability ≈ 0.13 % (3σ, one-sided), so among ≤ 32
@@ -353,6 +360,7 @@ impl Default for DetectorConfig {
             min_arc_deg: 150.0,
             min_occluder_edge_pts: 2,
             limb_check: true,
+            edge_fit: true,
             known_radius_whole: 0.9,
             min_known_radius_px: 3.5,
             grow: true,
@@ -1525,7 +1533,13 @@ impl MarkerDetector {
                     refine::soft_centroid(src, (gu, gv), r_bb, cfg.soft_pad_px, &mut self.soft);
                 let (u, v, radius, soft) = match soft {
                     Some(s) if (s.u - gu).abs() <= 1.0 && (s.v - gv).abs() <= 1.0 => {
-                        (s.u, s.v, s.radius, Some(s))
+                        let fitted = if cfg.edge_fit {
+                            refine::edge_fit(src, &s, &mut self.soft)
+                        } else {
+                            None
+                        };
+                        let (u, v) = fitted.unwrap_or((s.u, s.v));
+                        (u, v, s.radius, Some(s))
                     }
                     // The soft centroid strayed (a bright neighbour in the window): keep
                     // the robust COG.

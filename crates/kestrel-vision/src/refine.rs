@@ -140,6 +140,8 @@ pub(crate) struct SoftScratch {
     spans: Vec<RowSpans>,
     /// Coverage patch of the limb check.
     patch: Vec<f32>,
+    /// The edge fit's pixels.
+    edge: EdgeSamples,
     /// Limb points and their fit state.
     pts: Vec<(f64, f64)>,
     res: Vec<f64>,
@@ -173,6 +175,7 @@ impl SoftScratch {
         self.rows.reserve(win + 2);
         self.spans.reserve(win + 4);
         self.patch.reserve(win * win);
+        self.edge.reserve(win * win);
         self.pts.reserve(LIMB_RAYS_MAX);
         self.res.reserve(LIMB_RAYS_MAX);
         self.kasa.reserve(LIMB_RAYS_MAX);
@@ -641,6 +644,261 @@ fn weigh_rows(
         }
     }
     (sw, sx, sy)
+}
+
+/// Half-width of the band of pixels around the soft centroid's circle that
+/// [`edge_fit`] fits, px. A webcam's edge spreads over σ ≈ 0.9 px (the pixel's 1-px
+/// box, σ 0.29; defocus 0.5; bilinear demosaicing and the 4:2:0 chroma up-sampling
+/// ≈ 0.5 each, in quadrature), which the smoothstep matches (same slope at its middle as
+/// a Gaussian edge: `¾/h = 1/(√(2π)·σ)`) with a half-width `h ≈ 1.9·σ ≈ 1.7` px; the
+/// soft radius sits up to ≈ ½ px off the edge's (a glow adds to the soft area, a
+/// clipped core does not). 2.5 px holds both, with room for the first step's shift.
+const EDGE_FIT_BAND_PX: f64 = 2.5;
+/// Half-width of the edge profile [`edge_fit`] starts from, px: a sharp edge
+/// box-filtered by the pixel spans ±½ px, a webcam's ≈ ±1.7 px (see
+/// [`EDGE_FIT_BAND_PX`]); 1.5 px is in between, and the Gauss–Newton steps adjust it.
+const EDGE_FIT_HALF_WIDTH_PX: f64 = 1.5;
+/// Narrowest and widest edge profile [`edge_fit`] may take, px: below ½ px (a sharp
+/// edge's own box filter) the slope falls between the pixels of some rows and the
+/// normal equations can become singular; beyond the band the fit sees no flat side.
+const EDGE_FIT_HALF_WIDTH_RANGE_PX: (f64, f64) = (0.5, EDGE_FIT_BAND_PX);
+/// Gauss–Newton steps of [`edge_fit`]. It starts from the soft centroid, within
+/// ≈ 0.5 px of the answer (the soft centroid's p90 error on the webcam preset), on a
+/// problem close to linear in the centre: each step cuts the centre's error by an order
+/// of magnitude. Measured on the per-effect table: a third step moves the median
+/// errors by ≤ 0.002 px, against ≈ 2–3 µs per 4 markers.
+const EDGE_FIT_STEPS: usize = 2;
+/// How far (px) the edge fit may move the centre from the soft centroid: the soft
+/// centroid's own error on webcam images is ≤ 0.5 px in 9 of 10 markers and ≈ 1 px at
+/// worst; more means the fit locked on something else and the soft centre is kept.
+const EDGE_FIT_MAX_SHIFT_PX: f64 = 1.0;
+
+/// The disc's centre by a least-squares fit of its edge: the pixels' coverage (as for
+/// [`soft_centroid`], along the axis `s0.bg → s0.bg + s0.dir`; foreign colours left
+/// out) within [`EDGE_FIT_BAND_PX`] of the soft centroid's circle, against a round
+/// edge of radius `R` whose profile falls from 1 to 0 over `R ± h` as a cubic
+/// smoothstep (`½ − ¾ u + ¼ u³`, `u = (ρ − R)/h`), by Gauss–Newton on `(u, v, R, h)`.
+///
+/// Why not the centroid itself: the centroid of pixel samples errs by what the image
+/// holds at the multiples of the sampling frequency (aliasing). The disc's coverage,
+/// box-filtered by the pixel, holds little there (the box's transfer function vanishes
+/// at those frequencies), but a webcam delivers a nonlinear function of the coverage
+/// (tone curve, clipping, glow, JPEG's rounding) whose steeper profile holds much more,
+/// and the centroid carries all of it. The fit's estimating equations weigh only the
+/// *residuals* from a round, symmetric profile, so a profile distorted the same way all
+/// around the limb biases it only through what the model misses. Measured on Kestrel's
+/// per-effect accuracy table (fully visible markers, median / p90 px, soft centroid →
+/// fit): ideal camera 0.046 / 0.103 → 0.019 / 0.043, neutral webcam 0.053 / 0.157 →
+/// 0.028 / 0.071, JPEG q80 0.091 / 0.40 → 0.068 / 0.22, the webcam preset 0.108 / 0.53
+/// → 0.090 / 0.39. It does not undo a Bayer mosaic's aliasing of red and blue markers
+/// (0.127 px either way): their colour reaches one photosite in four, a 2-px lattice,
+/// and the demosaiced image no longer holds what lies between.
+///
+/// `None` (keep the soft centre) when too few pixels, a singular system, or a result
+/// off the soft centre by more than [`EDGE_FIT_MAX_SHIFT_PX`] or with a radius outside
+/// `[½, 1½]` of the soft one.
+pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<(f64, f64)> {
+    let r0 = s0.radius;
+    if !(r0.is_finite() && r0 > 1.0) {
+        return None;
+    }
+    let d2 = s0.dir.iter().map(|d| d * d).sum::<f32>();
+    if d2 <= 1.0 {
+        return None;
+    }
+    let foreign = FOREIGN_REL as f32 * d2.sqrt() + FOREIGN_ABS_DN as f32;
+    let cp = CovParams {
+        bg: s0.bg,
+        dir: s0.dir,
+        inv_d2: 1.0 / d2,
+        foreign2: foreign * foreign,
+    };
+    let (outer, inner) = (r0 + EDGE_FIT_BAND_PX, r0 - EDGE_FIT_BAND_PX);
+    let e = &mut s.edge;
+    e.clear();
+    for y in src.disc_rows(s0.v, outer) {
+        let Some((xa, xb)) = src.disc_span(s0.u, s0.v, outer, y) else {
+            continue;
+        };
+        let dy = (y as f64 - s0.v) as f32;
+        match (inner > 0.0)
+            .then(|| src.disc_span(s0.u, s0.v, inner, y))
+            .flatten()
+        {
+            Some((ia, ib)) => {
+                e.push_row(src, &cp, y, (xa, ia.saturating_sub(1)), s0.u, dy, xa < ia);
+                e.push_row(src, &cp, y, (ib + 1, xb), s0.u, dy, ib < xb);
+            }
+            None => e.push_row(src, &cp, y, (xa, xb), s0.u, dy, true),
+        }
+    }
+    if e.len() < 16 {
+        return None;
+    }
+    e.pad();
+    // Parameters relative to the soft centre: (du, dv, R, h).
+    let (mut du, mut dv, mut r, mut h) = (0.0f64, 0.0f64, r0, EDGE_FIT_HALF_WIDTH_PX);
+    for _ in 0..EDGE_FIT_STEPS {
+        let a = e.normal_equations(du as f32, dv as f32, r as f32, (1.0 / h) as f32);
+        let jtj = nalgebra::Matrix4::new(
+            a[0], a[1], a[2], a[3], a[1], a[4], a[5], a[6], a[2], a[5], a[7], a[8], a[3], a[6],
+            a[8], a[9],
+        );
+        let jtr = nalgebra::Vector4::new(a[10], a[11], a[12], a[13]);
+        let step = jtj.cholesky()?.solve(&(-jtr));
+        du += step[0];
+        dv += step[1];
+        r += step[2];
+        let (h_lo, h_hi) = EDGE_FIT_HALF_WIDTH_RANGE_PX;
+        h = (h + step[3]).clamp(h_lo, h_hi);
+    }
+    let ok = du.is_finite()
+        && dv.is_finite()
+        && dist(du, dv) <= EDGE_FIT_MAX_SHIFT_PX
+        && r >= 0.5 * r0
+        && r <= 1.5 * r0;
+    ok.then_some((s0.u + du, s0.v + dv))
+}
+
+/// Lanes of [`EdgeSamples::normal_equations`]: its sums are kept per lane, so the
+/// processor runs that many pixels side by side.
+const EDGE_LANES: usize = 4;
+
+/// The pixels of [`edge_fit`], one array per quantity: offset `(x, y)` from the soft
+/// centre, coverage `c` and weight `w` (1, or 0 for a foreign colour and for the padding
+/// to whole lanes).
+#[derive(Debug, Default)]
+pub(crate) struct EdgeSamples {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    c: Vec<f32>,
+    w: Vec<f32>,
+}
+
+impl EdgeSamples {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.c.clear();
+        self.w.clear();
+    }
+
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    fn reserve(&mut self, n: usize) {
+        self.x.reserve(n);
+        self.y.reserve(n);
+        self.c.reserve(n);
+        self.w.reserve(n);
+    }
+
+    /// Pixels `a..=b` of row `y` (when `any`), at offset `dy` and `x − u0`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn push_row(
+        &mut self,
+        src: &Src<'_>,
+        cp: &CovParams,
+        y: usize,
+        (a, b): (usize, usize),
+        u0: f64,
+        dy: f32,
+        any: bool,
+    ) {
+        if !any || b < a {
+            return;
+        }
+        let i = y * src.width;
+        let x0 = (a as f64 - u0) as f32;
+        let n = b + 1 - a;
+        let start = self.x.len();
+        self.x.extend((0..n).map(|k| x0 + k as f32));
+        self.y.resize(start + n, dy);
+        self.c.resize(start + n, 0.0);
+        self.w.resize(start + n, 1.0);
+        let (c, w) = (&mut self.c[start..], &mut self.w[start..]);
+        if src.yuyv {
+            // A YUYV colour is [Y, 0, 0]: never off the line, coverage from Y alone.
+            let (b0, d0) = (cp.bg[0], cp.dir[0] * cp.inv_d2);
+            let row = &src.data[2 * (i + a)..2 * (i + b + 1)];
+            for (ck, p) in c.iter_mut().zip(row.chunks_exact(2)) {
+                *ck = (p[0] as f32 - b0) * d0;
+            }
+        } else {
+            let (px, _) = src.data[3 * (i + a)..3 * (i + b + 1)].as_chunks::<3>();
+            let (bg, df) = (cp.bg, cp.dir);
+            for ((ck, wk), p) in c.iter_mut().zip(w.iter_mut()).zip(px) {
+                let q = [
+                    p[0] as f32 - bg[0],
+                    p[1] as f32 - bg[1],
+                    p[2] as f32 - bg[2],
+                ];
+                let dot = q[0] * df[0] + q[1] * df[1] + q[2] * df[2];
+                let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+                let keep = qq - dot * dot * cp.inv_d2 <= cp.foreign2;
+                *ck = dot * cp.inv_d2;
+                *wk = if keep { 1.0 } else { 0.0 };
+            }
+        }
+    }
+
+    /// Pads to whole lanes with weight-0 samples.
+    fn pad(&mut self) {
+        while !self.x.len().is_multiple_of(EDGE_LANES) {
+            self.x.push(0.0);
+            self.y.push(0.0);
+            self.c.push(0.0);
+            self.w.push(0.0);
+        }
+    }
+
+    /// The Gauss–Newton normal equations of [`edge_fit`] at `(du, dv, R, 1/h)`: the upper
+    /// triangle of `JᵀJ` row by row (10) and `Jᵀr` (4), `r` = model − coverage. Sums in
+    /// `f32` per lane (a few hundred terms of O(1): rounding far below the fit's noise),
+    /// the lanes added in `f64`.
+    fn normal_equations(&self, du: f32, dv: f32, r: f32, inv_h: f32) -> [f64; 14] {
+        let mut acc = [[0.0f32; EDGE_LANES]; 14];
+        let chunks = self
+            .x
+            .chunks_exact(EDGE_LANES)
+            .zip(self.y.chunks_exact(EDGE_LANES))
+            .zip(self.c.chunks_exact(EDGE_LANES))
+            .zip(self.w.chunks_exact(EDGE_LANES));
+        for (((xs, ys), cs), ws) in chunks {
+            for l in 0..EDGE_LANES {
+                let (ex, ey) = (xs[l] - du, ys[l] - dv);
+                let rho = (ex * ex + ey * ey).sqrt().max(1e-6);
+                // Off the profile (|t| ≥ 1) the model is flat, 0 or 1, and its slope is
+                // 0: clamping t gives both without a branch (a branch on it would be
+                // mispredicted on every other pixel of the band).
+                let t = ((rho - r) * inv_h).clamp(-1.0, 1.0);
+                let model = 0.5 - 0.75 * t + 0.25 * t * t * t;
+                // d model / d rho (× the weight); d rho / d(du, dv) = −(ex, ey)/rho,
+                // d / dR = −1, d t / d h = −t / h.
+                let g = ws[l] * (-0.75 + 0.75 * t * t) * inv_h;
+                let inv_rho = 1.0 / rho;
+                let j = [-g * ex * inv_rho, -g * ey * inv_rho, -g, -g * t];
+                let res = model - cs[l];
+                acc[0][l] += j[0] * j[0];
+                acc[1][l] += j[0] * j[1];
+                acc[2][l] += j[0] * j[2];
+                acc[3][l] += j[0] * j[3];
+                acc[4][l] += j[1] * j[1];
+                acc[5][l] += j[1] * j[2];
+                acc[6][l] += j[1] * j[3];
+                acc[7][l] += j[2] * j[2];
+                acc[8][l] += j[2] * j[3];
+                acc[9][l] += j[3] * j[3];
+                acc[10][l] += j[0] * res;
+                acc[11][l] += j[1] * res;
+                acc[12][l] += j[2] * res;
+                acc[13][l] += j[3] * res;
+            }
+        }
+        acc.map(|lanes| lanes.iter().map(|&v| f64::from(v)).sum())
+    }
 }
 
 /// A circle fitted to a blob's limb, with how much of the limb is missing.

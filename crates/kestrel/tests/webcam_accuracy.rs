@@ -811,7 +811,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.43 mm (circle 2.05 mm)"]
+#[ignore = "issue 8 target, not yet met: median 1.40 mm (circle 2.15 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -820,7 +820,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 8.1 mm (circle 13.3 mm)"]
+#[ignore = "issue 8 target, not yet met: max 6.4 mm (circle 13.3 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
@@ -834,7 +834,7 @@ fn issue8_target_max_position_error_3_mm() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.108 px (circle 0.126 px)"]
+#[ignore = "issue 8 target, not yet met: median 0.090 px (circle 0.103 px)"]
 fn issue8_target_whole_marker_centres_0_05_px_median() {
     for r in webcam_rows() {
         let m = median(&r.whole_err_px);
