@@ -11,9 +11,10 @@ use kestrel_control::{
     ComplementaryConfig, ComplementaryController, EkfController, EkfControllerConfig, Gains,
     VehicleParams, VisionOnlyConfig, VisionOnlyController,
 };
-use kestrel_sim::recording::{Recording, RunEnd};
+use kestrel_sim::recording::{McapRun, Recording, RunEnd};
 use kestrel_sim::scenario::Scenario;
 use kestrel_types::FlightController;
+use std::path::Path;
 
 /// The recording rate of the flights: every 10th 1 kHz tick (100 Hz).
 pub const RECORDING_EVERY_TICKS: u32 = 10;
@@ -198,6 +199,12 @@ impl FlightJob {
     pub fn label(&self) -> String {
         format!("{}/{}", self.scenario.name(), self.estimator.name())
     }
+
+    /// `scenario_estimator.mcap`, e.g. `hover_ekf.mcap`: the file `kestrel demo --record`
+    /// writes this run to.
+    pub fn recording_name(&self) -> String {
+        format!("{}_{}.mcap", self.scenario.name(), self.estimator.name())
+    }
 }
 
 /// Every estimator in every scenario, scenario by scenario.
@@ -311,11 +318,28 @@ pub fn fly(
     settings: &FlightSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<FlightRun, EvalError> {
+    fly_recorded(job, settings, None, progress)
+}
+
+/// [`fly`], also recording the run as MCAP at `mcap` when given (the format of `kestrel
+/// track --record`; `kestrel replay` gives the same poses).
+pub fn fly_recorded(
+    job: FlightJob,
+    settings: &FlightSettings,
+    mcap: Option<&Path>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<FlightRun, EvalError> {
     let scenario = flight_scenario(job.scenario, settings)?;
     let vehicle = VehicleParams::for_mass(scenario.vehicle.total_mass_kg());
     let mut controller =
         Controller::new(job.estimator, settings.gains.gains(job.estimator), vehicle)?;
-    let recording = kestrel_sim::runner::run(&scenario, controller.as_dyn(), progress)?;
+    let recording = match mcap {
+        None => kestrel_sim::runner::run(&scenario, controller.as_dyn(), progress)?,
+        Some(path) => {
+            let mut file = McapRun::create(path, &scenario.tracker_config()?)?;
+            kestrel_sim::runner::run_also_into(&scenario, controller.as_dyn(), &mut file, progress)?
+        }
+    };
     let samples = track_samples(&recording, &scenario);
     let end = recording.meta.summary.end;
     let metrics = flight_metrics(
@@ -360,9 +384,22 @@ pub fn run_flights(
     threads: usize,
     event: &(dyn Fn(&FlightJob, FlightEvent<'_>) + Sync),
 ) -> Vec<Result<FlightRun, EvalError>> {
+    run_flights_recorded(jobs, settings, threads, None, event)
+}
+
+/// [`run_flights`], each run also recorded as MCAP into `record_dir` when given, as
+/// `<scenario>_<estimator>.mcap` (the folder must exist).
+pub fn run_flights_recorded(
+    jobs: &[FlightJob],
+    settings: &FlightSettings,
+    threads: usize,
+    record_dir: Option<&Path>,
+    event: &(dyn Fn(&FlightJob, FlightEvent<'_>) + Sync),
+) -> Vec<Result<FlightRun, EvalError>> {
     crate::pool::run_parallel(jobs, threads, "flight", &|_, job: &FlightJob| {
         event(job, FlightEvent::Started);
-        let r = fly(*job, settings, &mut |t_s| {
+        let path = record_dir.map(|d| d.join(job.recording_name()));
+        let r = fly_recorded(*job, settings, path.as_deref(), &mut |t_s| {
             event(job, FlightEvent::Flown { t_s })
         });
         event(job, FlightEvent::Finished(r.as_ref()));

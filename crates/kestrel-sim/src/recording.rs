@@ -85,6 +85,26 @@ impl McapRun {
         McapRun { sink, last_t_ns: 0 }
     }
 
+    /// A new MCAP file at `path` for a run tracked on `tracked` (its rig and body text are
+    /// stored in the file, so `kestrel replay` tracks on exactly the same numbers).
+    pub fn create(
+        path: &std::path::Path,
+        tracked: &crate::scenario::TrackerConfig,
+    ) -> Result<Self, SimError> {
+        let mut config = kestrel_record::RecorderConfig::new(
+            tracked.rig.cameras.iter().map(|c| c.name.clone()).collect(),
+        );
+        config.rig_toml = Some(tracked.rig_toml.clone());
+        config.body_toml = Some(tracked.body_toml.clone());
+        let recorder = kestrel_record::McapRecorder::create(path, config).map_err(|e| {
+            SimError::Sink(kestrel_pipeline::PipelineError::Sink {
+                sink: path.display().to_string(),
+                message: e.to_string(),
+            })
+        })?;
+        Ok(McapRun::new(McapSink::new(recorder)))
+    }
+
     /// What was written, once finished.
     pub fn summary(&self) -> Option<kestrel_record::RecordingSummary> {
         self.sink.summary()

@@ -32,7 +32,7 @@ use crate::link::DelayLine;
 use crate::lowlevel::LowLevel;
 use crate::recording::{
     BlobRecord, CameraMeta, CommandRecord, DetectionRecord, EstimateRecord, FORMAT, ImuRecord,
-    LinkRecord, Meta, PoseJson, Recording, RunEnd, RunRecord, RunSink, StateRecord, Summary,
+    LinkRecord, Meta, PoseJson, Recording, RunEnd, RunRecord, RunSink, StateRecord, Summary, Tee,
     truth_line,
 };
 use crate::render::{MarkerRenderer, RenderConfig, RenderTruth, VehicleModel};
@@ -1107,13 +1107,35 @@ pub fn run(
     run_with_vision(scenario, controller, vision.as_mut(), progress)
 }
 
+/// [`run`], the run also streamed into `also` as it goes (an MCAP recording: `kestrel
+/// demo --record`).
+pub fn run_also_into(
+    scenario: &Scenario,
+    controller: &mut dyn FlightController,
+    also: &mut dyn RunSink,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Recording, SimError> {
+    scenario.validate()?;
+    let mut vision = default_vision(scenario)?;
+    let mut rec = Recording::new(meta_of(scenario));
+    run_into(
+        scenario,
+        controller,
+        vision.as_mut(),
+        &mut Tee(vec![&mut rec, also]),
+        progress,
+    )?;
+    Ok(rec)
+}
+
 /// The default vision pipeline for a scenario: the marker renderer for every camera and
 /// the real tracker ([`RenderTrackVision`]).
 pub fn default_vision(scenario: &Scenario) -> Result<Box<dyn Vision>, SimError> {
+    let tracked = scenario.tracker_config()?;
     Ok(Box::new(RenderTrackVision::with_configs(
         &scenario.rig(),
-        &scenario.calibrated_rig(),
-        &scenario.body(),
+        &tracked.rig,
+        &tracked.body,
         &RenderTrackVision::render_configs(scenario),
         Rng::derive(scenario.seed, streams::RENDER),
     )?))

@@ -819,6 +819,26 @@ impl Scenario {
             .unwrap_or_else(crate::default_body)
     }
 
+    /// What the ground station tracks on: [`Scenario::calibrated_rig`] and
+    /// [`Scenario::body`] written as `rig.toml` / `body.toml` text and parsed back. A
+    /// recording stores that text and a replay reads it, so tracking on the parsed-back
+    /// values (rather than on the in-memory ones, which the text rounds) is what makes a
+    /// replay of any simulated run give the same poses.
+    pub fn tracker_config(&self) -> Result<TrackerConfig, SimError> {
+        let rig_toml = kestrel_config::rig_to_toml(&self.calibrated_rig());
+        let body_toml = kestrel_config::body_to_toml(&self.body());
+        let bad = |e: kestrel_config::ConfigError| SimError::Vision(e.to_string());
+        let rig =
+            kestrel_config::parse_rig(&rig_toml, "the scenario's calibrated rig").map_err(bad)?;
+        let body = kestrel_config::parse_body(&body_toml, "the scenario's body").map_err(bad)?;
+        Ok(TrackerConfig {
+            rig_toml,
+            body_toml,
+            rig,
+            body,
+        })
+    }
+
     /// The true `ref_from_world`: the start pose (world origin) seen from camera 0. In
     /// table mode the world origin is the table's start corner.
     pub fn true_ref_from_world(&self) -> Isometry3<f64> {
@@ -962,4 +982,18 @@ pub fn table_pose_at(wps: &[(f64, f64, f64, f64)], t_s: f64) -> (Vector3<f64>, f
         _ => (a.1, a.2, a.3),
     };
     (Vector3::new(x, y, 0.0), yaw)
+}
+
+/// The rig and body the ground station tracks on, as text and parsed
+/// ([`Scenario::tracker_config`]).
+#[derive(Debug, Clone)]
+pub struct TrackerConfig {
+    /// The calibrated rig as `rig.toml` text.
+    pub rig_toml: String,
+    /// The body as `body.toml` text.
+    pub body_toml: String,
+    /// `rig_toml` parsed.
+    pub rig: Rig,
+    /// `body_toml` parsed.
+    pub body: Body,
 }

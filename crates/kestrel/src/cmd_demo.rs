@@ -7,7 +7,7 @@ use anyhow::Context;
 use kestrel_control::metrics::TrackSample;
 use kestrel_eval::flight::{
     Estimator, FlightEvent, FlightRun, FlightScenario, FlightSettings, GainsChoice, jobs,
-    run_flights,
+    run_flights_recorded,
 };
 use kestrel_eval::flight_report;
 use std::path::PathBuf;
@@ -35,6 +35,11 @@ pub struct Args {
     /// paper or tuned.
     #[arg(long, default_value = "auto")]
     gains: String,
+    /// Also record each run as MCAP into this folder, `<scenario>_<estimator>.mcap` (the
+    /// format of `kestrel track --record`: `kestrel replay` gives the same poses; about
+    /// 28 MB per simulated second).
+    #[arg(long)]
+    record: Option<PathBuf>,
     /// Print one JSON document on stdout.
     #[arg(long)]
     json: bool,
@@ -133,11 +138,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         jobs.len(),
         args.out.display()
     );
-    let runs = run_flights(&jobs, &settings, threads_for(jobs.len()), &print_event)
-        .into_iter()
-        .zip(&jobs)
-        .map(|(r, job)| r.with_context(|| format!("flying {}", job.label())))
-        .collect::<anyhow::Result<Vec<FlightRun>>>()?;
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
+    }
+    let runs = run_flights_recorded(
+        &jobs,
+        &settings,
+        threads_for(jobs.len()),
+        args.record.as_deref(),
+        &print_event,
+    )
+    .into_iter()
+    .zip(&jobs)
+    .map(|(r, job)| r.with_context(|| format!("flying {}", job.label())))
+    .collect::<anyhow::Result<Vec<FlightRun>>>()?;
     for r in &runs {
         let dir = args.out.join(format!(
             "{}_{}",

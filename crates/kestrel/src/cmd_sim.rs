@@ -10,9 +10,7 @@
 
 use anyhow::Context;
 use kestrel_sim::recording::{McapRun, RecordingWriter, RunEnd, RunSink, Tee};
-use kestrel_sim::runner::{RenderTrackVision, streams};
 use kestrel_sim::scenario::Scenario;
-use kestrel_types::rng::Rng;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `kestrel sim`.
@@ -100,30 +98,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     // The ground station works on the rig and body as written into the MCAP recording
-    // (their TOML text, parsed back), so that a replay, which reads them from there, tracks
-    // with exactly the same numbers.
-    let rig_toml = kestrel_config::rig_to_toml(&scenario.calibrated_rig());
-    let body_toml = kestrel_config::body_to_toml(&scenario.body());
-    let tracker_rig = kestrel_config::parse_rig(&rig_toml, "the scenario's calibrated rig")?;
-    let body = kestrel_config::parse_body(&body_toml, "the scenario's body")?;
-    let mut vision = RenderTrackVision::with_configs(
-        &scenario.rig(),
-        &tracker_rig,
-        &body,
-        &RenderTrackVision::render_configs(&scenario),
-        Rng::derive(scenario.seed, streams::RENDER),
-    )?;
+    // (their TOML text, parsed back: `Scenario::tracker_config`), so that a replay, which
+    // reads them from there, tracks with exactly the same numbers.
+    let mut vision = kestrel_sim::runner::default_vision(&scenario)?;
     let mut mcap = match &args.record {
-        Some(path) => {
-            let mut config = kestrel_record::RecorderConfig::new(
-                tracker_rig.cameras.iter().map(|c| c.name.clone()).collect(),
-            );
-            config.rig_toml = Some(rig_toml);
-            config.body_toml = Some(body_toml);
-            let recorder = kestrel_record::McapRecorder::create(path, config)
-                .with_context(|| format!("--record {}", path.display()))?;
-            Some(McapRun::new(kestrel_pipeline::McapSink::new(recorder)))
-        }
+        Some(path) => Some(
+            McapRun::create(path, &scenario.tracker_config()?)
+                .with_context(|| format!("--record {}", path.display()))?,
+        ),
         None => None,
     };
     // The recording is written as the run goes: memory does not grow with its length.
@@ -135,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let meta = kestrel_sim::runner::run_into(
         &scenario,
         controller.as_mut(),
-        &mut vision,
+        vision.as_mut(),
         &mut Tee(sinks),
         &mut progress,
     )?;

@@ -153,6 +153,52 @@ fn demo_json_has_the_documented_keys() {
 }
 
 #[test]
+fn demo_runs_recorded_in_mcap_replay_to_the_same_poses() {
+    // Given a 3 s EKF hover flown by `kestrel demo --record DIR`, when `kestrel replay`
+    // runs the pipeline on DIR/hover_ekf.mcap with the rig and body stored in it, then its
+    // poses.jsonl is the demo's own recording's byte for byte: the demo records in the
+    // format of `track --record`, tracked on the same numbers.
+    let dir = std::env::temp_dir().join(format!("kestrel_demo_record_{}", std::process::id()));
+    let bin = env!("CARGO_BIN_EXE_kestrel");
+    let (out, mcap) = (dir.join("out"), dir.join("mcap"));
+    let o = std::process::Command::new(bin)
+        .args([
+            "demo",
+            "--scenario",
+            "hover",
+            "--estimator",
+            "ekf",
+            "--seconds",
+            "3",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .arg("--record")
+        .arg(&mcap)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = mcap.join("hover_ekf.mcap");
+    let replayed = dir.join("replayed.jsonl");
+    let r = std::process::Command::new(bin)
+        .arg("replay")
+        .arg(&file)
+        .arg("--out")
+        .arg(&replayed)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let demo_poses = std::fs::read_to_string(out.join("hover_ekf").join("poses.jsonl")).unwrap();
+    let sets = demo_poses.lines().count() as u64;
+    assert!(sets >= 40, "{sets} frame sets in 3 s at 15 FPS");
+    assert_eq!(doc["poses_identical"].as_u64(), Some(sets), "{doc}");
+    assert_eq!(std::fs::read_to_string(&replayed).unwrap(), demo_poses);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn demo_rejects_an_unknown_estimator() {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_kestrel"))
         .args(["demo", "--estimator", "magic"])
