@@ -13,6 +13,7 @@ use kestrel_track::{FrameOfReference, GroundStation, StationConfig};
 use kestrel_types::{FrameSet, FrameSource};
 use serde_json::json;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// Arguments of `kestrel track`.
@@ -125,7 +126,9 @@ pub fn run_with(args: Args, mut fly: Option<FlyPlan>) -> anyhow::Result<()> {
         }
         None => {
             let live = crate::cmd_live::open_live(&rig, &args.camera)?;
-            track(StatusLine::new(live), &rig, &body, &args, 0, fly.take()).map(|_| ())
+            let capture = Arc::new(Mutex::new(String::new()));
+            let source = StatusLine::new(live, capture.clone());
+            track_with(source, &rig, &body, &args, 0, fly.take(), Some(capture)).map(|_| ())
         }
     }
 }
@@ -134,12 +137,26 @@ pub fn run_with(args: Args, mut fly: Option<FlyPlan>) -> anyhow::Result<()> {
 /// on stderr or as JSON; `total` is the number of sets when known (0: until the source
 /// ends or Ctrl-C).
 fn track<S: FrameSource>(
+    source: S,
+    rig: &kestrel_types::Rig,
+    body: &kestrel_types::Body,
+    args: &Args,
+    total: usize,
+    fly: Option<FlyPlan>,
+) -> anyhow::Result<TrackSummary> {
+    track_with(source, rig, body, args, total, fly, None)
+}
+
+/// [`track`]; with `live_status` (the live source's capture counters), also the status
+/// line of `--live` once a second ([`LiveStatus`]).
+fn track_with<S: FrameSource>(
     mut source: S,
     rig: &kestrel_types::Rig,
     body: &kestrel_types::Body,
     args: &Args,
     total: usize,
     fly: Option<FlyPlan>,
+    live_status: Option<Arc<Mutex<String>>>,
 ) -> anyhow::Result<TrackSummary> {
     let mut config = StationConfig {
         frame_of_reference: match args.frame_of_reference {
@@ -223,6 +240,11 @@ fn track<S: FrameSource>(
     });
     if let Some(r) = recording_sink.as_mut() {
         sinks.push(r);
+    }
+    let mut live_status =
+        live_status.map(|c| LiveStatus::new(c, station.tracker().marker_names().len()));
+    if let Some(s) = live_status.as_mut() {
+        sinks.push(s);
     }
     let start = Instant::now();
     let stop = crate::cmd_live::stop_on_ctrl_c()?;
@@ -508,19 +530,16 @@ pub fn open_recorder(
     Ok(McapRecorder::create(path, config)?)
 }
 
-/// A live source that prints its status line (FPS per camera, dropped frames, skew) about
-/// once a second.
+/// A live source that keeps its capture counters (FPS per camera, dropped, late and
+/// corrupt frames, skew) where the status line ([`LiveStatus`]) reads them.
 struct StatusLine<S> {
     inner: S,
-    last: Instant,
+    capture: Arc<Mutex<String>>,
 }
 
 impl<S> StatusLine<S> {
-    fn new(inner: S) -> Self {
-        StatusLine {
-            inner,
-            last: Instant::now(),
-        }
+    fn new(inner: S, capture: Arc<Mutex<String>>) -> Self {
+        StatusLine { inner, capture }
     }
 }
 
@@ -531,10 +550,172 @@ impl FrameSource for StatusLine<crate::cmd_live::LiveSource> {
     }
     fn next_set(&mut self, set: &mut FrameSet) -> Result<bool, Self::Error> {
         let more = self.inner.next_set(set)?;
-        if self.last.elapsed().as_secs_f64() >= 1.0 {
-            self.last = Instant::now();
-            eprintln!("{}", self.inner.status());
+        if let Ok(mut c) = self.capture.lock() {
+            *c = self.inner.status();
         }
         Ok(more)
+    }
+    fn missing_reason(&self, camera: usize) -> Option<&(dyn std::error::Error + 'static)> {
+        self.inner.missing_reason(camera)
+    }
+    fn decode_ns(&self) -> Option<kestrel_types::TimeNs> {
+        self.inner.decode_ns()
+    }
+}
+
+/// The status line of `kestrel track --live`, printed about once a second: the capture
+/// counters, then what the loop made of the last second — markers found per camera in
+/// the last set, poses and sets per second, and the latency from the frames being
+/// available to the pose (decoding included), median and max over the second.
+struct LiveStatus {
+    capture: Arc<Mutex<String>>,
+    marker_count: usize,
+    since: Instant,
+    sets: u32,
+    poses: u32,
+    latency_ms: Vec<f64>,
+    markers: Vec<usize>,
+}
+
+impl LiveStatus {
+    fn new(capture: Arc<Mutex<String>>, marker_count: usize) -> Self {
+        LiveStatus {
+            capture,
+            marker_count,
+            since: Instant::now(),
+            sets: 0,
+            poses: 0,
+            latency_ms: Vec::new(),
+            markers: Vec::new(),
+        }
+    }
+
+    /// Counts one set's result.
+    fn add(&mut self, out: &kestrel_track::StationOutput, ctx: &kestrel_pipeline::SetContext<'_>) {
+        self.sets += 1;
+        self.poses += u32::from(out.pose.is_ok());
+        if let Some(l) = ctx.latency_ns {
+            self.latency_ms
+                .push((l + ctx.decode_ns.unwrap_or(0)) as f64 * 1e-6);
+        }
+        self.markers = out
+            .detections
+            .iter()
+            .map(|d| d.as_ref().map_or(0, |d| d.blobs.len()))
+            .collect();
+    }
+
+    /// The loop's part of the line over the last `dt_s` seconds; starts the next second.
+    fn take_line(&mut self, dt_s: f64) -> String {
+        self.latency_ms.sort_by(f64::total_cmp);
+        let median = self.latency_ms.get(self.latency_ms.len() / 2).copied();
+        let max = self.latency_ms.last().copied();
+        let markers: Vec<String> = self.markers.iter().map(usize::to_string).collect();
+        let latency = match (median, max) {
+            (Some(m), Some(x)) => format!("latency {m:.2} ms (max {x:.2})"),
+            _ => "latency n/a".to_string(),
+        };
+        let line = format!(
+            "markers {} of {} | poses {:.1}/s of {:.1} sets/s | {latency}",
+            markers.join("/"),
+            self.marker_count,
+            f64::from(self.poses) / dt_s,
+            f64::from(self.sets) / dt_s,
+        );
+        self.sets = 0;
+        self.poses = 0;
+        self.latency_ms.clear();
+        line
+    }
+}
+
+impl Sink for LiveStatus {
+    fn on_set(
+        &mut self,
+        _set: &FrameSet,
+        out: &kestrel_track::StationOutput,
+        ctx: &kestrel_pipeline::SetContext<'_>,
+    ) -> Result<(), kestrel_pipeline::PipelineError> {
+        self.add(out, ctx);
+        let dt_s = self.since.elapsed().as_secs_f64();
+        if dt_s >= 1.0 {
+            self.since = Instant::now();
+            let capture = self.capture.lock().map(|c| c.clone()).unwrap_or_default();
+            eprintln!("{capture} | {}", self.take_line(dt_s));
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), kestrel_pipeline::PipelineError> {
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+    use kestrel_track::{InvalidPose, StationOutput, WorldFrame};
+    use kestrel_types::{Blob2, Detections};
+
+    fn blob(marker: usize) -> Blob2 {
+        Blob2 {
+            marker,
+            center_px: nalgebra::Point2::new(0.0, 0.0),
+            radius_px: 5.0,
+            pixel_count: 80,
+            roundness: 1.0,
+            recovered: false,
+        }
+    }
+
+    /// Given one second of sets (4 found markers in one camera, 3 in the other; 3 of 4 sets
+    /// with a pose; latencies 1, 2, 3, 4 ms of which 0.5 ms decoding), when the status line
+    /// is taken, then it says so per second, and the next second starts from nothing.
+    #[test]
+    fn the_live_status_line_reports_the_last_second() {
+        let mut status = LiveStatus::new(Arc::new(Mutex::new(String::new())), 4);
+        let world = WorldFrame::new(FrameOfReference::Camera, None);
+        for i in 0..4u64 {
+            let pose = if i == 0 {
+                Err(InvalidPose::TooFewMarkers { found: Vec::new() })
+            } else {
+                Ok(kestrel_types::BodyPose {
+                    t_ns: 0,
+                    ref_from_body: nalgebra::Isometry3::identity(),
+                    residual_m: 0.0,
+                    markers_used: vec![0, 1, 2],
+                })
+            };
+            let mut out = StationOutput::from_pose(i, 0, pose);
+            out.detections = vec![
+                Ok(Detections {
+                    camera: 0,
+                    t_ns: 0,
+                    blobs: (0..4).map(blob).collect(),
+                }),
+                Ok(Detections {
+                    camera: 1,
+                    t_ns: 0,
+                    blobs: (0..3).map(blob).collect(),
+                }),
+            ];
+            let ctx = kestrel_pipeline::SetContext {
+                missing: &[],
+                missing_kind: &[],
+                latency_ns: Some(500_000 + i * 1_000_000),
+                decode_ns: Some(500_000),
+                world: &world,
+            };
+            status.add(&out, &ctx);
+        }
+        assert_eq!(
+            status.take_line(2.0),
+            "markers 4/3 of 4 | poses 1.5/s of 2.0 sets/s | latency 3.00 ms (max 4.00)"
+        );
+        assert_eq!(
+            status.take_line(1.0),
+            "markers 4/3 of 4 | poses 0.0/s of 0.0 sets/s | latency n/a"
+        );
     }
 }
