@@ -129,14 +129,66 @@ const CELL_SHIFT: u32 = 3;
 /// Cells per channel of the coarse RGB table.
 const CELLS: usize = 256 >> CELL_SHIFT;
 
-/// The coarse RGB table: per cell of 8×8×8 colours, its class mask or [`MIXED`].
+/// Cell code of [`CellTable`] for a mixed cell (its palette entry is [`MIXED`]).
+const MIXED_CODE: u8 = u8::MAX;
+
+/// The coarse RGB table: per cell of 8×8×8 colours, a one-byte code into a palette of
+/// class masks, [`MIXED_CODE`] for [`MIXED`]. One byte a cell keeps the table at 32 KB
+/// (half of a `u16` per cell), so more of it stays in cache between frames. A cell whose
+/// mask finds no room among the 255 other codes is stored as mixed: its pixels are then
+/// classified exactly, with the same result.
 #[derive(Clone)]
-pub(crate) struct CellTable(Vec<u16>);
+pub(crate) struct CellTable {
+    codes: Vec<u8>,
+    masks: [u16; 256],
+}
 
 impl std::fmt::Debug for CellTable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let mixed = self.0.iter().filter(|&&m| m == MIXED).count();
-        write!(f, "CellTable({} cells, {mixed} mixed)", self.0.len())
+        let mixed = self.codes.iter().filter(|&&c| c == MIXED_CODE).count();
+        write!(f, "CellTable({} cells, {mixed} mixed)", self.codes.len())
+    }
+}
+
+impl CellTable {
+    fn empty() -> Self {
+        let mut masks = [0u16; 256];
+        masks[MIXED_CODE as usize] = MIXED;
+        CellTable {
+            codes: Vec::new(),
+            masks,
+        }
+    }
+
+    /// The table of the cell masks `cells` (one per cell, [`MIXED`] for mixed).
+    fn from_masks(cells: &[u16]) -> Self {
+        let mut t = CellTable::empty();
+        t.codes.reserve(cells.len());
+        let mut used = 0usize;
+        for &m in cells {
+            let code = if m == MIXED {
+                MIXED_CODE
+            } else if let Some(k) = t.masks[..used].iter().position(|&p| p == m) {
+                k as u8
+            } else if used < MIXED_CODE as usize {
+                t.masks[used] = m;
+                used += 1;
+                (used - 1) as u8
+            } else {
+                MIXED_CODE
+            };
+            t.codes.push(code);
+        }
+        t
+    }
+
+    /// The mask of cell `i`, [`MIXED`] for a mixed cell or one out of range.
+    #[inline(always)]
+    fn get(&self, i: usize) -> u16 {
+        match self.codes.get(i) {
+            Some(&c) => self.masks[c as usize],
+            None => MIXED,
+        }
     }
 }
 
@@ -204,7 +256,7 @@ impl ColourLut {
                 max: [[0; MAX_CLASSES]; 3],
                 absent: [u8::MAX; MAX_CLASSES],
             },
-            cells: CellTable(Vec::new()),
+            cells: CellTable::empty(),
         };
         for (c, b) in boxes.iter().enumerate().take(MAX_CLASSES) {
             let bit = 1u16 << c;
@@ -252,7 +304,7 @@ impl ColourLut {
                 }
             }
         }
-        CellTable(cells)
+        CellTable::from_masks(&cells)
     }
 
     /// Whether any class box meets the box `lo ..= hi` of 8-bit `[Y, U, V]` values.
@@ -278,9 +330,9 @@ impl ColourLut {
     fn mask_rgb_cell(&self, r: u8, g: u8, b: u8) -> u16 {
         let i = ((r as usize >> CELL_SHIFT) * CELLS + (g as usize >> CELL_SHIFT)) * CELLS
             + (b as usize >> CELL_SHIFT);
-        match self.cells.0.get(i) {
-            Some(&m) if m != MIXED => m,
-            _ => self.mask_rgb(r, g, b),
+        match self.cells.get(i) {
+            MIXED => self.mask_rgb(r, g, b),
+            m => m,
         }
     }
     /// Class mask of one RGB pixel (exact BT.601 conversion of that pixel only, channel

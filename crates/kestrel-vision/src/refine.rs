@@ -867,13 +867,33 @@ impl EdgeSamples {
             .zip(self.c.chunks_exact(EDGE_LANES))
             .zip(self.w.chunks_exact(EDGE_LANES));
         for (((xs, ys), cs), ws) in chunks {
+            let (mut ex, mut ey, mut rho, mut t) = (
+                [0.0f32; EDGE_LANES],
+                [0.0; EDGE_LANES],
+                [0.0; EDGE_LANES],
+                [0.0; EDGE_LANES],
+            );
             for l in 0..EDGE_LANES {
-                let (ex, ey) = (xs[l] - du, ys[l] - dv);
-                let rho = (ex * ex + ey * ey).sqrt().max(1e-6);
+                ex[l] = xs[l] - du;
+                ey[l] = ys[l] - dv;
+                rho[l] = (ex[l] * ex[l] + ey[l] * ey[l]).sqrt().max(1e-6);
                 // Off the profile (|t| ≥ 1) the model is flat, 0 or 1, and its slope is
                 // 0: clamping t gives both without a branch (a branch on it would be
                 // mispredicted on every other pixel of the band).
-                let t = ((rho - r) * inv_h).clamp(-1.0, 1.0);
+                t[l] = ((rho[l] - r) * inv_h).clamp(-1.0, 1.0);
+            }
+            // A chunk whose every lane is off the profile or weightless has g = 0 in
+            // each lane (`−0.75 + 0.75·1` and `0·x` are exactly 0), so all its terms
+            // are ±0 and leave the sums as they are (a sum of such terms from +0 is
+            // never −0): skipped, bit for bit the same. Whole chunks only, so every
+            // lane still adds its terms in the same order.
+            let flat =
+                (0..EDGE_LANES).fold(true, |a, l| a & ((ws[l] == 0.0) | (t[l].abs() >= 1.0)));
+            if flat {
+                continue;
+            }
+            for l in 0..EDGE_LANES {
+                let (ex, ey, rho, t) = (ex[l], ey[l], rho[l], t[l]);
                 let model = 0.5 - 0.75 * t + 0.25 * t * t * t;
                 // d model / d rho (× the weight); d rho / d(du, dv) = −(ex, ey)/rho,
                 // d / dR = −1, d t / d h = −t / h.
@@ -1079,6 +1099,18 @@ const LIMB_CUT_MIN_PX: f64 = 0.3;
 /// only removes coverage, so its rays end *inside* the circle: `inside` counts them.
 /// Rays that leave the image are not used. `None` when fewer than 8 rays remain.
 pub(crate) fn limb_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<LimbFit> {
+    limb_rays(src, s0, s)?;
+    let n = s.pts.len();
+    if n < 8 {
+        return None;
+    }
+    fit_limb_points(s0, s, n)
+}
+
+/// The limb points of [`limb_fit`] in `s.pts` (replacing what it held): the rays'
+/// ½-coverage crossings from the soft centre `s0`, out to `s0.radius + 2.5` px. `None`
+/// (`s.pts` left as it was) when the patch or the colour axis is too small.
+fn limb_rays(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<()> {
     let r0 = s0.radius;
     let half = fceil(r0 + 3.5) as isize;
     let (cx, cy) = (ffloor(s0.u) as isize, ffloor(s0.v) as isize);
@@ -1139,10 +1171,11 @@ pub(crate) fn limb_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     } else {
         limb_points::<false>(&mut sampler, (s0.u, s0.v), dirs, (t0, t_max), &mut s.pts);
     }
-    let n = s.pts.len();
-    if n < 8 {
-        return None;
-    }
+    Some(())
+}
+
+/// [`limb_fit`]'s three circle fits and hidden-ray count on its `n ≥ 8` points `s.pts`.
+fn fit_limb_points(s0: &Soft, s: &mut SoftScratch, n: usize) -> Option<LimbFit> {
     // The fits' per-point terms, in coordinates centred on the soft centre (the same
     // for every fit).
     s.kasa.clear();
@@ -1372,8 +1405,9 @@ pub(crate) fn known_radius_fit(
         return None;
     }
     let probe = Soft { radius: r, ..*s0 };
+    // Only the limb points: limb_fit's own circle fits would be thrown away.
     s.pts.clear();
-    let _ = limb_fit(src, &probe, s);
+    let _ = limb_rays(src, &probe, s);
     let pts = &s.pts;
     let n = pts.len();
     if n < 6 {
@@ -1457,8 +1491,13 @@ pub(crate) fn known_radius_fit(
         (on >= need).then_some(on)
     };
     let mut best: Option<(f64, f64, usize)> = None;
-    for i in 0..n {
+    'pairs: for i in 0..n {
         for j in i + 1..n {
+            // With all `n` points on the best circle no candidate can beat it (`beats`
+            // would refuse each at once): the rest of the pairs are not looked at.
+            if best.is_some_and(|(_, _, on)| on >= n) {
+                break 'pairs;
+            }
             let (a, b) = (pts[i], pts[j]);
             let (mx, my) = (0.5 * (a.0 + b.0), 0.5 * (a.1 + b.1));
             let (dx, dy) = (b.0 - a.0, b.1 - a.1);
