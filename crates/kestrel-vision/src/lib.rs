@@ -251,6 +251,29 @@ pub struct DetectorConfig {
     /// (< 180°) leaves the radius, and so the centre along the cut's normal, poorly
     /// determined, so such a blob is rejected with its reason rather than used biased.
     pub min_visible_fraction: f64,
+    /// Largest spread `(λ₁ − λ₂) / (A/π)` of a blob on the soft-centroid path: `λ₁ ≥ λ₂`
+    /// the principal second moments of its coverage and `A` the number of pixels covered
+    /// at least half (`refine::coverage_moments`, over the soft centroid's window around
+    /// the final centre). `None`: no check. Default [`HALF_DISC_SPREAD`] =
+    /// `32 / (9π²)` ≈ 0.360, a half disc's: a disc of radius `R` cut by a straight edge
+    /// (a boom, a motor, the image border) at half its area has `λ∥ = R²/4` along the
+    /// cut and `λ⊥ = R²/4 − (4R/3π)²` across it, so `λ₁ − λ₂ = (4R/3π)²`, over
+    /// `A/π = R²/2`. Any isotropic blur (pixel box, defocus, demosaicing, a glow's halo,
+    /// itself cut with the disc) adds the same variance to both moments and leaves the
+    /// difference alone, and the half-coverage contour of a blurred straight edge stays
+    /// on the edge, so `A` is the visible area whatever the glow (the coverage sum is
+    /// not: a halo inflates it). A cut at less than half the area leaves a flatter
+    /// segment whose spread per area grows as it shrinks (0.42 at 44 %, 0.55 at 31 %,
+    /// 0.74 at 20 % visible); more visible, less (0.26 at 63 %, 0 whole). So a blob above
+    /// it is, if a cut disc at all, less than half visible. Mostly these are the small
+    /// blobs (r < 3 px, or < 3.5 px with a known radius) that the limb and known-radius
+    /// fits cannot judge, their soft radius kept that of a whole ball by the glow:
+    /// rejected as [`RejectReason::Elongated`] instead of used with a centre biased by
+    /// ≳ ⅓ r. It catches only part of them (on the webcam preset ≈ ¼ of those accepted
+    /// before): the ones just under half visible sit at the line itself, and the webcam's
+    /// noise, JPEG and Bayer artefacts give whole balls `(λ₁ − λ₂) / r²` up to ≈ 0.28,
+    /// above the half disc's 0.18, so no lower line would keep every whole ball.
+    pub max_spread: Option<f64>,
     /// A recovered circle showing at least this fraction `n / (π r²)` is a whole disc
     /// after all (irregular mask, not occluded) and takes the soft-centroid path.
     /// Default 0.9: hits cover ≈ π r² ± perimeter·½ px for a whole disc (≥ 0.9 for
@@ -351,6 +374,7 @@ impl Default for DetectorConfig {
             max_fit_outside_fraction: 0.04,
             max_outside_fraction: 0.02,
             min_visible_fraction: 0.5,
+            max_spread: Some(HALF_DISC_SPREAD),
             full_visible_fraction: 0.9,
             occlusion_recovery: true,
             min_recovery_radius_px: 3.0,
@@ -416,6 +440,9 @@ impl DetectorConfig {
         unit("max_fit_outside_fraction", self.max_fit_outside_fraction)?;
         unit("max_outside_fraction", self.max_outside_fraction)?;
         unit("min_visible_fraction", self.min_visible_fraction)?;
+        if let Some(m) = self.max_spread {
+            pos("max_spread", m, false)?;
+        }
         unit("known_radius_whole", self.known_radius_whole)?;
         pos("min_known_radius_px", self.min_known_radius_px, true)?;
         unit("full_visible_fraction", self.full_visible_fraction)?;
@@ -626,6 +653,14 @@ pub enum RejectReason {
         /// Smallest accepted.
         min: f64,
     },
+    /// Its coverage is elongated like a disc cut at less than half its area (see
+    /// [`DetectorConfig::max_spread`]).
+    Elongated {
+        /// `(λ₁ − λ₂) / (A/π)` of its coverage.
+        spread: f64,
+        /// Largest accepted.
+        max: f64,
+    },
     /// Touches the border of its search region (cut: searched again in full).
     CutByRegion,
     /// A plausible marker, but another candidate of the same colour was preferred.
@@ -665,6 +700,11 @@ impl std::fmt::Display for RejectReason {
                 visible * 100.0,
                 min * 100.0
             ),
+            RejectReason::Elongated { spread, max } => write!(
+                f,
+                "elongated (spread {spread:.2} > {max:.2}, a half disc's): less than half \
+                 visible, centre would be biased"
+            ),
             RejectReason::CutByRegion => write!(f, "cut by the border of its search region"),
             RejectReason::RunnerUp => {
                 write!(f, "a plausible ball, but another of this colour was chosen")
@@ -672,6 +712,10 @@ impl std::fmt::Display for RejectReason {
         }
     }
 }
+
+/// `(λ₁ − λ₂) / (A/π)` of a half disc (area `A`, radius `R`): `(4R/3π)² / (R²/2)` =
+/// `32 / (9π²)` (see [`DetectorConfig::max_spread`]).
+pub const HALF_DISC_SPREAD: f64 = 32.0 / (9.0 * std::f64::consts::PI * std::f64::consts::PI);
 
 /// A candidate blob of a marker's colour that was not taken (see
 /// [`MarkerDetector::rejected`]).
@@ -1610,6 +1654,23 @@ impl MarkerDetector {
                     }
                     (l, ..) => l,
                 };
+                // Elongated like a disc cut at less than half its area: rejected, its
+                // centre would be biased (see `DetectorConfig::max_spread`).
+                if let (Some(max), Some(sf)) = (cfg.max_spread, soft.as_ref()) {
+                    let (c, r) = match &limb {
+                        Some(b) => (b.center_px, b.radius_px),
+                        None => (whole.center_px, whole.radius_px),
+                    };
+                    if let Some((l1, l2, area)) =
+                        refine::coverage_moments(src, sf, (c.x, c.y), r + cfg.soft_pad_px)
+                    {
+                        let spread = (l1 - l2) * std::f64::consts::PI / area;
+                        if spread > max {
+                            reject(self, (c.x, c.y), r, RejectReason::Elongated { spread, max });
+                            return;
+                        }
+                    }
+                }
                 // The same shape check as for recovered circles: against the fitted
                 // circle when part of the limb is hidden, else against the disc of the
                 // blob's own area (a diamond or an octagonal sticker is round by moments

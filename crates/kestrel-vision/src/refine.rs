@@ -947,6 +947,64 @@ fn coverage(p: [f32; 3], bg: [f32; 3], dir: [f32; 3], inv_d2: f32, foreign2: f32
     }
 }
 
+/// The principal second moments `(λ₁, λ₂)`, `λ₁ ≥ λ₂`, px², of the coverage (as for
+/// [`soft_centroid`], along `s0.bg → s0.bg + s0.dir`, foreign colours and negative
+/// coverage left out) over the pixels within `win` of `(cu, cv)`, about the coverage's
+/// own centroid, and the number of pixels covered at least half (the area inside the
+/// edge's middle, px², which a glow's faint halo does not enlarge). `None` without
+/// a pixel covered half.
+///
+/// A disc blurred by any isotropic point spread gets the spread's variance added to both
+/// moments; cutting part of it away by a straight edge (a boom, a motor, the image
+/// border) lowers the moment across the cut more than the one along it, so `λ₁ − λ₂`
+/// measures what is missing whatever the blur (see `DetectorConfig::max_spread`).
+pub(crate) fn coverage_moments(
+    src: &Src<'_>,
+    s0: &Soft,
+    (cu, cv): (f64, f64),
+    win: f64,
+) -> Option<(f64, f64, f64)> {
+    let d2 = s0.dir.iter().map(|&d| d * d).sum::<f32>();
+    if d2 <= 1.0 {
+        return None;
+    }
+    let foreign = FOREIGN_REL * f64::from(d2).sqrt() + FOREIGN_ABS_DN;
+    let (inv_d2, foreign2) = (1.0 / d2, (foreign * foreign) as f32);
+    let (mut sw, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut half = 0u32;
+    for y in src.disc_rows(cv, win) {
+        let Some((xa, xb)) = src.disc_span(cu, cv, win, y) else {
+            continue;
+        };
+        let dy = y as f64 - cv;
+        for x in xa..=xb {
+            let w = f64::from(coverage(
+                src.colour_at(y * src.width + x),
+                s0.bg,
+                s0.dir,
+                inv_d2,
+                foreign2,
+            ));
+            let dx = x as f64 - cu;
+            half += u32::from(w >= 0.5);
+            sw += w;
+            sx += w * dx;
+            sy += w * dy;
+            sxx += w * dx * dx;
+            syy += w * dy * dy;
+            sxy += w * dx * dy;
+        }
+    }
+    if sw <= 0.0 || half == 0 {
+        return None;
+    }
+    let (mx, my) = (sx / sw, sy / sw);
+    let (a, b, c) = (sxx / sw - mx * mx, syy / sw - my * my, sxy / sw - mx * my);
+    let mid = 0.5 * (a + b);
+    let root = (0.25 * (a - b) * (a - b) + c * c).sqrt();
+    Some((mid + root, mid - root, f64::from(half)))
+}
+
 /// `√(x² + y²)` without `hypot`'s overflow care (small pixel offsets only).
 #[inline(always)]
 fn dist(x: f64, y: f64) -> f64 {

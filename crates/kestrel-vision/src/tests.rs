@@ -1402,3 +1402,88 @@ fn a_ball_failing_only_the_outline_test_is_kept_as_an_alternate() {
         "a suspect is listed once, with its own reason"
     );
 }
+
+/// Issue 8: a ball less than half visible is rejected with a reason rather than used
+/// with a biased centre (`DetectorConfig::max_spread`). Given small glowing balls
+/// (r 2.5–5 px, no known radius) cut by a straight dark edge, noise σ 3, each detected
+/// with the spread check and without it:
+/// - whole or 30 % hidden, none is rejected as elongated (their spread per area is 0
+///   and ≈ 0.20, below the half disc's 0.36) and every whole one is found;
+/// - 60–70 % hidden (a plain centre ≈ 0.4–0.5 r off), every ball the check rejects was
+///   reported more than ½ px off without it, or not at all (it removes no good
+///   centre), and it
+///   leaves fewer balls reported more than ½ px off than there were without it.
+#[test]
+fn less_than_half_visible_balls_are_rejected_as_elongated() {
+    let mut rng = Rng::new(808);
+    let (w, h) = (40usize, 40usize);
+    let class = class_for(GREEN, 2.0, 8.0);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32).unwrap();
+    let off = DetectorConfig {
+        max_spread: None,
+        ..DetectorConfig::default()
+    };
+    let mut det_off = MarkerDetector::new(off, vec![class], w as u32, h as u32).unwrap();
+    let (mut biased_on, mut biased_off, mut elongated) = (0, 0, 0);
+    for (hidden, trials) in [(0.0, 40), (0.3, 40), (0.6, 40), (0.7, 40)] {
+        let d = chord_for_fraction(hidden);
+        for trial in 0..trials {
+            let r = rng.range(2.5, 5.0);
+            let (cu, cv) = (rng.range(17.0, 23.0), rng.range(17.0, 23.0));
+            let a = rng.range(0.0, std::f64::consts::TAU);
+            let mut c = Canvas::new(w, h, BG);
+            c.glowing_sphere(cu, cv, r, GREEN, 0.2);
+            if hidden > 0.0 {
+                c.half_plane(
+                    cu,
+                    cv,
+                    (a.cos(), a.sin()),
+                    d * r,
+                    3.0 * r,
+                    [35.0, 35.0, 38.0],
+                );
+            }
+            let data = c.to_rgb8(3.0, &mut rng);
+            let img = view(&data, w, h, PixelFormat::Rgb8);
+            det.reset();
+            det_off.reset();
+            let on = det
+                .process(&img, 0)
+                .unwrap()
+                .blobs
+                .first()
+                .map(|b| err((cu, cv), b.center_px));
+            let without = det_off
+                .process(&img, 0)
+                .unwrap()
+                .blobs
+                .first()
+                .map(|b| err((cu, cv), b.center_px));
+            let el = det
+                .rejected()
+                .iter()
+                .any(|x| matches!(x.reason, RejectReason::Elongated { .. }));
+            let what = format!("{hidden} hidden, trial {trial}: r {r:.2} a {a:.2}");
+            if hidden < 0.5 {
+                assert!(!el, "{what}: rejected as elongated: {:?}", det.rejected());
+                assert!(hidden > 0.0 || on.is_some(), "{what}: {:?}", det.rejected());
+                continue;
+            }
+            if el {
+                elongated += 1;
+                assert!(
+                    without.is_none_or(|e| e > 0.5),
+                    "{what}: rejected as elongated, {without:?} px off without the check"
+                );
+            }
+            biased_on += usize::from(on.is_some_and(|e| e > 0.5));
+            biased_off += usize::from(without.is_some_and(|e| e > 0.5));
+        }
+    }
+    eprintln!(
+        "60–70 % hidden: {elongated} of 80 rejected as elongated; reported > ½ px off: \
+         {biased_off} without the check, {biased_on} with it"
+    );
+    assert!(biased_on < biased_off, "{biased_on} vs {biased_off}");
+}

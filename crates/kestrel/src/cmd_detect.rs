@@ -66,6 +66,7 @@ fn short_reason(r: &RejectReason) -> String {
         RejectReason::NotRound { .. } => "not round".into(),
         RejectReason::NotCircular { .. } => "corners".into(),
         RejectReason::TooHidden { .. } => "hidden".into(),
+        RejectReason::Elongated { .. } => "hidden".into(),
         RejectReason::CutByRegion => "cut".into(),
         RejectReason::RunnerUp => "runner-up".into(),
         #[allow(unreachable_patterns)]
