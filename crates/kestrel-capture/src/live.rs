@@ -425,47 +425,42 @@ fn decode_all<C: Camera>(
     work: &mut [Option<(Pending, Frame)>],
     parallel: bool,
 ) -> Vec<bool> {
-    let jobs: Vec<(&str, &mut MjpegDecoder, &mut (Pending, Frame))> = lanes
+    // One entry per camera; `false` for cameras without a frame (never read).
+    let mut ok = vec![false; work.len()];
+    let mjpeg = work
+        .iter()
+        .flatten()
+        .filter(|(p, _)| p.format == CaptureFormat::Mjpeg)
+        .count();
+    let mut jobs = lanes
         .iter_mut()
         .zip(work.iter_mut())
-        .filter_map(|(lane, item)| {
-            let item = item.as_mut()?;
-            Some((lane.camera.device(), &mut lane.decoder, item))
-        })
-        .collect();
-    let mjpeg = jobs
-        .iter()
-        .filter(|(_, _, (p, _))| p.format == CaptureFormat::Mjpeg)
-        .count();
-    let mut results: Vec<bool> = if parallel && mjpeg >= 2 {
+        .zip(ok.iter_mut())
+        .filter_map(|((lane, item), ok)| {
+            Some((lane.camera.device(), &mut lane.decoder, item.as_mut()?, ok))
+        });
+    if parallel && mjpeg >= 2 {
         std::thread::scope(|scope| {
-            let mut jobs = jobs;
-            let last = jobs.pop();
+            let last = jobs.next();
             let handles: Vec<_> = jobs
-                .into_iter()
-                .map(|(device, decoder, item)| {
-                    scope.spawn(move || decode_one(device, decoder, item))
+                .map(|(device, decoder, item, ok)| {
+                    scope.spawn(move || *ok = decode_one(device, decoder, item))
                 })
                 .collect();
-            let last_ok = last.map(|(device, decoder, item)| decode_one(device, decoder, item));
-            // A decoder that panicked gave no frame: the slot counts as corrupt.
-            let mut oks: Vec<bool> = handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or(false))
-                .collect();
-            oks.extend(last_ok);
-            oks
-        })
+            if let Some((device, decoder, item, ok)) = last {
+                *ok = decode_one(device, decoder, item);
+            }
+            // A decoder that panicked gave no frame: its slot stays `false` (corrupt).
+            for h in handles {
+                let _ = h.join();
+            }
+        });
     } else {
-        jobs.into_iter()
-            .map(|(device, decoder, item)| decode_one(device, decoder, item))
-            .collect()
-    };
-    // Back to one entry per camera (`false` for cameras without a frame: never read).
-    let mut it = results.drain(..);
-    work.iter()
-        .map(|item| item.is_some() && it.next().unwrap_or(false))
-        .collect()
+        for (device, decoder, item, ok) in jobs {
+            *ok = decode_one(device, decoder, item);
+        }
+    }
+    ok
 }
 
 /// One camera's frame into `frame`: YUYV copied (when its size is right), MJPEG decoded.

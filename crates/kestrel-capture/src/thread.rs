@@ -196,12 +196,13 @@ impl<C: Camera + Send + 'static, K: Clock + Send + 'static> Camera for CaptureTh
     /// Starts the camera here (so a device error comes back from this call), then hands
     /// it to its thread.
     fn start(&mut self) -> Result<(), CaptureError> {
-        if !matches!(self.state, State::Idle { .. }) {
-            return Ok(());
-        }
-        let State::Idle { mut camera, clock } = std::mem::replace(&mut self.state, State::Stopped)
-        else {
-            return Ok(());
+        let (mut camera, clock) = match std::mem::replace(&mut self.state, State::Stopped) {
+            State::Idle { camera, clock } => (camera, clock),
+            // Already streaming, or stopped: nothing to start.
+            other => {
+                self.state = other;
+                return Ok(());
+            }
         };
         camera.start()?;
         let shared = Arc::clone(&self.shared);

@@ -549,16 +549,7 @@ impl McapSource {
             let Some(format) = format_from_name(&meta.format) else {
                 continue;
             };
-            let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
-                camera,
-                seq: 0,
-                t_ns: 0,
-                width: 0,
-                height: 0,
-                format,
-                data: Vec::new(),
-            });
-            set_meta(&mut frame, camera, meta, format);
+            let frame = frame_for(slot, camera, meta, format);
             jobs.push((camera, meta.raw, frame));
         }
         if jobs.len() < 2 {
@@ -662,19 +653,7 @@ impl McapSource {
             })?;
             let (mut frame, early) = match predecoded[camera].take() {
                 Some((frame, r)) => (frame, Some(r)),
-                None => {
-                    let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
-                        camera,
-                        seq: 0,
-                        t_ns: 0,
-                        width: 0,
-                        height: 0,
-                        format,
-                        data: Vec::new(),
-                    });
-                    set_meta(&mut frame, camera, meta, format);
-                    (frame, None)
-                }
+                None => (frame_for(slot, camera, meta, format), None),
             };
             let old_raw = std::mem::take(&mut slot.raw);
             if compressed {
@@ -753,6 +732,26 @@ impl McapSource {
         }
         Ok(())
     }
+}
+
+/// The slot's frame buffer (or a new one) with the recorded frame's metadata set.
+fn frame_for(
+    slot: &mut kestrel_types::FrameSlot,
+    camera: usize,
+    meta: &FrameMeta,
+    format: PixelFormat,
+) -> Frame {
+    let mut frame = slot.frame.take().unwrap_or_else(|| Frame {
+        camera,
+        seq: 0,
+        t_ns: 0,
+        width: 0,
+        height: 0,
+        format,
+        data: Vec::new(),
+    });
+    set_meta(&mut frame, camera, meta, format);
+    frame
 }
 
 fn set_meta(frame: &mut Frame, camera: usize, meta: &FrameMeta, format: PixelFormat) {

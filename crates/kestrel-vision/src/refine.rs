@@ -1471,18 +1471,20 @@ pub(crate) fn known_radius_fit(
     if n < 6 {
         return None;
     }
-    let score = |cu: f64, cv: f64| -> (usize, usize) {
-        let (mut on, mut out) = (0, 0);
-        for &(x, y) in pts {
-            let d = dist(x - cu, y - cv) - r;
-            if d.abs() <= KNOWN_BAND_PX {
-                on += 1;
-            } else if d > 2.0 * KNOWN_BAND_PX {
-                out += 1;
-            }
-        }
-        (on, out)
+    // Whether the point `(x, y)` lies on the circle about `(cu, cv)`, and whether well
+    // outside it (exclusive: on means within the band, outside beyond twice it).
+    let class = |x: f64, y: f64, cu: f64, cv: f64| -> (bool, bool) {
+        let d = dist(x - cu, y - cv) - r;
+        (d.abs() <= KNOWN_BAND_PX, d > 2.0 * KNOWN_BAND_PX)
     };
+    // The points of `pts` on the circle about `(cu, cv)` and well outside it.
+    let count = |pts: &[(f64, f64)], cu: f64, cv: f64| -> (usize, usize) {
+        pts.iter().fold((0, 0), |(on, out), &(x, y)| {
+            let (is_on, is_out) = class(x, y, cu, cv);
+            (on + usize::from(is_on), out + usize::from(is_out))
+        })
+    };
+    let score = |cu: f64, cv: f64| -> (usize, usize) { count(pts, cu, cv) };
     // Whether the circle at (cu, cv) has at least `need` points on it and at most a
     // tenth well outside (its count on it if so), as `score` would say, but given up as
     // soon as the rest of the points cannot change the answer.
@@ -1515,14 +1517,9 @@ pub(crate) fn known_radius_fit(
                     }
                     // A point too close to a band limit to tell by its square: exactly.
                     None => {
-                        for &(x, y) in &pts[k..end] {
-                            let d = dist(x - cu, y - cv) - r;
-                            if d.abs() <= KNOWN_BAND_PX {
-                                on += 1;
-                            } else if d > 2.0 * KNOWN_BAND_PX {
-                                out += 1;
-                            }
-                        }
+                        let (c_on, c_out) = count(&pts[k..end], cu, cv);
+                        on += c_on;
+                        out += c_out;
                     }
                 }
                 if out > max_out {
@@ -1536,10 +1533,10 @@ pub(crate) fn known_radius_fit(
             if on + (n - k) < need {
                 return None;
             }
-            let d = dist(x - cu, y - cv) - r;
-            if d.abs() <= KNOWN_BAND_PX {
+            let (is_on, is_out) = class(x, y, cu, cv);
+            if is_on {
                 on += 1;
-            } else if d > 2.0 * KNOWN_BAND_PX {
+            } else if is_out {
                 out += 1;
                 if out > max_out {
                     return None;

@@ -598,11 +598,12 @@ impl LiveStatus {
             self.latency_ms
                 .push((l + ctx.decode_ns.unwrap_or(0)) as f64 * 1e-6);
         }
-        self.markers = out
-            .detections
-            .iter()
-            .map(|d| d.as_ref().map_or(0, |d| d.blobs.len()))
-            .collect();
+        self.markers.clear();
+        self.markers.extend(
+            out.detections
+                .iter()
+                .map(|d| d.as_ref().map_or(0, |d| d.blobs.len())),
+        );
     }
 
     /// The loop's part of the line over the last `dt_s` seconds; starts the next second.
