@@ -8,7 +8,9 @@
 //! cameras measure rather than by the triangulated points' depth-dominated errors.
 //! Views more than [`TriangulationConfig::max_residual_px`] from where the pose puts
 //! them are dropped (at most two, keeping two triangulated markers and three in all);
-//! two triangulated markers plus single views of a third give a pose too. Blobs the
+//! two triangulated markers plus single views of a third give a pose too, and so do
+//! three triangulated markers that do not fit the body, from the two that do (the third's
+//! views tried as single views). Blobs the
 //! detector refused only for their outline (a glow bent by the background) reach the
 //! tracker as alternates and are used when the other camera and the body confirm them.
 //!
@@ -210,6 +212,20 @@ const POSE_ITERATIONS: usize = 30;
 /// views are told apart when they differ by more than this (radians, 2°); closer ones
 /// are one minimum found twice.
 const AMBIGUOUS_TURN_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
+
+/// Two poses closer than this (metres, and radians below) are one answer measured from
+/// different views: the issue's line for a wrong pose (5 cm, 5°); a second solution of
+/// the same views (a flip about the line through two markers) lies far beyond it.
+const SAME_POSE_M: f64 = 0.05;
+const SAME_POSE_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// Translation (metres) and rotation angle (radians) between two poses.
+fn pose_distance(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
+}
 
 /// Most views the pixel fit drops before it gives up on a frame. One or two bad views
 /// (a biased centre of a partly hidden ball, a lookalike in one camera) are what a
@@ -906,6 +922,14 @@ impl Tracker {
                 best = f;
             }
         }
+        if self.config.pixel_fit
+            && best.residual_m > limit
+            && tri.markers.len() == 3
+            && let Some((pose, redone)) = self.pose_from_pairs(t_ns, tri)?
+        {
+            *tri = redone;
+            return Ok(pose);
+        }
         if !self.config.pixel_fit {
             if best.residual_m > limit {
                 return Err(InvalidPose::BadFit {
@@ -936,6 +960,105 @@ impl Tracker {
             }),
             r => r,
         }
+    }
+
+    /// Three triangulated markers that do not fit the body, so one of them came from a
+    /// wrong blob (a lookalike, a neighbour's colour) and, with three, none can be left
+    /// out of the point fit. Each pair is taken as the two triangulated markers of
+    /// [`Tracker::pose_from_two`], with the third marker's views — each alone, all, or
+    /// none — as single views, then fitted to the pixels ([`Tracker::pixel_pose`]).
+    /// Candidates that give a pose and differ by less than a wrong pose
+    /// ([`SAME_POSE_M`], [`SAME_POSE_RAD`]) are one answer, and the one that keeps the
+    /// most views wins; candidates farther apart make the frame ambiguous, an error,
+    /// never a guess. Returns the pose and the triangulation it used (the third
+    /// marker's views that it dropped are reported there as not fitting the body).
+    fn pose_from_pairs(
+        &self,
+        t_ns: TimeNs,
+        tri: &Triangulation,
+    ) -> Result<Option<(BodyPose, Triangulation)>, InvalidPose> {
+        let mut found: Vec<(BodyPose, Triangulation, usize)> = Vec::new();
+        for k in 0..tri.markers.len() {
+            let views = &tri.blobs[k];
+            // Subsets of the third marker's views kept as single views: none, each
+            // alone, and (with two or more) all of them.
+            let mut subsets: Vec<Vec<(usize, Blob2)>> = vec![Vec::new()];
+            subsets.extend(views.iter().map(|v| vec![v.clone()]));
+            if views.len() >= 2 {
+                subsets.push(views.clone());
+            }
+            for keep in subsets {
+                let mut t2 = tri.clone();
+                let m = t2.markers.remove(k).marker;
+                t2.blobs.remove(k);
+                t2.alternates.clear();
+                t2.single_views
+                    .extend(keep.iter().map(|(cam, b)| (m, *cam, b.clone())));
+                // A subset that is ambiguous by itself says nothing either way.
+                let Ok(Some(init)) = self.pose_from_two(&t2) else {
+                    continue;
+                };
+                let Ok(pose) = self.pixel_pose(t_ns, &mut t2, &init) else {
+                    continue;
+                };
+                let views_used =
+                    t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
+                found.push((pose, t2, views_used));
+            }
+        }
+        // Most views kept; among equals, the closest fit of the triangulated points.
+        let Some(best) = (0..found.len()).max_by(|&i, &j| {
+            (found[i].2, -found[i].0.residual_m)
+                .partial_cmp(&(found[j].2, -found[j].0.residual_m))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        }) else {
+            return Ok(None);
+        };
+        let reference = found[best].0.ref_from_body;
+        if let Some((other, ..)) = found.iter().find(|(p, ..)| {
+            let (dt, dr) = pose_distance(&p.ref_from_body, &reference);
+            dt > SAME_POSE_M || dr > SAME_POSE_RAD
+        }) {
+            let (dt, dr) = pose_distance(&other.ref_from_body, &reference);
+            return Err(InvalidPose::BadReprojection {
+                what: format!(
+                    "three triangulated markers do not fit the body, and leaving out one \
+                     marker's views in turn gives poses {:.0} mm and {:.0}° apart",
+                    dt * 1e3,
+                    dr.to_degrees()
+                ),
+            });
+        }
+        let (pose, mut redone, ..) = found.swap_remove(best);
+        for (mk, views) in tri.markers.iter().zip(&tri.blobs) {
+            let kept = |cam: usize| {
+                redone
+                    .blobs
+                    .iter()
+                    .flatten()
+                    .any(|(c, b)| *c == cam && b.marker == mk.marker)
+                    || redone
+                        .single_views
+                        .iter()
+                        .any(|(m, c, _)| *m == mk.marker && *c == cam)
+            };
+            let lost: Vec<&str> = views
+                .iter()
+                .filter(|(cam, _)| !kept(*cam))
+                .map(|(cam, _)| self.camera_names.get(*cam).map_or("?", String::as_str))
+                .collect();
+            if !lost.is_empty() && !redone.inconsistent.contains(&mk.marker) {
+                redone.rejected.push(MarkerRejection {
+                    marker: mk.marker,
+                    reason: format!(
+                        "three triangulated markers did not fit the body; its view(s) in \
+                         camera(s) {lost:?} did not fit the other two and were dropped"
+                    ),
+                });
+                redone.inconsistent.push(mk.marker);
+            }
+        }
+        Ok(Some((pose, redone)))
     }
 
     /// With exactly two triangulated markers: the pose from them and the single-camera

@@ -192,6 +192,40 @@ fn a_single_view_off_the_pose_is_dropped_with_its_reason() {
 }
 
 #[test]
+fn three_markers_one_from_a_wrong_blob_give_the_pose_from_the_other_two() {
+    // Given front, right and back in both cameras and left in camera 0 only, with
+    // camera 1's "back" blob a lookalike on back's epipolar line (so back triangulates
+    // cleanly, 20 cm deeper than it is): three triangulated markers that do not fit the
+    // body, none of which the point fit can spare. When solving, then the pose comes
+    // from the other two pairs' views and the single views — exact, all four markers
+    // used — and back's camera-1 view is reported as not fitting.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    let cam0 = Camera::new(&rig.cameras[0]);
+    let cam1 = Camera::new(&rig.cameras[1]);
+    let back = pose * Point3::from(body.markers[2].position_in_body_m);
+    // Camera 0 is the reference frame: its centre is the origin.
+    let deeper = Point3::from(back.coords * (1.0 + 0.2 / back.coords.norm()));
+    assert!((cam0.project(&deeper).unwrap() - cam0.project(&back).unwrap()).norm() < 1e-9);
+    dets[1].as_mut().unwrap().blobs[2].center_px = cam1.project(&deeper).unwrap();
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 3, "{:?}", tri.rejected);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
+    assert!(
+        tri.rejected
+            .iter()
+            .any(|r| r.marker == 2 && r.reason.contains("[\"right\"] did not fit")),
+        "{:?}",
+        tri.rejected
+    );
+}
+
+#[test]
 fn a_marker_seen_by_one_camera_is_reported() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
     let t = tracker();
