@@ -213,6 +213,19 @@ const POSE_ITERATIONS: usize = 30;
 /// are one minimum found twice.
 const AMBIGUOUS_TURN_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
+/// A second turn about the line through two triangulated markers is a second answer
+/// only when it fits about as well as the best: one whose RMS reprojection error is
+/// more than [`AMBIGUITY_RATIO`] times the best's *and* more than
+/// [`AMBIGUITY_MARGIN_PX`] above it is not. The margin is the centre noise of a whole
+/// marker (≈ 0.4–0.5 px at the 90th percentile on the webcam model and on POV-Ray's
+/// renders): RMS values closer than that cannot be told apart. The ratio covers the
+/// best pose carrying one biased view (a partly hidden ball up to the 2 px view
+/// limit), which can triple its RMS, against a symmetric flip that fits as well (seen
+/// on the webcam model: 0.23 against 0.28 px, left ambiguous); the flips it settles
+/// there fit 4–11 times worse (e.g. 0.20 against 1.18 px).
+const AMBIGUITY_RATIO: f64 = 3.0;
+const AMBIGUITY_MARGIN_PX: f64 = 0.5;
+
 /// Two poses closer than this (metres, and radians below) are one answer measured from
 /// different views: the line for a wrong pose (5 cm, 5°); a second solution of
 /// the same views (a flip about the line through two markers) lies far beyond it.
@@ -1095,6 +1108,8 @@ impl Tracker {
                         .rotation
                         .angle_to(&best.ref_from_body.rotation)
                         > AMBIGUOUS_TURN_RAD
+                        && !(f.rms_px > AMBIGUITY_RATIO * best.rms_px
+                            && f.rms_px - best.rms_px > AMBIGUITY_MARGIN_PX)
                 }) {
                     return Err(InvalidPose::BadReprojection {
                         what: format!(

@@ -306,3 +306,46 @@ fn one_camera_rig_is_refused() {
         .unwrap();
     assert!(e.to_string().contains("needs at least 2"));
 }
+
+/// The vehicle 3 m out, level, at `yaw` rad, seen whole by camera 0 and only at front
+/// and back by camera 1: front and back triangulate, right and left are single views of
+/// camera 0, and the turn about the front–back line has two local minima.
+fn flip_case(yaw: f64) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>) {
+    let (rig, body) = (paper_rig(), quad());
+    let level = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2);
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.5, 0.2, 3.0),
+        level * UnitQuaternion::from_euler_angles(0.0, -0.03, yaw),
+    );
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[1]
+        .as_mut()
+        .unwrap()
+        .blobs
+        .retain(|b| b.marker == 0 || b.marker == 2);
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 2);
+    (pose, t.solve_pose(0, &mut tri))
+}
+
+#[test]
+fn a_second_turn_that_fits_far_worse_is_no_ambiguity() {
+    // Given the case at yaw 0.0942 rad, whose second minimum (173° away) reprojects at
+    // RMS 1.2 px — inside the 2 px view limit, but far beyond the centre noise — when
+    // solving, then the exact pose is given.
+    let (pose, got) = flip_case(0.0942);
+    let got = got.unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+}
+
+#[test]
+fn a_second_turn_that_fits_about_as_well_is_ambiguous() {
+    // Given the case at yaw 0.157 rad, whose second minimum reprojects at RMS 0.20 px
+    // (within the centre noise of the best's 0.00), when solving, then no pose: the
+    // views cannot tell the two turns apart.
+    let (_, got) = flip_case(0.157);
+    let e = got.unwrap_err().to_string();
+    assert!(e.contains("allow two turns"), "{e}");
+}

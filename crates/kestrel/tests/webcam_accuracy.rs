@@ -796,7 +796,7 @@ fn webcam_rows() -> [&'static Row; 2] {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: 97.7 % of eligible frames posed (circle 95.3 %)"]
+#[ignore = "issue 8 target, not yet met: 98.5 % of eligible frames posed (circle 96.9 %)"]
 fn issue8_target_99_percent_of_eligible_frames_posed() {
     for r in webcam_rows() {
         assert!(
@@ -811,7 +811,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.43 mm (circle 2.14 mm)"]
+#[ignore = "issue 8 target, not yet met: median 1.41 mm (circle 2.14 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
