@@ -794,8 +794,14 @@ impl Tracker {
                 .filter(|(c, _)| !small.iter().any(|(s, _, _)| s == c))
                 .cloned()
                 .collect();
-            if self.retriangulate(tri, k, m, rest).is_none() {
-                k += 1;
+            match self.retriangulate(tri, k, m, rest) {
+                None => k += 1,
+                // The marker's other view is still a good view: the pixel fit can use it.
+                Some(left) => {
+                    for (c, b) in left {
+                        tri.single_views.push((m, c, b));
+                    }
+                }
             }
         }
         changed

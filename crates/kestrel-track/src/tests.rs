@@ -226,6 +226,38 @@ fn three_markers_one_from_a_wrong_blob_give_the_pose_from_the_other_two() {
 }
 
 #[test]
+fn a_view_dropped_as_partly_hidden_leaves_the_other_view_as_a_single_view() {
+    // Given right seen nowhere and camera 1's blob of left far smaller than the pose
+    // predicts (a partly hidden ball, its centre biased), when solving, then that view
+    // is dropped and left's camera-0 view still serves as a single view: the exact pose
+    // from three markers (without it, front and back alone are no pose).
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    for d in &mut dets {
+        d.as_mut().unwrap().blobs.retain(|b| b.marker != 1);
+    }
+    for b in &mut dets[1].as_mut().unwrap().blobs {
+        if b.marker == 3 {
+            b.radius_px = 1.5;
+        }
+    }
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 3);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, vec![0, 2, 3]);
+    assert!(
+        tri.rejected
+            .iter()
+            .any(|r| r.marker == 3 && r.reason.contains("partly hidden")),
+        "{:?}",
+        tri.rejected
+    );
+}
+
+#[test]
 fn a_marker_seen_by_one_camera_is_reported() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
     let t = tracker();

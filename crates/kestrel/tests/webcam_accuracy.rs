@@ -795,23 +795,35 @@ fn webcam_rows() -> [&'static Row; 2] {
     ]
 }
 
+/// Issue 8: ≥ 99 % of the eligible frames give a pose.
+fn assert_99_percent_posed(r: &Row) {
+    assert!(
+        r.pct_posed() >= 99.0,
+        "{}: {:.1} % of {} eligible frames posed (lost: {:?})",
+        r.name,
+        r.pct_posed(),
+        r.eligible,
+        r.lost
+    );
+}
+
+/// Met on independent frames: 129 of 130 (the one lost, frame 48, has a lookalike in
+/// one camera; without it the views left allow two flips that fit alike, RMS 0.23
+/// against 0.28 px).
 #[test]
-#[ignore = "issue 8 target, not yet met: 98.5 % of eligible frames posed (circle 96.9 %)"]
 fn issue8_target_99_percent_of_eligible_frames_posed() {
-    for r in webcam_rows() {
-        assert!(
-            r.pct_posed() >= 99.0,
-            "{}: {:.1} % of {} eligible frames posed (lost: {:?})",
-            r.name,
-            r.pct_posed(),
-            r.eligible,
-            r.lost
-        );
-    }
+    assert_99_percent_posed(row(Camera::Webcam, Flight::Random));
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.41 mm (circle 2.14 mm)"]
+#[ignore = "issue 8 target, not yet met on the flight: 96.9 % (three frames with a green LED \
+            wholly in front of a green poster of its own brightness, one ambiguous)"]
+fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
+    assert_99_percent_posed(row(Camera::Webcam, Flight::Circle));
+}
+
+#[test]
+#[ignore = "issue 8 target, not yet met: median 1.44 mm (circle 2.14 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
