@@ -1384,6 +1384,12 @@ pub(crate) struct KnownFit {
 /// good to ≈ 3 % (≈ 0.15 px at r = 5); 0.5 px is ≈ 3σ of both together.
 const KNOWN_BAND_PX: f64 = 0.5;
 
+/// Most points whose every pair `known_radius_fit` tries as a candidate centre: 16
+/// points spread over a visible arc of at least half the circle give pairs from a few
+/// degrees to ≈ 180° apart, so a circle through two inliers well apart is among the
+/// candidates (and refined on all the points afterwards).
+const KNOWN_PAIR_POINTS: usize = 16;
+
 /// Points per chunk of `known_radius_fit`'s candidate test (between its give-up checks).
 const KNOWN_CHUNK: usize = 8;
 
@@ -1546,8 +1552,13 @@ pub(crate) fn known_radius_fit(
         (on >= need).then_some(on)
     };
     let mut best: Option<(f64, f64, usize)> = None;
-    'pairs: for i in 0..n {
-        for j in i + 1..n {
+    // Candidate centres from the pairs of every other point when there are more than
+    // `KNOWN_PAIR_POINTS`: a quarter of the pairs. Each candidate is still scored on
+    // every point, and the Gauss–Newton step below refines the winner on all the
+    // points of its band, so the candidates only have to find the inlier set.
+    let step = if n > KNOWN_PAIR_POINTS { 2 } else { 1 };
+    'pairs: for i in (0..n).step_by(step) {
+        for j in (i + step..n).step_by(step) {
             // With all `n` points on the best circle no candidate can beat it (`beats`
             // would refuse each at once): the rest of the pairs are not looked at.
             if best.is_some_and(|(_, _, on)| on >= n) {
