@@ -226,6 +226,15 @@ const AMBIGUOUS_TURN_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 const AMBIGUITY_RATIO: f64 = 3.0;
 const AMBIGUITY_MARGIN_PX: f64 = 0.5;
 
+/// A pose at most this old (ns, 100 ms: one frame at 10 FPS) tells ambiguous turns
+/// apart ([`Tracker::pose_from_two`]).
+const PREDICTION_MAX_AGE_NS: TimeNs = 100_000_000;
+
+/// The turn within this of the last pose's rotation (radians, 15°) is the one it had: a
+/// vehicle yawing at 2 rad/s turns 11.5° in [`PREDICTION_MAX_AGE_NS`], and the
+/// ambiguous turns seen lie 150–176° apart.
+const PREDICTED_TURN_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
 /// Two poses closer than this (metres, and radians below) are one answer measured from
 /// different views: the issue's line for a wrong pose (5 cm, 5°); a second solution of
 /// the same views (a flip about the line through two markers) lies far beyond it.
@@ -855,7 +864,7 @@ impl Tracker {
         if found.len() < 3 {
             if self.config.pixel_fit
                 && found.len() == 2
-                && let Some(init) = self.pose_from_two(tri)?
+                && let Some(init) = self.pose_from_two(t_ns, tri)?
             {
                 return self.pixel_pose(t_ns, tri, &init);
             }
@@ -1014,7 +1023,7 @@ impl Tracker {
                 t2.single_views
                     .extend(keep.iter().map(|(cam, b)| (m, *cam, b.clone())));
                 // A subset that is ambiguous by itself says nothing either way.
-                let Ok(Some(init)) = self.pose_from_two(&t2) else {
+                let Ok(Some(init)) = self.pose_from_two(t_ns, &t2) else {
                     continue;
                 };
                 let Ok(pose) = self.pixel_pose(t_ns, &mut t2, &init) else {
@@ -1083,8 +1092,14 @@ impl Tracker {
     /// With exactly two triangulated markers: the pose from them and the single-camera
     /// views of the others ([`kestrel_geometry::pose_from_axis_and_views`]), or `None`
     /// when no other marker was seen. Two turns that both reproject within the limit are
-    /// ambiguous, and an error.
-    fn pose_from_two(&self, tri: &Triangulation) -> Result<Option<Isometry3<f64>>, InvalidPose> {
+    /// ambiguous, and an error — unless the tracker posed the vehicle within the last
+    /// [`PREDICTION_MAX_AGE_NS`] and exactly one of the turns lies within
+    /// [`PREDICTED_TURN_RAD`] of that pose's rotation: in flight, the turn it had.
+    fn pose_from_two(
+        &self,
+        t_ns: TimeNs,
+        tri: &Triangulation,
+    ) -> Result<Option<Isometry3<f64>>, InvalidPose> {
         let (Some(a), Some(b)) = (tri.markers.first(), tri.markers.get(1)) else {
             return Ok(None);
         };
@@ -1117,6 +1132,9 @@ impl Tracker {
                         && !(f.rms_px > AMBIGUITY_RATIO * best.rms_px
                             && f.rms_px - best.rms_px > AMBIGUITY_MARGIN_PX)
                 }) {
+                    if let Some(pose) = self.turn_as_before(t_ns, &fits) {
+                        return Ok(Some(pose));
+                    }
                     return Err(InvalidPose::BadReprojection {
                         what: format!(
                             "two triangulated markers and single views allow two turns {:.0}° \
@@ -1134,6 +1152,35 @@ impl Tracker {
                 Ok(Some(best.ref_from_body))
             }
         }
+    }
+
+    /// Of ambiguous turns `fits`, the one the last pose had: the fit nearest the rotation
+    /// of an earlier frame's pose from the last [`PREDICTION_MAX_AGE_NS`], when it lies within
+    /// [`PREDICTED_TURN_RAD`] of it and every fit that is another minimum (more than
+    /// [`AMBIGUOUS_TURN_RAD`] from it) lies beyond that.
+    fn turn_as_before(
+        &self,
+        t_ns: TimeNs,
+        fits: &[kestrel_geometry::ReprojectionFit],
+    ) -> Option<Isometry3<f64>> {
+        // An earlier frame's pose only: this frame's own first pose (before the refine
+        // pass) is no independent witness.
+        let &(t_last, last) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
+        if t_ns - t_last > PREDICTION_MAX_AGE_NS {
+            return None;
+        }
+        let off = |f: &kestrel_geometry::ReprojectionFit| {
+            f.ref_from_body.rotation.angle_to(&last.rotation)
+        };
+        let near = fits.iter().min_by(|a, b| off(a).total_cmp(&off(b)))?;
+        let alone = fits.iter().all(|f| {
+            f.ref_from_body
+                .rotation
+                .angle_to(&near.ref_from_body.rotation)
+                <= AMBIGUOUS_TURN_RAD
+                || off(f) > PREDICTED_TURN_RAD
+        });
+        (off(near) <= PREDICTED_TURN_RAD && alone).then_some(near.ref_from_body)
     }
 
     /// Every view the pixel fit can use: the views of the triangulated markers, then the

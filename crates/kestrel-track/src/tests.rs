@@ -339,18 +339,25 @@ fn one_camera_rig_is_refused() {
     assert!(e.to_string().contains("needs at least 2"));
 }
 
-/// The vehicle 3 m out, level, at `yaw` rad, seen whole by camera 0 and only at front
-/// and back by camera 1: front and back triangulate, right and left are single views of
-/// camera 0, and the turn about the front–back line has two local minima.
-fn flip_case(yaw: f64) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>) {
-    let (rig, body) = (paper_rig(), quad());
+/// The vehicle 3 m out, level, at `yaw` rad.
+fn flip_pose(yaw: f64) -> Isometry3<f64> {
     let level = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2);
-    let pose = Isometry3::from_parts(
+    Isometry3::from_parts(
         Translation3::new(0.5, 0.2, 3.0),
         level * UnitQuaternion::from_euler_angles(0.0, -0.03, yaw),
-    );
-    let mut t = tracker();
-    let mut dets = exact_detections(&rig, &body, &pose);
+    )
+}
+
+/// `pose` seen whole by camera 0 and only at front and back by camera 1, solved by `t`
+/// at `t_ns`: front and back triangulate, right and left are single views of camera 0,
+/// and the turn about the front–back line has two local minima.
+fn flip_case_with(
+    t: &mut Tracker,
+    t_ns: TimeNs,
+    pose: &Isometry3<f64>,
+) -> Result<BodyPose, InvalidPose> {
+    let (rig, body) = (paper_rig(), quad());
+    let mut dets = exact_detections(&rig, &body, pose);
     dets[1]
         .as_mut()
         .unwrap()
@@ -358,7 +365,43 @@ fn flip_case(yaw: f64) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>) {
         .retain(|b| b.marker == 0 || b.marker == 2);
     let mut tri = t.triangulate(&dets);
     assert_eq!(tri.markers.len(), 2);
-    (pose, t.solve_pose(0, &mut tri))
+    t.solve_pose(t_ns, &mut tri)
+}
+
+fn flip_case(yaw: f64) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>) {
+    let pose = flip_pose(yaw);
+    (pose, flip_case_with(&mut tracker(), 0, &pose))
+}
+
+/// A tracker that posed the vehicle at `yaw0` (every marker in both cameras) at t = 0.
+fn tracker_posed_at(yaw0: f64) -> Tracker {
+    let mut t = tracker();
+    let dets = exact_detections(&paper_rig(), &quad(), &flip_pose(yaw0));
+    let mut tri = t.triangulate(&dets);
+    t.solve_pose(0, &mut tri).unwrap();
+    t
+}
+
+#[test]
+fn ambiguous_turns_are_told_apart_by_a_recent_pose() {
+    // Given a tracker that posed the vehicle 1.7° of yaw earlier, one frame (33 ms)
+    // ago, when the views allow two turns that fit alike, then the turn it had is
+    // given: the exact pose.
+    let mut t = tracker_posed_at(0.127);
+    let pose = flip_pose(0.157);
+    let got = flip_case_with(&mut t, 33_333_333, &pose).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+}
+
+#[test]
+fn a_stale_pose_does_not_tell_ambiguous_turns_apart() {
+    // Given the same pose, but from a second ago, when solving, then no pose.
+    let mut t = tracker_posed_at(0.127);
+    let e = flip_case_with(&mut t, 1_000_000_000, &flip_pose(0.157))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("allow two turns"), "{e}");
 }
 
 #[test]

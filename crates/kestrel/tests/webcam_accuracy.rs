@@ -816,8 +816,8 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met on the flight: 96.9 % (three frames with a green LED \
-            wholly in front of a green poster of its own brightness, one ambiguous)"]
+#[ignore = "issue 8 target, not yet met on the flight: 97.7 % (the three lost frames have \
+            the green LED wholly in front of a green poster of its own colour and brightness)"]
 fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
     assert_99_percent_posed(row(Camera::Webcam, Flight::Circle));
 }
