@@ -10,9 +10,9 @@
 //! them are dropped (at most two, keeping two triangulated markers and three in all);
 //! two triangulated markers plus single views of a third give a pose too, and so do
 //! three triangulated markers that do not fit the body, from the two that do (the third's
-//! views tried as single views). Blobs the
-//! detector refused only for their outline (a glow bent by the background) reach the
-//! tracker as alternates and are used when the other camera and the body confirm them.
+//! views tried as single views). Blobs the detector refused only for their outline (a
+//! glow bent by the background) reach the tracker as alternates and are used when the
+//! other camera and the body confirm them.
 //!
 //! The stages are separate methods ([`Tracker::detect`], [`Tracker::triangulate`],
 //! [`Tracker::solve_pose`]) so a caller can time each; [`Tracker::process`] runs all
@@ -240,14 +240,6 @@ const PREDICTED_TURN_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
 /// the same views (a flip about the line through two markers) lies far beyond it.
 const SAME_POSE_M: f64 = 0.05;
 const SAME_POSE_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
-
-/// Translation (metres) and rotation angle (radians) between two poses.
-fn pose_distance(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
-    (
-        (a.translation.vector - b.translation.vector).norm(),
-        a.rotation.angle_to(&b.rotation),
-    )
-}
 
 /// Most views the pixel fit drops before it gives up on a frame. One or two bad views
 /// (a biased centre of a partly hidden ball, a lookalike in one camera) are what a
@@ -1044,10 +1036,10 @@ impl Tracker {
         };
         let reference = found[best].0.ref_from_body;
         if let Some((other, ..)) = found.iter().find(|(p, ..)| {
-            let (dt, dr) = pose_distance(&p.ref_from_body, &reference);
+            let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, &reference);
             dt > SAME_POSE_M || dr > SAME_POSE_RAD
         }) {
-            let (dt, dr) = pose_distance(&other.ref_from_body, &reference);
+            let (dt, dr) = kestrel_geometry::se3::pose_error(&other.ref_from_body, &reference);
             return Err(InvalidPose::BadReprojection {
                 what: format!(
                     "three triangulated markers do not fit the body, and leaving out one \
