@@ -976,24 +976,33 @@ pub(crate) fn coverage_moments(
         let Some((xa, xb)) = src.disc_span(cu, cv, win, y) else {
             continue;
         };
-        let dy = y as f64 - cv;
-        for x in xa..=xb {
-            let w = f64::from(coverage(
-                src.colour_at(y * src.width + x),
-                s0.bg,
-                s0.dir,
+        let i = y * src.width;
+        let x0 = (xa as f64 - cu) as f32;
+        let row = if src.yuyv {
+            row_moments::<2>(
+                &src.data[2 * (i + xa)..2 * (i + xb + 1)],
+                s0,
                 inv_d2,
                 foreign2,
-            ));
-            let dx = x as f64 - cu;
-            half += u32::from(w >= 0.5);
-            sw += w;
-            sx += w * dx;
-            sy += w * dy;
-            sxx += w * dx * dx;
-            syy += w * dy * dy;
-            sxy += w * dx * dy;
-        }
+                x0,
+            )
+        } else {
+            row_moments::<3>(
+                &src.data[3 * (i + xa)..3 * (i + xb + 1)],
+                s0,
+                inv_d2,
+                foreign2,
+                x0,
+            )
+        };
+        let dy = y as f64 - cv;
+        half += row.half;
+        sw += row.w;
+        sx += row.wx;
+        sy += row.w * dy;
+        sxx += row.wxx;
+        syy += row.w * dy * dy;
+        sxy += row.wx * dy;
     }
     if sw <= 0.0 || half == 0 {
         return None;
@@ -1003,6 +1012,76 @@ pub(crate) fn coverage_moments(
     let mid = 0.5 * (a + b);
     let root = (0.25 * (a - b) * (a - b) + c * c).sqrt();
     Some((mid + root, mid - root, f64::from(half)))
+}
+
+/// Lanes of [`row_moments`]: its sums are kept per lane, so the processor runs that many
+/// pixels side by side.
+const MOMENT_LANES: usize = 8;
+
+/// One row's sums for [`coverage_moments`]: `Σ w`, `Σ w·dx`, `Σ w·dx²` and the pixels
+/// covered at least half.
+struct RowMoments {
+    w: f64,
+    wx: f64,
+    wxx: f64,
+    half: u32,
+}
+
+/// [`RowMoments`] of the pixels `bytes` (YUYV, `BPP` 2: colour `[Y, 0, 0]`; RGB, `BPP`
+/// 3), the first at offset `x0` from the centre: the coverage of [`coverage`], summed in
+/// `f32` per lane ([`MOMENT_LANES`]; a row holds a few dozen terms of O(1..100), far
+/// below `f32`'s rounding at the spread test's scale), the lanes added in `f64`. The last
+/// chunk is padded with the background colour, whose coverage is exactly 0.
+#[inline(always)]
+fn row_moments<const BPP: usize>(
+    bytes: &[u8],
+    s0: &Soft,
+    inv_d2: f32,
+    foreign2: f32,
+    x0: f32,
+) -> RowMoments {
+    let (bg, dir) = (s0.bg, s0.dir);
+    let (mut aw, mut awx, mut awxx) = (
+        [0.0f32; MOMENT_LANES],
+        [0.0f32; MOMENT_LANES],
+        [0.0f32; MOMENT_LANES],
+    );
+    let mut ah = [0u32; MOMENT_LANES];
+    let mut dx0 = x0;
+    for chunk in bytes.chunks(BPP * MOMENT_LANES) {
+        let mut p = [bg; MOMENT_LANES];
+        for (pl, px) in p.iter_mut().zip(chunk.chunks_exact(BPP)) {
+            *pl = if BPP == 2 {
+                [f32::from(px[0]), 0.0, 0.0]
+            } else {
+                [f32::from(px[0]), f32::from(px[1]), f32::from(px[2])]
+            };
+        }
+        for l in 0..MOMENT_LANES {
+            let q = [p[l][0] - bg[0], p[l][1] - bg[1], p[l][2] - bg[2]];
+            let dot = q[0] * dir[0] + q[1] * dir[1] + q[2] * dir[2];
+            let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+            let c = (dot * inv_d2).clamp(0.0, 1.0);
+            let w = if qq - dot * dot * inv_d2 > foreign2 {
+                0.0
+            } else {
+                c
+            };
+            let dx = dx0 + l as f32;
+            aw[l] += w;
+            awx[l] += w * dx;
+            awxx[l] += w * dx * dx;
+            ah[l] += u32::from(w >= 0.5);
+        }
+        dx0 += MOMENT_LANES as f32;
+    }
+    let sum = |a: [f32; MOMENT_LANES]| a.iter().map(|&v| f64::from(v)).sum::<f64>();
+    RowMoments {
+        w: sum(aw),
+        wx: sum(awx),
+        wxx: sum(awxx),
+        half: ah.iter().sum(),
+    }
 }
 
 /// `√(x² + y²)` without `hypot`'s overflow care (small pixel offsets only).
