@@ -5,6 +5,7 @@
 use anyhow::{Context, bail};
 use kestrel_types::{Body, YuvBox};
 use kestrel_vision::learn::{BoxMargin, Click, LearnConfig, LearnedMarker, learn_colours};
+use kestrel_vision::{DetectorConfig, MarkerDetector};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -110,12 +111,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     kestrel_io::write_atomic(&args.out, new_text.as_bytes())
         .with_context(|| format!("--out {}", args.out.display()))?;
+    let checks = self_check(&frame, &check, &learned)?;
 
     let name = |k: usize| body.markers[k].name.as_str();
     if args.json {
         let ms: Vec<_> = learned
             .iter()
-            .map(|l| {
+            .zip(&checks)
+            .map(|(l, c)| {
                 json!({
                     "name": name(l.marker),
                     "seed_min": l.seed.min, "seed_max": l.seed.max,
@@ -123,6 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "pixels": l.pixels,
                     "center_px": l.center_px, "radius_px": l.radius_px,
                     "margin": {"seed": margin_json(&l.seed_margin), "grow": margin_json(&l.grow_margin)},
+                    "check": check_json(c),
                 })
             })
             .collect();
@@ -151,8 +155,115 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              distance from the seed box to the nearest other colour cluster)\nwrote {}",
             args.out.display()
         );
+        eprintln!("check: `kestrel detect` with the learned boxes on this image:");
+        for (l, c) in learned.iter().zip(&checks) {
+            eprintln!("  {:<10}{}", name(l.marker), c.describe());
+        }
+        let missed = checks.iter().filter(|c| !c.found_ball).count();
+        if missed > 0 {
+            eprintln!(
+                "warning: {missed} pointed ball(s) not found by the detector in the image they \
+                 were learned from; a tracker with a rig predicts each ball's place and size \
+                 and may still find them, but look at `kestrel detect --overlay` first"
+            );
+        }
     }
     Ok(())
+}
+
+/// What the detector, run with the learned boxes on the teaching image, makes of one
+/// pointed ball (the check `kestrel colours` prints).
+#[derive(Debug, Clone, PartialEq)]
+struct Check {
+    /// The detector's blob of this marker: centre u, v and radius, px.
+    detected: Option<(f64, f64, f64)>,
+    /// Distance from the segmented ball's centre to the detected centre, px.
+    offset_px: Option<f64>,
+    /// Whether the detected blob is the pointed ball: within a third of its radius of
+    /// the segmented centre (both measure the same disc; a third of the radius is far
+    /// beyond either's error on a whole ball, and far short of a neighbouring blob).
+    found_ball: bool,
+    /// When not: why the detector turned down the candidate nearest the ball (within its
+    /// radius), if any.
+    reason: Option<String>,
+}
+
+impl Check {
+    fn describe(&self) -> String {
+        match (self.found_ball, self.offset_px, self.detected) {
+            (true, Some(d), _) => format!("found, {d:.1} px from the ball's centre"),
+            (_, _, detected) => {
+                let why = self.reason.as_deref().map_or_else(
+                    || "no candidate of its colour there".to_string(),
+                    str::to_string,
+                );
+                match detected {
+                    Some((u, v, r)) => format!(
+                        "NOT FOUND at the pointed ball ({why}); chose ({u:.1}, {v:.1}), \
+                         r {r:.1} px instead"
+                    ),
+                    None => format!("NOT FOUND at the pointed ball ({why}); nothing chosen"),
+                }
+            }
+        }
+    }
+}
+
+/// Runs the detector of `kestrel detect` with the learned `body` on the teaching image
+/// and compares each pointed marker's blob with its segmented ball.
+fn self_check(
+    frame: &kestrel_types::Frame,
+    body: &Body,
+    learned: &[LearnedMarker],
+) -> anyhow::Result<Vec<Check>> {
+    let mut det = MarkerDetector::new(
+        DetectorConfig::default(),
+        crate::cmd_detect::classes_of(&body.markers),
+        frame.width,
+        frame.height,
+    )
+    .context("internal error: cannot build the detector from the learned boxes")?;
+    let found = det
+        .process(&frame.view(), 0)
+        .context("internal error: the detector rejected the teaching image")?;
+    Ok(learned
+        .iter()
+        .map(|l| {
+            let [cu, cv] = l.center_px;
+            let dist = |u: f64, v: f64| (u - cu).hypot(v - cv);
+            let blob = found.blobs.iter().find(|b| b.marker == l.marker);
+            let detected = blob.map(|b| (b.center_px.x, b.center_px.y, b.radius_px));
+            let offset_px = detected.map(|(u, v, _)| dist(u, v));
+            let found_ball = offset_px.is_some_and(|d| d <= l.radius_px / 3.0);
+            let reason = (!found_ball)
+                .then(|| {
+                    det.rejected()
+                        .iter()
+                        .filter(|r| r.marker == l.marker)
+                        .map(|r| (dist(r.center_px.x, r.center_px.y), r))
+                        .filter(|(d, _)| *d <= l.radius_px)
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                        .map(|(_, r)| r.reason.to_string())
+                })
+                .flatten();
+            Check {
+                detected,
+                offset_px,
+                found_ball,
+                reason,
+            }
+        })
+        .collect())
+}
+
+fn check_json(c: &Check) -> serde_json::Value {
+    json!({
+        "found": c.found_ball,
+        "detected_px": c.detected.map(|(u, v, _)| [u, v]),
+        "detected_radius_px": c.detected.map(|(_, _, r)| r),
+        "offset_px": c.offset_px,
+        "reason": c.reason,
+    })
 }
 
 fn fmt_box(b: &YuvBox) -> String {

@@ -79,6 +79,12 @@ fn learns_boxes_keeps_the_text_and_detect_finds_the_balls() {
         ] {
             assert!(!m[k].is_null(), "missing {k}");
         }
+        // The self-check: the detector with the learned boxes finds each pointed ball
+        // (segmented centroid and detected centre of one anti-aliased disc: ½ px).
+        let c = &m["check"];
+        assert_eq!(c["found"], true, "{m}");
+        assert!(c["offset_px"].as_f64().unwrap() < 0.5, "{m}");
+        assert!(c["reason"].is_null(), "{m}");
     }
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.starts_with("# test body: keep this comment\n"));
@@ -124,6 +130,60 @@ fn learns_boxes_keeps_the_text_and_detect_finds_the_balls() {
         );
     }
     assert!(image::open(d.join("ov.png")).is_ok());
+}
+
+/// A pointed ball that the detector cannot use: the red ball of the scene (r 12) with a
+/// dark bar over all but its left 7 px, a cap whose limb spans 2·acos(5.5 / 12.5) ≈ 128°,
+/// less than the 150° a circle fit needs. The boxes are still learned and written, and
+/// the self-check says the ball is not found, and why (no circle fits its outline).
+#[test]
+fn the_self_check_says_when_a_pointed_ball_is_not_found() {
+    let d = tmp("hidden");
+    let body = d.join("body.toml");
+    std::fs::write(&body, BODY).unwrap();
+    let img_path = scene(&d);
+    let mut img = image::open(&img_path).unwrap().to_rgb8();
+    for y in 40..80 {
+        for x in 45..70 {
+            img.put_pixel(x, y, image::Rgb([20, 20, 22]));
+        }
+    }
+    img.save(&img_path).unwrap();
+    let out = d.join("out.toml");
+    let args = [
+        "colours",
+        "--body",
+        s(&body),
+        "--image",
+        s(&img_path),
+        "--at",
+        "red=42,60",
+        "--at",
+        "green=141,69",
+        "--out",
+        s(&out),
+    ];
+    let o = kestrel(&[&args[..], &["--json"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.exists());
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let ms = doc["markers"].as_array().unwrap();
+    let red = &ms[0]["check"];
+    assert_eq!(red["found"], false, "{doc}");
+    let reason = red["reason"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no reason: {doc}"));
+    assert!(reason.contains("no circle fits"), "{reason}");
+    assert_eq!(ms[1]["check"]["found"], true, "{doc}");
+    // The text report says it too.
+    let o = kestrel(&args);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("NOT FOUND at the pointed ball"), "{err}");
+    assert!(
+        err.contains("warning: 1 pointed ball(s) not found"),
+        "{err}"
+    );
 }
 
 fn fails_with(args: &[&str], needles: &[&str], not_written: &Path) {
