@@ -678,9 +678,15 @@ pub fn markdown_report(
          per-set time over two). The first {} sets of each segment (all LEDs lit, one LED \
          dark, all dark) are left out. Timings depend on the machine that generated the \
          report; the paper's ran on a 2.4 GHz Core2Duo. The camera and link rows are the \
-         simulator's delay models (Table I's own figures), drawn.\n\n",
+         simulator's delay models (Table I's own figures), drawn. The row \"frames held in \
+         memory\" is the same ROI recognition measured in the same run on {} lit sets read \
+         into memory first ({} passes of a fresh tracker, the first left out): with no PNG \
+         decode between two detections, which in the pipeline evicts the detector's code \
+         and data from the core's caches.\n\n",
         timing.sets,
-        crate::timing::SETTLE_SETS
+        crate::timing::SETTLE_SETS,
+        crate::timing::WARM_SETS,
+        crate::timing::WARM_PASSES
     ));
     s.push_str(&timing_table(timing, true));
     s.push_str(&format!(

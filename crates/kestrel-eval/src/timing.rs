@@ -30,6 +30,15 @@ pub const SETTLE_SETS: usize = 3;
 /// Frame rate of the timing run (the paper's 15 FPS).
 pub const FPS: f64 = 15.0;
 
+/// Lit frame sets (after the settling ones) held in memory for the *warm* ROI row: the
+/// same recognition with no image decoded between one set's detection and the next
+/// (about 110 MB of images).
+pub const WARM_SETS: usize = 60;
+
+/// Passes of one fresh tracker over the [`WARM_SETS`]; the first (caches and branch
+/// history cold, the tracker re-acquiring) is left out.
+pub const WARM_PASSES: usize = 4;
+
 /// One row of Table I.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StageStat {
@@ -227,6 +236,64 @@ impl Sink for Collect {
     }
 }
 
+/// The ROI recognition of the lit segment once more, on [`WARM_SETS`] of its sets read
+/// into memory first: [`WARM_PASSES`] passes of a fresh tracker (the station's settings)
+/// over them, each set's detection (both cameras) timed by `clock`, the first pass left
+/// out. In the pipeline the PNG decoder runs just before each detection and evicts the
+/// detector's code and data from the core's caches; this row is the detection without
+/// that (the `roi_loop` example of this crate measures the same in more ways). Sets
+/// whose prediction gave no pose are left out, as in the pipeline rows. Empty when the
+/// clock does not measure.
+fn warm_roi_ns(
+    dir: &Path,
+    rig: &Rig,
+    body: &Body,
+    total: usize,
+    clock: &mut dyn StageClock,
+) -> Result<Vec<u64>, EvalError> {
+    let lit_end = (0..total)
+        .find(|&k| lit_markers(k, total) != 4)
+        .unwrap_or(total);
+    let sets: Vec<Vec<Frame>> = (SETTLE_SETS..lit_end.min(SETTLE_SETS + WARM_SETS))
+        .map(|k| {
+            rig.cameras
+                .iter()
+                .map(|c| {
+                    let path = dir.join(&c.name).join(format!("{k:06}.png"));
+                    kestrel_io::load_png(&path).map_err(|e| EvalError::Pipeline(e.to_string()))
+                })
+                .collect::<Result<Vec<Frame>, EvalError>>()
+        })
+        .collect::<Result<_, _>>()?;
+    let config = StationConfig::default().tracker;
+    let mut out = Vec::new();
+    for pass in 0..WARM_PASSES {
+        let mut tracker = kestrel_track::Tracker::new(rig, body, config.clone())
+            .map_err(|e| EvalError::Pipeline(e.to_string()))?;
+        for (i, set) in sets.iter().enumerate() {
+            let t_ns = ((SETTLE_SETS + i) as f64 / FPS * 1e9).round() as u64;
+            let views: Vec<Option<kestrel_types::ImageView<'_>>> =
+                set.iter().map(|f| Some(f.view())).collect();
+            let t0 = clock.now_ns();
+            let detections = tracker
+                .detect(t_ns, &views)
+                .map_err(|e| EvalError::Pipeline(e.to_string()))?;
+            let t1 = clock.now_ns();
+            let mut tri = tracker.triangulate(&detections);
+            let posed = tracker.solve_pose(t_ns, &mut tri).is_ok();
+            // The first sets of a pass re-acquire (full-frame search); a set whose
+            // predicted search gave no pose would be searched again in full: neither
+            // is the ROI path.
+            if let (Some(a), Some(b), true, true, true) =
+                (t0, t1, pass > 0, i >= SETTLE_SETS, posed)
+            {
+                out.push(b.saturating_sub(a));
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Runs the frame folder `dir` (from [`write_frames`]) through the pipeline with `clock`
 /// and computes Table I.
 pub fn run_timing(
@@ -309,6 +376,11 @@ pub fn run_timing(
             "LED recognition, no LED: full-frame search (per image)",
             "LED-recogn., no LED",
             &per_image(&detect[2]),
+        ),
+        stat(
+            "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)",
+            "LED-recogn., all LEDs",
+            &per_image(&warm_roi_ns(dir, rig, body, total, clock)?),
         ),
         stat("3-D reconstruction", "3D-reconstruction", &tri),
         stat("pose", "position- and orientation", &pose),
