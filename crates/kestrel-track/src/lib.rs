@@ -351,12 +351,17 @@ impl Tracker {
                     camera: spec.name.clone(),
                     source,
                 })?;
-            let det = MarkerDetector::new(config.detector, classes, k.width, k.height).map_err(
-                |source| TrackError::Detection {
-                    camera: spec.name.clone(),
-                    source,
-                },
-            )?;
+            // The cameras look for the same colours: one set of colour tables for all.
+            let det = match detectors.first() {
+                Some(first) => {
+                    MarkerDetector::new_sharing(config.detector, classes, k.width, k.height, first)
+                }
+                None => MarkerDetector::new(config.detector, classes, k.width, k.height),
+            }
+            .map_err(|source| TrackError::Detection {
+                camera: spec.name.clone(),
+                source,
+            })?;
             cameras.push(cam);
             detectors.push(det);
         }

@@ -798,8 +798,13 @@ pub struct MarkerDetector {
     width: u32,
     height: u32,
     camera: usize,
-    lut: ColourLut,
-    grow_lut: ColourLut,
+    /// The seed boxes' table and the grow boxes' (with the saturated box), shared by
+    /// the detectors of a rig whose classes have the same boxes
+    /// ([`MarkerDetector::new_sharing`]).
+    lut: std::sync::Arc<ColourLut>,
+    grow_lut: std::sync::Arc<ColourLut>,
+    /// The boxes those tables were built from.
+    table_boxes: (Vec<YuvBox>, Vec<YuvBox>),
     sat_bit: Option<u32>,
     labeller: Labeller,
     grown: Labeller,
@@ -835,6 +840,40 @@ impl MarkerDetector {
         classes: Vec<MarkerClass>,
         width: u32,
         height: u32,
+    ) -> Result<Self, VisionError> {
+        Self::build(config, classes, width, height, None)
+    }
+
+    /// [`MarkerDetector::new`], taking the colour tables of `other` when its classes
+    /// have the same seed and grow boxes (and the same saturation level): the cameras of
+    /// a rig look for the same colours, and one table each (32 KB of cells) instead of
+    /// one per camera keeps more of every detector's data in the core's caches. With
+    /// other boxes the tables are built as by `new`; the result is the same either way.
+    ///
+    /// # Errors
+    /// As [`MarkerDetector::new`].
+    pub fn new_sharing(
+        config: DetectorConfig,
+        classes: Vec<MarkerClass>,
+        width: u32,
+        height: u32,
+        other: &MarkerDetector,
+    ) -> Result<Self, VisionError> {
+        Self::build(config, classes, width, height, Some(other))
+    }
+
+    /// Whether this detector uses the colour tables of `other` (the same allocation).
+    pub fn shares_tables_with(&self, other: &MarkerDetector) -> bool {
+        std::sync::Arc::ptr_eq(&self.lut, &other.lut)
+            && std::sync::Arc::ptr_eq(&self.grow_lut, &other.grow_lut)
+    }
+
+    fn build(
+        config: DetectorConfig,
+        classes: Vec<MarkerClass>,
+        width: u32,
+        height: u32,
+        tables_of: Option<&MarkerDetector>,
     ) -> Result<Self, VisionError> {
         config.validate()?;
         if width == 0 || height == 0 || width > 1 << 15 || height > 1 << 15 {
@@ -876,14 +915,24 @@ impl MarkerDetector {
         let win = (2.0 * (max_r + config.soft_pad_px + 4.0)).ceil() as usize;
         let mut soft = SoftScratch::new();
         soft.reserve(win);
+        let (lut, grow_lut) = match tables_of {
+            Some(o) if o.table_boxes.0 == boxes && o.table_boxes.1 == grow_boxes => {
+                (o.lut.clone(), o.grow_lut.clone())
+            }
+            _ => (
+                std::sync::Arc::new(ColourLut::new(&boxes)),
+                std::sync::Arc::new(ColourLut::new(&grow_boxes)),
+            ),
+        };
         Ok(MarkerDetector {
             config,
             classes,
             width,
             height,
             camera: 0,
-            lut: ColourLut::new(&boxes),
-            grow_lut: ColourLut::new(&grow_boxes),
+            lut,
+            grow_lut,
+            table_boxes: (boxes, grow_boxes),
             sat_bit,
             labeller: Labeller::new(width as usize, n, 8 * height as usize + 1024),
             grown: Labeller::new(width as usize, n, 4 * win + 64),

@@ -227,6 +227,43 @@ fn yuyv_and_rgb_give_the_same_centres() {
     }
 }
 
+/// Detectors of one rig share their colour tables when their boxes agree (the radius
+/// ranges may differ, as between cameras of different focal lengths) and detect exactly
+/// what a detector with its own tables does; other boxes get their own tables.
+#[test]
+fn detectors_with_the_same_boxes_share_tables_and_find_the_same() {
+    let mut rng = Rng::new(9);
+    let (w, h) = (160usize, 120usize);
+    let cfg = DetectorConfig::default();
+    let mut own = MarkerDetector::new(cfg, classes4(2.0, 16.0), 160, 120).unwrap();
+    let first = MarkerDetector::new(cfg, classes4(2.0, 16.0), 160, 120).unwrap();
+    let mut shared =
+        MarkerDetector::new_sharing(cfg, classes4(1.0, 20.0), 160, 120, &first).unwrap();
+    assert!(shared.shares_tables_with(&first));
+    assert!(!own.shares_tables_with(&first));
+    let mut other_boxes = classes4(2.0, 16.0);
+    other_boxes[0].yuv.max[0] = other_boxes[0].yuv.max[0].saturating_sub(1);
+    let apart = MarkerDetector::new_sharing(cfg, other_boxes, 160, 120, &first).unwrap();
+    assert!(!apart.shares_tables_with(&first));
+    for _ in 0..10 {
+        let mut c = Canvas::new(w, h, BG);
+        for (k, &col) in COLOURS.iter().enumerate() {
+            let cu = 40.0 + 80.0 * (k % 2) as f64 + rng.range(-8.0, 8.0);
+            let cv = 30.0 + 60.0 * (k / 2) as f64 + rng.range(-5.0, 5.0);
+            c.disc(cu, cv, rng.range(3.0, 12.0), col);
+        }
+        let img = c.to_rgb8(3.0, &mut rng);
+        let a = own
+            .process(&view(&img, w, h, PixelFormat::Rgb8), 1)
+            .unwrap();
+        let b = shared
+            .process(&view(&img, w, h, PixelFormat::Rgb8), 1)
+            .unwrap();
+        assert_eq!(a.blobs.len(), 4);
+        assert_eq!(a.blobs, b.blobs);
+    }
+}
+
 // ------------------------------------------------------------------------------------
 // Occlusion recovery
 // ------------------------------------------------------------------------------------
