@@ -111,14 +111,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     kestrel_io::write_atomic(&args.out, new_text.as_bytes())
         .with_context(|| format!("--out {}", args.out.display()))?;
-    let checks = self_check(&frame, &check, &learned)?;
+    // The boxes are written whatever the check says; an image the detector cannot take
+    // (wider or taller than it supports) skips the check, saying so.
+    let checks = self_check(&frame, &check, &learned);
 
     let name = |k: usize| body.markers[k].name.as_str();
     if args.json {
         let ms: Vec<_> = learned
             .iter()
-            .zip(&checks)
-            .map(|(l, c)| {
+            .enumerate()
+            .map(|(i, l)| {
                 json!({
                     "name": name(l.marker),
                     "seed_min": l.seed.min, "seed_max": l.seed.max,
@@ -126,7 +128,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "pixels": l.pixels,
                     "center_px": l.center_px, "radius_px": l.radius_px,
                     "margin": {"seed": margin_json(&l.seed_margin), "grow": margin_json(&l.grow_margin)},
-                    "check": check_json(c),
+                    "check": checks.as_ref().ok().map(|c| check_json(&c[i])),
                 })
             })
             .collect();
@@ -155,6 +157,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              distance from the seed box to the nearest other colour cluster)\nwrote {}",
             args.out.display()
         );
+        let checks = match checks {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("check skipped: {e:#}");
+                return Ok(());
+            }
+        };
         eprintln!("check: `kestrel detect` with the learned boxes on this image:");
         for (l, c) in learned.iter().zip(&checks) {
             eprintln!("  {:<10}{}", name(l.marker), c.describe());
@@ -222,10 +231,10 @@ fn self_check(
         frame.width,
         frame.height,
     )
-    .context("internal error: cannot build the detector from the learned boxes")?;
+    .context("the detector cannot take this image")?;
     let found = det
         .process(&frame.view(), 0)
-        .context("internal error: the detector rejected the teaching image")?;
+        .context("the detector cannot take this image")?;
     Ok(learned
         .iter()
         .map(|l| {

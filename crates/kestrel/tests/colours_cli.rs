@@ -186,6 +186,45 @@ fn the_self_check_says_when_a_pointed_ball_is_not_found() {
     );
 }
 
+/// An image wider than the detector takes (33 000 px; it supports 32 768 per side): the
+/// boxes are learned and written, and the check is skipped, saying why (`check: null`).
+#[test]
+fn the_self_check_is_skipped_on_an_image_the_detector_cannot_take() {
+    let d = tmp("wide");
+    let body = d.join("body.toml");
+    std::fs::write(&body, BODY).unwrap();
+    let img = image::RgbImage::from_fn(33_000, 40, |x, y| {
+        let inside = (x as f64 - 100.0).hypot(y as f64 - 20.0) <= 10.0;
+        image::Rgb(if inside { [250, 50, 40] } else { [30, 30, 34] })
+    });
+    let path = d.join("wide.png");
+    img.save(&path).unwrap();
+    let out = d.join("out.toml");
+    let args = [
+        "colours",
+        "--body",
+        s(&body),
+        "--image",
+        s(&path),
+        "--at",
+        "red=100,20",
+        "--out",
+        s(&out),
+    ];
+    let o = kestrel(&[&args[..], &["--json"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.exists());
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(doc["markers"][0]["check"].is_null(), "{doc}");
+    let o = kestrel(&args);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("check skipped") && err.contains("32768"),
+        "{err}"
+    );
+}
+
 fn fails_with(args: &[&str], needles: &[&str], not_written: &Path) {
     let o = kestrel(args);
     let err = String::from_utf8_lossy(&o.stderr);
