@@ -8,8 +8,9 @@
 //! cameras measure rather than by the triangulated points' depth-dominated errors.
 //! Views more than [`TriangulationConfig::max_residual_px`] from where the pose puts
 //! them are dropped (at most two, keeping two triangulated markers and three in all);
-//! two triangulated markers plus single views of a third give a pose too, and so do
-//! three triangulated markers that do not fit the body, from the two that do (the third's
+//! two triangulated markers plus single views of a third give a pose too (when the
+//! single views do not fit together, each is left out in turn), and so do three
+//! triangulated markers that do not fit the body, from the two that do (the third's
 //! views tried as single views). Blobs the detector refused only for their outline (a
 //! glow bent by the background) reach the tracker as alternates and are used when the
 //! other camera and the body confirm them.
@@ -859,11 +860,14 @@ impl Tracker {
             .map(|(i, _)| self.marker_names[i].clone())
             .collect();
         if found.len() < 3 {
-            if self.config.pixel_fit
-                && found.len() == 2
-                && let Some(init) = self.pose_from_two(t_ns, tri)?
-            {
-                return self.pixel_pose(t_ns, tri, &init);
+            if self.config.pixel_fit && found.len() == 2 {
+                if let Some(init) = self.pose_from_two(t_ns, tri)? {
+                    return self.pixel_pose(t_ns, tri, &init);
+                }
+                if let Some((pose, redone)) = self.pose_from_two_dropping_one(t_ns, tri)? {
+                    *tri = redone;
+                    return Ok(pose);
+                }
             }
             return Err(InvalidPose::TooFewMarkers { found });
         }
@@ -1031,30 +1035,17 @@ impl Tracker {
                 found.push((pose, t2, views_used));
             }
         }
-        // Most views kept; among equals, the closest fit of the triangulated points.
-        let Some(best) = (0..found.len()).max_by(|&i, &j| {
-            (found[i].2, -found[i].0.residual_m)
-                .partial_cmp(&(found[j].2, -found[j].0.residual_m))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        }) else {
+        let Some((pose, mut redone)) = one_answer(found, |dt, dr| {
+            format!(
+                "three triangulated markers do not fit the body, and leaving out one \
+                 marker's views in turn gives poses {:.0} mm and {:.0}° apart",
+                dt * 1e3,
+                dr.to_degrees()
+            )
+        })?
+        else {
             return Ok(None);
         };
-        let reference = found[best].0.ref_from_body;
-        if let Some((other, ..)) = found.iter().find(|(p, ..)| {
-            let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, &reference);
-            dt > SAME_POSE_M || dr > SAME_POSE_RAD
-        }) {
-            let (dt, dr) = kestrel_geometry::se3::pose_error(&other.ref_from_body, &reference);
-            return Err(InvalidPose::BadReprojection {
-                what: format!(
-                    "three triangulated markers do not fit the body, and leaving out one \
-                     marker's views in turn gives poses {:.0} mm and {:.0}° apart",
-                    dt * 1e3,
-                    dr.to_degrees()
-                ),
-            });
-        }
-        let (pose, mut redone, ..) = found.swap_remove(best);
         for (mk, views) in tri.markers.iter().zip(&tri.blobs) {
             let kept = |cam: usize| {
                 redone
@@ -1081,6 +1072,68 @@ impl Tracker {
                     ),
                 });
                 redone.inconsistent.push(mk.marker);
+            }
+        }
+        Ok(Some((pose, redone)))
+    }
+
+    /// Two triangulated markers whose single views give no pose together
+    /// ([`Tracker::pose_from_two`] found no turn that fits them all), so one of them came
+    /// from a wrong blob (a lookalike of its colour, or the marker in front of something
+    /// of its own colour). With two or more single views, each is left out in turn and
+    /// the rest tried as [`Tracker::pose_from_pairs`] tries its subsets: candidates less
+    /// than a wrong pose apart ([`SAME_POSE_M`], [`SAME_POSE_RAD`]) are one answer (the
+    /// one keeping the most views wins), candidates farther apart make the frame
+    /// ambiguous, an error. The dropped view is reported as not fitting.
+    fn pose_from_two_dropping_one(
+        &self,
+        t_ns: TimeNs,
+        tri: &Triangulation,
+    ) -> Result<Option<(BodyPose, Triangulation)>, InvalidPose> {
+        if tri.single_views.len() < 2 {
+            return Ok(None);
+        }
+        let mut found: Vec<(BodyPose, Triangulation, usize)> = Vec::new();
+        for drop in 0..tri.single_views.len() {
+            let mut t2 = tri.clone();
+            t2.alternates.clear();
+            t2.single_views.remove(drop);
+            // A subset that is ambiguous by itself says nothing either way.
+            let Ok(Some(init)) = self.pose_from_two(t_ns, &t2) else {
+                continue;
+            };
+            let Ok(pose) = self.pixel_pose(t_ns, &mut t2, &init) else {
+                continue;
+            };
+            let views_used = t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
+            found.push((pose, t2, views_used));
+        }
+        let Some((pose, mut redone)) = one_answer(found, |dt, dr| {
+            format!(
+                "two triangulated markers and single views that do not fit together; \
+                 leaving out one single view in turn gives poses {:.0} mm and {:.0}° apart",
+                dt * 1e3,
+                dr.to_degrees()
+            )
+        })?
+        else {
+            return Ok(None);
+        };
+        for (m, cam, _) in &tri.single_views {
+            let kept = redone
+                .single_views
+                .iter()
+                .any(|(m2, c2, _)| m2 == m && c2 == cam);
+            if !kept && !redone.inconsistent.contains(m) {
+                redone.rejected.push(MarkerRejection {
+                    marker: *m,
+                    reason: format!(
+                        "its single view in camera {:?} did not fit the two triangulated \
+                         markers with the other single views and was dropped",
+                        self.camera_names.get(*cam).map_or("?", String::as_str)
+                    ),
+                });
+                redone.inconsistent.push(*m);
             }
         }
         Ok(Some((pose, redone)))
@@ -1494,6 +1547,35 @@ impl Tracker {
             pass,
         ))
     }
+}
+
+/// Of candidate poses (each with the triangulation it used and how many views it kept),
+/// the answer: the one keeping the most views (among equals, the closest fit of the
+/// triangulated points), when every candidate lies within a wrong pose
+/// ([`SAME_POSE_M`], [`SAME_POSE_RAD`]) of it; `None` without candidates; an error
+/// (`what` given the distance in metres and radians to the farthest-off candidate
+/// found first) when they disagree: ambiguous, never a guess.
+fn one_answer(
+    mut found: Vec<(BodyPose, Triangulation, usize)>,
+    what: impl Fn(f64, f64) -> String,
+) -> Result<Option<(BodyPose, Triangulation)>, InvalidPose> {
+    let Some(best) = (0..found.len()).max_by(|&i, &j| {
+        (found[i].2, -found[i].0.residual_m)
+            .partial_cmp(&(found[j].2, -found[j].0.residual_m))
+            .unwrap_or(std::cmp::Ordering::Equal)
+    }) else {
+        return Ok(None);
+    };
+    let reference = found[best].0.ref_from_body;
+    if let Some((dt, dr)) = found
+        .iter()
+        .map(|(p, ..)| kestrel_geometry::se3::pose_error(&p.ref_from_body, &reference))
+        .find(|&(dt, dr)| dt > SAME_POSE_M || dr > SAME_POSE_RAD)
+    {
+        return Err(InvalidPose::BadReprojection { what: what(dt, dr) });
+    }
+    let (pose, redone, _) = found.swap_remove(best);
+    Ok(Some((pose, redone)))
 }
 
 /// How [`Tracker::process_timed`] went.

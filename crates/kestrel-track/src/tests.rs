@@ -73,6 +73,28 @@ fn exact_detections(
         .collect()
 }
 
+/// `got` is `pose` exactly, from the markers `used`, and `tri` reports marker `m` as not
+/// used with a reason containing `needle`.
+fn assert_exact_and_reported(
+    got: &BodyPose,
+    pose: &Isometry3<f64>,
+    used: &[usize],
+    tri: &Triangulation,
+    m: usize,
+    needle: &str,
+) {
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, used);
+    assert!(
+        tri.rejected
+            .iter()
+            .any(|r| r.marker == m && r.reason.contains(needle)),
+        "{:?}",
+        tri.rejected
+    );
+}
+
 fn tracker() -> Tracker {
     Tracker::new(&paper_rig(), &quad(), TrackerConfig::default()).unwrap()
 }
@@ -179,15 +201,13 @@ fn a_single_view_off_the_pose_is_dropped_with_its_reason() {
     let mut tri = t.triangulate(&dets);
     assert_eq!(tri.single_views.len(), 1);
     let got = t.solve_pose(0, &mut tri).unwrap();
-    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
-    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
-    assert_eq!(got.markers_used, vec![0, 1, 2]);
-    assert!(
-        tri.rejected
-            .iter()
-            .any(|r| r.marker == 3 && r.reason.contains("8.0 px from where the pose puts it")),
-        "{:?}",
-        tri.rejected
+    assert_exact_and_reported(
+        &got,
+        &pose,
+        &[0, 1, 2],
+        &tri,
+        3,
+        "8.0 px from where the pose puts it",
     );
 }
 
@@ -213,16 +233,79 @@ fn three_markers_one_from_a_wrong_blob_give_the_pose_from_the_other_two() {
     let mut tri = t.triangulate(&dets);
     assert_eq!(tri.markers.len(), 3, "{:?}", tri.rejected);
     let got = t.solve_pose(0, &mut tri).unwrap();
-    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
-    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
-    assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
-    assert!(
-        tri.rejected
-            .iter()
-            .any(|r| r.marker == 2 && r.reason.contains("[\"right\"] did not fit")),
-        "{:?}",
-        tri.rejected
+    assert_exact_and_reported(
+        &got,
+        &pose,
+        &[0, 1, 2, 3],
+        &tri,
+        2,
+        "[\"right\"] did not fit",
     );
+}
+
+#[test]
+fn two_markers_and_a_wrong_single_view_give_the_pose_from_the_other_single_view() {
+    // Given front and back in both cameras, right in camera 0 only but 100 px off (the
+    // ball in front of something of its own colour: the blob found is another), beyond
+    // where any turn about the front-back axis can put it (≈ f·0.17 m / depth ≈ 40 px
+    // from the axis), and left in camera 1 only, exact: two triangulated markers whose
+    // single views fit no turn together. When solving, then right's view is left out
+    // and the pose comes from front, back and left — exact — and right's view is
+    // reported as dropped. (Before, the frame had no pose: "only 2 marker(s)
+    // triangulated".)
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 1);
+    dets[0].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    for b in &mut dets[0].as_mut().unwrap().blobs {
+        if b.marker == 1 {
+            b.center_px.y += 100.0;
+        }
+    }
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 2, "{:?}", tri.rejected);
+    assert_eq!(tri.single_views.len(), 2);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    assert_exact_and_reported(&got, &pose, &[0, 2, 3], &tri, 1, "single view in camera");
+}
+
+#[test]
+fn two_markers_and_two_single_views_that_each_fit_alone_but_apart_are_ambiguous() {
+    // Given front and back in both cameras and right and left each in one camera, both
+    // moved so that neither fits with the other: when each alone gives a pose and the
+    // two poses lie farther apart than a wrong pose, then the frame is an error, never
+    // a guess.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    dets[1].as_mut().unwrap().blobs.retain(|b| b.marker != 1);
+    dets[0].as_mut().unwrap().blobs.retain(|b| b.marker != 3);
+    // Each single view where a pose turned by ±8° about the front-back axis puts it.
+    let axis = nalgebra::Unit::new_normalize(
+        body.markers[0].position_in_body_m - body.markers[2].position_in_body_m,
+    );
+    let turned =
+        |deg: f64| pose * nalgebra::UnitQuaternion::from_axis_angle(&axis, deg.to_radians());
+    let put = |p: Isometry3<f64>, cam: usize, m: usize| {
+        Camera::new(&rig.cameras[cam])
+            .project(&(p * Point3::from(body.markers[m].position_in_body_m)))
+            .unwrap()
+    };
+    for b in &mut dets[0].as_mut().unwrap().blobs {
+        if b.marker == 1 {
+            b.center_px = put(turned(8.0), 0, 1);
+        }
+    }
+    for b in &mut dets[1].as_mut().unwrap().blobs {
+        if b.marker == 3 {
+            b.center_px = put(turned(-8.0), 1, 3);
+        }
+    }
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 2, "{:?}", tri.rejected);
+    let err = t.solve_pose(0, &mut tri).unwrap_err();
+    assert!(err.to_string().contains("apart"), "{err}");
 }
 
 #[test]
@@ -245,16 +328,7 @@ fn a_view_dropped_as_partly_hidden_leaves_the_other_view_as_a_single_view() {
     let mut tri = t.triangulate(&dets);
     assert_eq!(tri.markers.len(), 3);
     let got = t.solve_pose(0, &mut tri).unwrap();
-    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
-    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
-    assert_eq!(got.markers_used, vec![0, 2, 3]);
-    assert!(
-        tri.rejected
-            .iter()
-            .any(|r| r.marker == 3 && r.reason.contains("partly hidden")),
-        "{:?}",
-        tri.rejected
-    );
+    assert_exact_and_reported(&got, &pose, &[0, 2, 3], &tri, 3, "partly hidden");
 }
 
 #[test]

@@ -815,9 +815,11 @@ fn issue8_target_99_percent_of_eligible_frames_posed() {
     assert_99_percent_posed(row(Camera::Webcam, Flight::Random));
 }
 
+/// Met on the flight: 129 of 129. Frames 43–45 have the green LED wholly in front of a
+/// green poster of its own colour; the blob found there does not fit the two
+/// triangulated markers, and the pose comes from them and the other single view (it was
+/// 97.7 % before the tracker left such a view out).
 #[test]
-#[ignore = "issue 8 target, not yet met on the flight: 97.7 % (the three lost frames have \
-            the green LED wholly in front of a green poster of its own colour and brightness)"]
 fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
     assert_99_percent_posed(row(Camera::Webcam, Flight::Circle));
 }
