@@ -294,6 +294,50 @@ pub fn budget_json(rows: &[BudgetRow]) -> Value {
     })).collect::<Vec<_>>()})
 }
 
+/// The evaluation issue's speed targets against this run's Table I: full-frame LED
+/// recognition ≥ 40× faster than the paper's, the ROI path ≥ 20× (in the pipeline, and
+/// from memory), each with "met" or "not met".
+pub fn speed_targets(t: &TimingReport) -> String {
+    let ratio = |ours: &str| {
+        let s = t.stages.iter().find(|s| s.name == ours)?;
+        let p = paper::TABLE1.iter().find(|p| p.name == s.paper_row)?;
+        (s.mean_ms > 0.0).then(|| (p.mean_ms / s.mean_ms, s.mean_ms, p.mean_ms))
+    };
+    let parts: Vec<String> = [
+        (
+            "full-frame LED recognition",
+            "LED recognition, no LED: full-frame search (per image)",
+            40.0,
+        ),
+        (
+            "the ROI path in the pipeline",
+            "LED recognition, all 4 LEDs in ROIs (per image)",
+            20.0,
+        ),
+        (
+            "the ROI path on frames held in memory",
+            "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)",
+            20.0,
+        ),
+    ]
+    .iter()
+    .filter_map(|&(label, row, target)| {
+        let (r, ours, paper) = ratio(row)?;
+        Some(format!(
+            "{label} {r:.1}× the paper's ({ours:.3} against {paper} ms; target ≥ {target}×: {})",
+            if r >= target { "met" } else { "not met" }
+        ))
+    })
+    .collect();
+    if parts.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\nAgainst the evaluation issue's speed targets: {}.\n",
+        parts.join("; ")
+    )
+}
+
 /// Table I, ours beside the paper's.
 pub fn timing_table(t: &TimingReport, markdown: bool) -> String {
     let rows: Vec<Vec<String>> = t
@@ -689,6 +733,7 @@ pub fn markdown_report(
         crate::timing::WARM_PASSES
     ));
     s.push_str(&timing_table(timing, true));
+    s.push_str(&speed_targets(timing));
     s.push_str(&format!(
         "\nProcessing latency (set handed over → pose out): mean {:.2} ms, max {:.2} ms. \
          End to end, a change of the vehicle → the command reaching it (frame wait + camera \

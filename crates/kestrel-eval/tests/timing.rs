@@ -59,3 +59,61 @@ fn table_one_rows_count_the_sets_of_their_segment() {
     assert!((warm.mean_ms - half_step_ms).abs() < 1e-12, "{warm:?}");
     assert!((warm.max_ms - half_step_ms).abs() < 1e-12, "{warm:?}");
 }
+
+/// The report's line on the speed targets reads the rows it names: 20.1 ms over
+/// 0.4 ms is 50.2× (≥ 40×: met), 0.7 over 0.05 ms 14.0× (< 20×: not met), 0.7 over
+/// 0.03 ms 23.3× (met).
+#[test]
+fn the_speed_targets_line_says_met_or_not_from_the_rows() {
+    use kestrel_eval::report::speed_targets;
+    use kestrel_eval::timing::{MeanMax, StageStat, TimingReport};
+    let row = |name: &str, paper_row: &'static str, mean_ms: f64| StageStat {
+        name: name.to_string(),
+        paper_row,
+        count: 10,
+        mean_ms,
+        std_ms: 0.0,
+        max_ms: mean_ms,
+    };
+    let mut t = TimingReport {
+        sets: 30,
+        stages: vec![
+            row(
+                "LED recognition, no LED: full-frame search (per image)",
+                "LED-recogn., no LED",
+                0.4,
+            ),
+            row(
+                "LED recognition, all 4 LEDs in ROIs (per image)",
+                "LED-recogn., all LEDs",
+                0.05,
+            ),
+            row(
+                "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)",
+                "LED-recogn., all LEDs",
+                0.03,
+            ),
+        ],
+        full_search_retries: [0; 3],
+        latency_ms: MeanMax {
+            mean: 0.1,
+            max: 0.2,
+        },
+        cpu_pct: [1.0, 2.0],
+        cpu_os_pct: None,
+        end_to_end_ms: MeanMax {
+            mean: 100.0,
+            max: 150.0,
+        },
+    };
+    let line = speed_targets(&t);
+    for part in [
+        "full-frame LED recognition 50.2× the paper's (0.400 against 20.1 ms; target ≥ 40×: met)",
+        "the ROI path in the pipeline 14.0× the paper's (0.050 against 0.7 ms; target ≥ 20×: not met)",
+        "the ROI path on frames held in memory 23.3× the paper's (0.030 against 0.7 ms; target ≥ 20×: met)",
+    ] {
+        assert!(line.contains(part), "{line}");
+    }
+    t.stages.clear();
+    assert_eq!(speed_targets(&t), "");
+}

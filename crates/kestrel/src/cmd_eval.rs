@@ -481,6 +481,7 @@ fn print_timing(t: &TimingReport) {
         t.sets
     );
     eprint!("{}", report::timing_table(t, false));
+    eprint!("{}", report::speed_targets(t).trim_start());
     eprintln!(
         "sets searched again in full after a failed prediction (left out of the ROI rows): {} with all LEDs lit, {} with three",
         t.full_search_retries[0], t.full_search_retries[1]
