@@ -117,8 +117,11 @@ pub(crate) fn grow<'r>(
     let open_right = win.u1 < src.width;
     let open_bottom = win.v1 < src.height;
     let mut unbounded = false;
+    // Bounding box of the grown cells (window coordinates).
+    let (mut gx0, mut gy0, mut gx1, mut gy1) = (w, h, 0usize, 0usize);
     while let Some(i) = scratch.stack.pop() {
         let (x, y) = ((i as usize) % w, (i as usize) / w);
+        (gx0, gy0, gx1, gy1) = (gx0.min(x), gy0.min(y), gx1.max(x), gy1.max(y));
         if (open_left && x == 0)
             || (open_right && x + 1 == w)
             || (open_top && y == 0)
@@ -144,22 +147,31 @@ pub(crate) fn grow<'r>(
     }
     // Holes: flood the non-grown cells from the window border (4-connected, the dual of
     // the blob's 8-connectivity); whatever is not reached is enclosed by the blob.
+    // Every cell outside the grown cells' bounding box widened by one (`E`) is reached:
+    // the window less a rectangle is strips that each touch the window border, and no
+    // grown cell lies there. So those are marked at once, and the flood runs inside `E`
+    // from its non-grown cells next to the outside or on the window border: the same
+    // cells are reached as by a flood of the whole window.
     scratch.stack.clear();
-    for x in 0..w {
-        for y in [0, h - 1] {
-            let i = y * w + x;
-            if scratch.cells[i] != GROWN && scratch.cells[i] != BORDER {
-                scratch.cells[i] = BORDER;
-                scratch.stack.push(i as u32);
-            }
-        }
+    if gx1 < gx0 {
+        // No seed pixel inside the window: nothing grown, nothing enclosed.
+        (gx0, gy0, gx1, gy1) = (0, 0, 0, 0);
     }
+    let (ex0, ey0) = (gx0.saturating_sub(1), gy0.saturating_sub(1));
+    let (ex1, ey1) = ((gx1 + 1).min(w - 1), (gy1 + 1).min(h - 1));
     for y in 0..h {
-        for x in [0, w - 1] {
-            let i = y * w + x;
-            if scratch.cells[i] != GROWN && scratch.cells[i] != BORDER {
-                scratch.cells[i] = BORDER;
-                scratch.stack.push(i as u32);
+        let row = &mut scratch.cells[y * w..(y + 1) * w];
+        if y < ey0 || y > ey1 {
+            row.fill(BORDER);
+            continue;
+        }
+        row[..ex0].fill(BORDER);
+        row[ex1 + 1..].fill(BORDER);
+        for (x, c) in row.iter_mut().enumerate().take(ex1 + 1).skip(ex0) {
+            let edge = x == ex0 || x == ex1 || y == ey0 || y == ey1;
+            if edge && *c != GROWN && *c != BORDER {
+                *c = BORDER;
+                scratch.stack.push((y * w + x) as u32);
             }
         }
     }
