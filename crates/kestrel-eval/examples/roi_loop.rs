@@ -18,8 +18,9 @@
 //! Measured (2 vCPUs, shared host, best of 3, µs per image): warm 45, selfcopy 43,
 //! decode 55–64, pollute 61–68, file 63–71; `kestrel eval timing` 70–74. The detection
 //! itself is the same work in every mode: what costs is that the decoder ran just
-//! before (its code and data evict the detector's from the core's caches and branch
-//! predictors), not that the image is new or that memory was written.
+//! before, not that the image is new or that memory was written — presumably its code
+//! and data evict the detector's from the core's caches and branch predictors (this
+//! host exposes no hardware counters to show it).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use kestrel_types::{Frame, ImageView};
