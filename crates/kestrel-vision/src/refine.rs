@@ -940,10 +940,13 @@ fn coverage(p: [f32; 3], bg: [f32; 3], dir: [f32; 3], inv_d2: f32, foreign2: f32
     let q = [p[0] - bg[0], p[1] - bg[1], p[2] - bg[2]];
     let dot = q[0] * dir[0] + q[1] * dir[1] + q[2] * dir[2];
     let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+    // Both sides computed, then selected: no branch, so a loop over pixels
+    // (`row_moments`) runs lanes side by side.
+    let c = (dot * inv_d2).clamp(0.0, 1.0);
     if qq - dot * dot * inv_d2 > foreign2 {
         0.0
     } else {
-        (dot * inv_d2).clamp(0.0, 1.0)
+        c
     }
 }
 
@@ -1057,16 +1060,8 @@ fn row_moments<const BPP: usize>(
                 [f32::from(px[0]), f32::from(px[1]), f32::from(px[2])]
             };
         }
-        for l in 0..MOMENT_LANES {
-            let q = [p[l][0] - bg[0], p[l][1] - bg[1], p[l][2] - bg[2]];
-            let dot = q[0] * dir[0] + q[1] * dir[1] + q[2] * dir[2];
-            let qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
-            let c = (dot * inv_d2).clamp(0.0, 1.0);
-            let w = if qq - dot * dot * inv_d2 > foreign2 {
-                0.0
-            } else {
-                c
-            };
+        for (l, &pl) in p.iter().enumerate() {
+            let w = coverage(pl, bg, dir, inv_d2, foreign2);
             let dx = dx0 + l as f32;
             aw[l] += w;
             awx[l] += w * dx;
