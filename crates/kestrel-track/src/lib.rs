@@ -1020,19 +1020,9 @@ impl Tracker {
                 let mut t2 = tri.clone();
                 let m = t2.markers.remove(k).marker;
                 t2.blobs.remove(k);
-                t2.alternates.clear();
                 t2.single_views
                     .extend(keep.iter().map(|(cam, b)| (m, *cam, b.clone())));
-                // A subset that is ambiguous by itself says nothing either way.
-                let Ok(Some(init)) = self.pose_from_two(t_ns, &t2) else {
-                    continue;
-                };
-                let Ok(pose) = self.pixel_pose(t_ns, &mut t2, &init) else {
-                    continue;
-                };
-                let views_used =
-                    t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
-                found.push((pose, t2, views_used));
+                found.extend(self.pose_of_subset(t_ns, t2));
             }
         }
         let Some((pose, mut redone)) = one_answer(found, |dt, dr| {
@@ -1096,17 +1086,8 @@ impl Tracker {
         let mut found: Vec<(BodyPose, Triangulation, usize)> = Vec::new();
         for drop in 0..tri.single_views.len() {
             let mut t2 = tri.clone();
-            t2.alternates.clear();
             t2.single_views.remove(drop);
-            // A subset that is ambiguous by itself says nothing either way.
-            let Ok(Some(init)) = self.pose_from_two(t_ns, &t2) else {
-                continue;
-            };
-            let Ok(pose) = self.pixel_pose(t_ns, &mut t2, &init) else {
-                continue;
-            };
-            let views_used = t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
-            found.push((pose, t2, views_used));
+            found.extend(self.pose_of_subset(t_ns, t2));
         }
         let Some((pose, mut redone)) = one_answer(found, |dt, dr| {
             format!(
@@ -1137,6 +1118,24 @@ impl Tracker {
             }
         }
         Ok(Some((pose, redone)))
+    }
+
+    /// One candidate of [`Tracker::pose_from_pairs`] and
+    /// [`Tracker::pose_from_two_dropping_one`]: `t2` (two triangulated markers and a
+    /// subset of the views as single views, alternates dropped) posed by
+    /// [`Tracker::pose_from_two`] and fitted to the pixels, with the triangulation the
+    /// fit used and how many views it kept. `None` when the subset gives no pose; a
+    /// subset that is ambiguous by itself says nothing either way.
+    fn pose_of_subset(
+        &self,
+        t_ns: TimeNs,
+        mut t2: Triangulation,
+    ) -> Option<(BodyPose, Triangulation, usize)> {
+        t2.alternates.clear();
+        let init = self.pose_from_two(t_ns, &t2).ok()??;
+        let pose = self.pixel_pose(t_ns, &mut t2, &init).ok()?;
+        let views_used = t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
+        Some((pose, t2, views_used))
     }
 
     /// With exactly two triangulated markers: the pose from them and the single-camera
