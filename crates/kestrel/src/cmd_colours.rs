@@ -5,7 +5,6 @@
 use anyhow::{Context, bail};
 use kestrel_types::{Body, YuvBox};
 use kestrel_vision::learn::{BoxMargin, Click, LearnConfig, LearnedMarker, learn_colours};
-use kestrel_vision::{DetectorConfig, MarkerDetector};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -225,13 +224,8 @@ fn self_check(
     body: &Body,
     learned: &[LearnedMarker],
 ) -> anyhow::Result<Vec<Check>> {
-    let mut det = MarkerDetector::new(
-        DetectorConfig::default(),
-        crate::cmd_detect::classes_of(&body.markers),
-        frame.width,
-        frame.height,
-    )
-    .context("the detector cannot take this image")?;
+    let mut det = crate::cmd_detect::detector_for(&body.markers, frame)
+        .context("the detector cannot take this image")?;
     let found = det
         .process(&frame.view(), 0)
         .context("the detector cannot take this image")?;

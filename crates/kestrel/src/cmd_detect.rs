@@ -57,6 +57,20 @@ pub fn classes_of(markers: &[MarkerSpec]) -> Vec<MarkerClass> {
         .collect()
 }
 
+/// The detector `kestrel detect` runs on `frame`: the default configuration and the
+/// classes of [`classes_of`] (also what `kestrel colours` checks its boxes with).
+pub fn detector_for(
+    markers: &[MarkerSpec],
+    frame: &Frame,
+) -> Result<MarkerDetector, kestrel_vision::VisionError> {
+    MarkerDetector::new(
+        DetectorConfig::default(),
+        classes_of(markers),
+        frame.width,
+        frame.height,
+    )
+}
+
 /// A short label for a rejected candidate in the overlay.
 fn short_reason(r: &RejectReason) -> String {
     match r {
@@ -84,13 +98,8 @@ fn short_reason(r: &RejectReason) -> String {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let body = kestrel_io::read_body(&args.body).with_context(|| "--body".to_string())?;
     let frame = load_colour_image(&args.image, "--image")?;
-    let mut det = MarkerDetector::new(
-        DetectorConfig::default(),
-        classes_of(&body.markers),
-        frame.width,
-        frame.height,
-    )
-    .with_context(|| format!("--body {}: cannot build the detector", args.body.display()))?;
+    let mut det = detector_for(&body.markers, &frame)
+        .with_context(|| format!("--body {}: cannot build the detector", args.body.display()))?;
     let found = det
         .process(&frame.view(), 0)
         .with_context(|| format!("--image {}", args.image.display()))?;
