@@ -132,6 +132,20 @@ fn learns_boxes_keeps_the_text_and_detect_finds_the_balls() {
     assert!(image::open(d.join("ov.png")).is_ok());
 }
 
+/// Runs `kestrel colours` with `args` twice, with `--json` and without; both must
+/// succeed and write `out`. Returns the JSON document and the text report (stderr).
+fn colours_json_and_text(args: &[&str], out: &Path) -> (serde_json::Value, String) {
+    let o = kestrel(&[args, &["--json"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.exists());
+    let doc = serde_json::from_slice(&o.stdout).unwrap();
+    std::fs::remove_file(out).unwrap();
+    let o = kestrel(args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.exists());
+    (doc, String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
 /// A pointed ball that the detector cannot use: the red ball of the scene (r 12) with a
 /// dark bar over all but its left 7 px, a cap whose limb spans 2·acos(5.5 / 12.5) ≈ 128°,
 /// less than the 150° a circle fit needs. The boxes are still learned and written, and
@@ -163,10 +177,7 @@ fn the_self_check_says_when_a_pointed_ball_is_not_found() {
         "--out",
         s(&out),
     ];
-    let o = kestrel(&[&args[..], &["--json"]].concat());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.exists());
-    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (doc, err) = colours_json_and_text(&args, &out);
     let ms = doc["markers"].as_array().unwrap();
     let red = &ms[0]["check"];
     assert_eq!(red["found"], false, "{doc}");
@@ -176,9 +187,6 @@ fn the_self_check_says_when_a_pointed_ball_is_not_found() {
     assert!(reason.contains("no circle fits"), "{reason}");
     assert_eq!(ms[1]["check"]["found"], true, "{doc}");
     // The text report says it too.
-    let o = kestrel(&args);
-    assert!(o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("NOT FOUND at the pointed ball"), "{err}");
     assert!(
         err.contains("warning: 1 pointed ball(s) not found"),
@@ -211,14 +219,8 @@ fn the_self_check_is_skipped_on_an_image_the_detector_cannot_take() {
         "--out",
         s(&out),
     ];
-    let o = kestrel(&[&args[..], &["--json"]].concat());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.exists());
-    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (doc, err) = colours_json_and_text(&args, &out);
     assert!(doc["markers"][0]["check"].is_null(), "{doc}");
-    let o = kestrel(&args);
-    assert!(o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("check skipped") && err.contains("32768"),
         "{err}"
