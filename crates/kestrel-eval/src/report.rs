@@ -303,22 +303,11 @@ pub fn speed_targets(t: &TimingReport) -> String {
         let p = paper::TABLE1.iter().find(|p| p.name == s.paper_row)?;
         (s.mean_ms > 0.0).then(|| (p.mean_ms / s.mean_ms, s.mean_ms, p.mean_ms))
     };
+    use crate::timing::{ROW_FULL_FRAME, ROW_ROI, ROW_ROI_WARM};
     let parts: Vec<String> = [
-        (
-            "full-frame LED recognition",
-            "LED recognition, no LED: full-frame search (per image)",
-            40.0,
-        ),
-        (
-            "the ROI path in the pipeline",
-            "LED recognition, all 4 LEDs in ROIs (per image)",
-            20.0,
-        ),
-        (
-            "the ROI path on frames held in memory",
-            "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)",
-            20.0,
-        ),
+        ("full-frame LED recognition", ROW_FULL_FRAME, 40.0),
+        ("the ROI path in the pipeline", ROW_ROI, 20.0),
+        ("the ROI path on frames held in memory", ROW_ROI_WARM, 20.0),
     ]
     .iter()
     .filter_map(|&(label, row, target)| {
@@ -725,8 +714,8 @@ pub fn markdown_report(
          simulator's delay models (Table I's own figures), drawn. The row \"frames held in \
          memory\" is the same ROI recognition measured in the same run on {} lit sets read \
          into memory first ({} passes of a fresh tracker, the first left out): with no PNG \
-         decode between two detections, which in the pipeline evicts the detector's code \
-         and data from the core's caches.\n\n",
+         decode between two detections (in the pipeline the decode presumably evicts the \
+         detector's code and data from the core's caches).\n\n",
         timing.sets,
         crate::timing::SETTLE_SETS,
         crate::timing::WARM_SETS,

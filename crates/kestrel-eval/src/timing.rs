@@ -39,6 +39,19 @@ pub const WARM_SETS: usize = 60;
 /// history cold, the tracker re-acquiring) is left out.
 pub const WARM_PASSES: usize = 4;
 
+/// Table I row: recognition with all four LEDs in their predicted ROIs.
+pub const ROW_ROI: &str = "LED recognition, all 4 LEDs in ROIs (per image)";
+/// Table I row: the same on frames held in memory (see [`WARM_SETS`]).
+pub const ROW_ROI_WARM: &str =
+    "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)";
+/// Table I row: recognition with no LED lit (the full-frame search).
+pub const ROW_FULL_FRAME: &str = "LED recognition, no LED: full-frame search (per image)";
+
+/// The PNG of camera `camera`'s frame `k` in the frame folder `dir`.
+fn frame_path(dir: &Path, camera: &str, k: usize) -> std::path::PathBuf {
+    dir.join(camera).join(format!("{k:06}.png"))
+}
+
 /// One row of Table I.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StageStat {
@@ -207,7 +220,7 @@ pub fn write_frames(dir: &Path, sets: usize, seed: u64) -> Result<(Rig, Body), E
             frame.t_ns = t_ns;
             r.render_into(&[pose], &mut rng, t_ns, k as u64, &mut frame)
                 .map_err(|e| EvalError::Sim(kestrel_sim::SimError::Vision(e.to_string())))?;
-            let path = dir.join(&rig.cameras[c].name).join(format!("{k:06}.png"));
+            let path = frame_path(dir, &rig.cameras[c].name, k);
             kestrel_io::frames::write_png(&path, &frame).map_err(|e| write_err(&path, &e))?;
         }
     }
@@ -239,9 +252,10 @@ impl Sink for Collect {
 /// The ROI recognition of the lit segment once more, on [`WARM_SETS`] of its sets read
 /// into memory first: [`WARM_PASSES`] passes of a fresh tracker (the station's settings)
 /// over them, each set's detection (both cameras) timed by `clock`, the first pass left
-/// out. In the pipeline the PNG decoder runs just before each detection and evicts the
-/// detector's code and data from the core's caches; this row is the detection without
-/// that (the `roi_loop` example of this crate measures the same in more ways). Sets
+/// out. In the pipeline the PNG decoder runs just before each detection (which makes it
+/// 1.2–1.5× slower, presumably by evicting the detector's code and data from the core's
+/// caches); this row is the detection without that (the `roi_loop` example of this
+/// crate measures the same in more ways). Sets
 /// whose prediction gave no pose are left out, as in the pipeline rows. Empty when the
 /// clock does not measure.
 fn warm_roi_ns(
@@ -259,7 +273,7 @@ fn warm_roi_ns(
             rig.cameras
                 .iter()
                 .map(|c| {
-                    let path = dir.join(&c.name).join(format!("{k:06}.png"));
+                    let path = frame_path(dir, &c.name, k);
                     kestrel_io::load_png(&path).map_err(|e| EvalError::Pipeline(e.to_string()))
                 })
                 .collect::<Result<Vec<Frame>, EvalError>>()
@@ -362,23 +376,19 @@ pub fn run_timing(
             "load image from driver",
             &load_per_image,
         ),
-        stat(
-            "LED recognition, all 4 LEDs in ROIs (per image)",
-            "LED-recogn., all LEDs",
-            &per_image(&detect[0]),
-        ),
+        stat(ROW_ROI, "LED-recogn., all LEDs", &per_image(&detect[0])),
         stat(
             "LED recognition, 3 LEDs (per image)",
             "LED-recogn., three LEDs",
             &per_image(&detect[1]),
         ),
         stat(
-            "LED recognition, no LED: full-frame search (per image)",
+            ROW_FULL_FRAME,
             "LED-recogn., no LED",
             &per_image(&detect[2]),
         ),
         stat(
-            "LED recognition, all 4 LEDs in ROIs, frames held in memory (per image)",
+            ROW_ROI_WARM,
             "LED-recogn., all LEDs",
             &per_image(&warm_roi_ns(dir, rig, body, total, clock)?),
         ),
