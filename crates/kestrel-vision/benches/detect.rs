@@ -327,6 +327,11 @@ fn bench(c: &mut Criterion) {
         PixelFormat::Yuyv,
         false,
     );
+    // A dim grey background (Y ≈ 58, a webcam's black level and noise at a short
+    // exposure): above every box's Y floor, below the RGB gate (the dimmest colour the
+    // boxes admit), so rows are rejected by one compare per byte.
+    let dim: Vec<u8> = rgb.iter().map(|&b| b.saturating_add(44)).collect();
+    bench_frame(c, "rgb8_dim_background", &dim, PixelFormat::Rgb8, false);
     // The markers on a grey wall (Y ≈ 154): the bright background with the markers
     // still in their boxes, found and then tracked in their regions of interest.
     let wall_px = canvas([152.0, 154.0, 158.0]);

@@ -29,9 +29,13 @@
 //!    what the per-pixel path gives. For YUYV the Y, U, V bytes are the values
 //!    themselves; a pixel's interpolated chroma `(3a + n + 2) >> 2` lies between its
 //!    own pair's chroma `a` and the neighbour's `n`, so the block's chroma range
-//!    includes the pairs just left and right of it. The old dark-pixel reject
-//!    (`max(R, G, B) < min Y of all boxes`) is kept as the first, cheapest test of an
-//!    RGB block: it is implied by the box test (`Y ≤ max(R, G, B)`) but needs no fold.
+//!    includes the pairs just left and right of it. A dark-pixel reject is kept as the
+//!    first, cheapest test of a block: for YUYV `Y < min Y of all boxes`, for RGB
+//!    `max(R, G, B) < ColourLut::gate_rgb`, the smallest brightest channel of any colour
+//!    a box admits (found exactly when the table is built; at least the smallest Y,
+//!    since `Y ≤ max(R, G, B)`, and for LED colours far above it: a box with `V ≥ 175`
+//!    needs `R ≥ 95` whatever its Y floor). It is implied by the box test but needs no
+//!    fold.
 //! 2. **Coarse RGB table** (RGB pixels of blocks that were not rejected). The RGB cube
 //!    is cut into 32³ cells of 8×8×8 colours. For each cell the same interval bound
 //!    gives the 8-bit Y, U, V ranges of its colours; the OR of `ylut` over the Y range
@@ -45,7 +49,12 @@
 //! 3. **Dark ends** (RGB and YUYV, before the block test). A 16-pixel chunk or a
 //!    64-pixel block none of whose bytes (YUYV: luma bytes) reaches the gate — the dark
 //!    reject above, for a whole chunk at once — is cut from either end of the row
-//!    segment; a short segment (a region of interest) is first tested whole. What is
+//!    segment; a short segment (a region of interest) is first tested whole, against
+//!    the Y gate even for RGB: the rows of a region of interest are mostly lit by the
+//!    LED's glow, the trimming saves little there, and its data-dependent branches cost
+//!    more than the band test they would replace (measured with `kestrel eval timing`:
+//!    the ROI rows 10 % slower with the RGB gate, the full-frame search on the same dark
+//!    webcam frames 1.5× faster). What is
 //!    left, between the first and the last lit chunk, goes through the block test, or,
 //!    when it is at most two chunks (a marker's row in its region of interest), pixel
 //!    by pixel. The row functions return the range that holds every hit.
@@ -71,7 +80,8 @@
 //! [`ColourLut::mask_rgb`] on all 2²⁴ colours and on random rows, windows and
 //! rectangles. Building
 //! the table costs one pass over the 32 768 cells with ≤ 9 lookups per channel
-//! (≈ 1 ms, once per [`ColourLut::new`]).
+//! (≈ 1 ms, once per [`ColourLut::new`]); the RGB gate's search visits the cells
+//! dimmer than it (a few hundred for LED colours) and the colours of the mixed ones.
 
 use kestrel_types::YuvBox;
 
@@ -208,9 +218,15 @@ pub(crate) struct ColourLut {
     pub y: [u16; 256],
     pub u: [u16; 256],
     pub v: [u16; 256],
-    /// Smallest `Y` any class admits: a pixel whose Y (or, for RGB, whose brightest
-    /// channel, which bounds Y from above) is below it is no hit of any class.
+    /// Smallest `Y` any class admits: a YUYV pixel whose Y is below it is no hit of any
+    /// class.
     pub gate: u8,
+    /// Smallest brightest channel `max(R, G, B)` of any RGB colour some class admits
+    /// (exact, see [`ColourLut::rgb_gate`]): an RGB pixel whose every channel is below
+    /// it is no hit of any class. At least `gate` (`Y ≤ max(R, G, B)`), and often far
+    /// above it: a red box with `V ≥ 175` needs `R ≥ 94` whatever its `Y` bound says,
+    /// so a dark grey background is rejected by one compare per byte.
+    pub gate_rgb: u8,
     lanes: Lanes,
     cells: CellTable,
 }
@@ -251,6 +267,7 @@ impl ColourLut {
             u: [0; 256],
             v: [0; 256],
             gate: 255,
+            gate_rgb: 255,
             lanes: Lanes {
                 min: [[0; MAX_CLASSES]; 3],
                 max: [[0; MAX_CLASSES]; 3],
@@ -275,12 +292,17 @@ impl ColourLut {
             };
             lut.gate = lut.gate.min(b.min[0]);
         }
+        // `mask_rgb` rejects below `gate_rgb` first: the Y bound is safe while the exact
+        // one is searched.
+        lut.gate_rgb = lut.gate;
         lut.cells = lut.build_cells();
+        lut.gate_rgb = lut.rgb_gate();
         lut
     }
 
-    /// The coarse RGB table (see the module docs).
-    fn build_cells(&self) -> CellTable {
+    /// The masks every colour of the cell with lower corner `lo` (8-bit RGB, cell
+    /// aligned) contains (`lower`) and is contained in (`upper`).
+    fn cell_bounds(&self, lo: [u8; 3]) -> (u16, u16) {
         let span = |t: &[u16; 256], lo: u8, hi: u8| {
             let s = &t[lo as usize..=hi as usize];
             (
@@ -288,18 +310,70 @@ impl ColourLut {
                 s.iter().fold(u16::MAX, |a, &m| a & m),
             )
         };
-        let mut cells = Vec::with_capacity(CELLS * CELLS * CELLS);
         let side = (1u8 << CELL_SHIFT) - 1;
+        let (ql, qh) = yuv_bounds(lo, lo.map(|c| c + side));
+        let (y_any, y_all) = span(&self.y, ql[0], qh[0]);
+        let (u_any, u_all) = span(&self.u, ql[1], qh[1]);
+        let (v_any, v_all) = span(&self.v, ql[2], qh[2]);
+        (y_any & u_any & v_any, y_all & u_all & v_all)
+    }
+
+    /// The exact [`ColourLut::gate_rgb`]: the smallest `max(R, G, B)` of a colour with a
+    /// nonzero [`ColourLut::mask_rgb`] (255 when no colour has one). The cells are
+    /// visited in shells of growing `max` of their lower corner, which bounds the
+    /// brightest channel of each of their colours from below; a cell whose upper mask is
+    /// 0 holds no hit, one of a single nonzero mask has its lower corner as a hit, and a
+    /// mixed cell is searched colour by colour. The search ends at the first shell that
+    /// cannot hold a dimmer hit than the best found: a few hundred cells for boxes of
+    /// LED colours, all of them only for boxes that admit nothing.
+    fn rgb_gate(&self) -> u8 {
+        let side = 1u16 << CELL_SHIFT;
+        let mut best = 255u16;
+        for shell in 0..CELLS as u16 {
+            let shell_lo = shell * side;
+            if shell_lo >= best {
+                break;
+            }
+            // The cells whose largest index is `shell`.
+            for ri in 0..=shell {
+                for gi in 0..=shell {
+                    for bi in 0..=shell {
+                        if ri.max(gi).max(bi) != shell {
+                            continue;
+                        }
+                        let lo = [ri, gi, bi].map(|c| (c * side) as u8);
+                        let (upper, lower) = self.cell_bounds(lo);
+                        if upper == 0 {
+                            continue;
+                        }
+                        if upper == lower {
+                            best = best.min(shell_lo);
+                            continue;
+                        }
+                        for r in lo[0]..=lo[0] + (side as u8 - 1) {
+                            for g in lo[1]..=lo[1] + (side as u8 - 1) {
+                                for b in lo[2]..=lo[2] + (side as u8 - 1) {
+                                    let m = u16::from(r.max(g).max(b));
+                                    if m < best && self.mask_rgb(r, g, b) != 0 {
+                                        best = m;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best as u8
+    }
+
+    /// The coarse RGB table (see the module docs).
+    fn build_cells(&self) -> CellTable {
+        let mut cells = Vec::with_capacity(CELLS * CELLS * CELLS);
         for r in 0..CELLS as u8 {
             for g in 0..CELLS as u8 {
                 for b in 0..CELLS as u8 {
-                    let lo = [r, g, b].map(|c| c << CELL_SHIFT);
-                    let (ql, qh) = yuv_bounds(lo, lo.map(|c| c + side));
-                    let (y_any, y_all) = span(&self.y, ql[0], qh[0]);
-                    let (u_any, u_all) = span(&self.u, ql[1], qh[1]);
-                    let (v_any, v_all) = span(&self.v, ql[2], qh[2]);
-                    let upper = y_any & u_any & v_any;
-                    let lower = y_all & u_all & v_all;
+                    let (upper, lower) = self.cell_bounds([r, g, b].map(|c| c << CELL_SHIFT));
                     cells.push(if upper == lower { upper } else { MIXED });
                 }
             }
@@ -341,7 +415,7 @@ impl ColourLut {
     pub fn mask_rgb(&self, r: u8, g: u8, b: u8) -> u16 {
         // Y ≤ max(R, G, B) (the luma weights are ≥ 0 and sum to 1), so this rejects the
         // dark background before any multiplication.
-        if r.max(g).max(b) < self.gate {
+        if r.max(g).max(b) < self.gate_rgb {
             return 0;
         }
         let (ri, gi, bi) = (r as u32, g as u32, b as u32);
@@ -463,10 +537,17 @@ fn lit_range<const BPP: usize>(
 ) -> Option<(usize, usize)> {
     let px = &row[BPP * x0..BPP * x1];
     let n = x1 - x0;
-    if n <= SHORT_ROW_PX && !any_lit::<BPP>(px, lut.gate) {
+    // YUYV: the luma bytes against the smallest Y; RGB: every byte against the
+    // smallest brightest channel, except in short segments (see the module docs).
+    let gate = if BPP == 2 || n <= SHORT_ROW_PX {
+        lut.gate
+    } else {
+        lut.gate_rgb
+    };
+    if n <= SHORT_ROW_PX && !any_lit::<BPP>(px, gate) {
         return None;
     }
-    let (a, b) = trim_dark(n, |a, len| !lit::<BPP>(&px[BPP * a..], len, lut.gate));
+    let (a, b) = trim_dark(n, |a, len| !lit::<BPP>(&px[BPP * a..], len, gate));
     (a < b).then_some((a, b))
 }
 
@@ -683,7 +764,7 @@ fn rgb_block(lut: &ColourLut, px: &[u8], o: &mut [u16], e: &[u8; 6 * CHUNK_PX]) 
         .chunks_exact(3 * CHUNK_PX)
         .zip(o.chunks_exact_mut(CHUNK_PX))
     {
-        if several && !any_at_least(c, lut.gate) {
+        if several && !any_at_least(c, lut.gate_rgb) {
             oc.fill(0);
             continue;
         }
@@ -701,7 +782,7 @@ fn rgb_block(lut: &ColourLut, px: &[u8], o: &mut [u16], e: &[u8; 6 * CHUNK_PX]) 
 #[inline(always)]
 fn rgb_misses(lut: &ColourLut, e: &[u8; 6 * CHUNK_PX]) -> bool {
     let (hi, lo) = e.split_at(3 * CHUNK_PX);
-    if !any_at_least(hi, lut.gate) {
+    if !any_at_least(hi, lut.gate_rgb) {
         return true;
     }
     let (ql, qh) = yuv_bounds(fold_rgb(lo, u8::min), fold_rgb(hi, u8::max));
@@ -1306,6 +1387,54 @@ mod tests {
             }
             assert_eq!(bad, 0, "boxes {boxes:?}");
         }
+    }
+
+    /// The RGB gate against the boxes themselves (the reference BT.601 conversion of
+    /// `kestrel_types`, no table): no colour whose brightest channel is below it falls
+    /// in a box, and one whose brightest channel equals it does (unless no colour at all
+    /// does, gate 255); `mask_rgb`, which rejects below the gate first, agrees with the
+    /// boxes on every colour up to it.
+    #[test]
+    fn rgb_gate_is_the_dimmest_admitted_colour() {
+        let in_boxes = |boxes: &[YuvBox], rgb: [u8; 3]| -> u16 {
+            let yuv = kestrel_types::yuv_from_rgb(rgb[0], rgb[1], rgb[2]);
+            boxes.iter().enumerate().fold(0u16, |m, (k, b)| {
+                let inside = (0..3).all(|c| b.min[c] <= yuv[c] && yuv[c] <= b.max[c]);
+                m | (u16::from(inside) << k)
+            })
+        };
+        for boxes in box_sets() {
+            let lut = ColourLut::new(&boxes);
+            let gate = lut.gate_rgb;
+            assert!(gate >= lut.gate, "boxes {boxes:?}");
+            let mut at_gate = false;
+            for r in 0..=gate {
+                for g in 0..=gate {
+                    for b in 0..=gate {
+                        let want = in_boxes(&boxes, [r, g, b]);
+                        assert_eq!(lut.mask_rgb(r, g, b), want, "({r}, {g}, {b}) {boxes:?}");
+                        let top = r.max(g).max(b);
+                        assert!(want == 0 || top >= gate, "({r}, {g}, {b}) below {gate}");
+                        at_gate |= want != 0 && top == gate;
+                    }
+                }
+            }
+            assert!(
+                at_gate || gate == 255,
+                "gate {gate} not tight for {boxes:?}"
+            );
+        }
+        // The default body's boxes (`kestrel_sim::default_body`): green (V ≤ 100) needs
+        // G ≥ 65 (at (0, 65, 4)), yellow 69, blue 85, red 95; the Y floors say 20.
+        let body = [
+            ([30, 40, 175], [255, 125, 255]),
+            ([30, 0, 0], [255, 110, 100]),
+            ([20, 165, 60], [255, 255, 160]),
+            ([60, 0, 135], [255, 100, 170]),
+        ]
+        .map(|(min, max)| YuvBox { min, max });
+        let lut = ColourLut::new(&body);
+        assert_eq!((lut.gate, lut.gate_rgb), (20, 65));
     }
 
     /// Random rows of noisy patches of random colour (near box faces and not) and random
