@@ -458,6 +458,30 @@ impl Tracker {
         }
     }
 
+    /// [`Tracker::plan_for`] `ref_from_body`, skipping the markers `tri` triangulated
+    /// with a view from camera `cam`; returns whether any marker is left to search.
+    fn plan_unused(
+        &mut self,
+        cam: usize,
+        ref_from_body: &Isometry3<f64>,
+        tri: &Triangulation,
+    ) -> bool {
+        self.plan_for(cam, ref_from_body);
+        let mut any = false;
+        for (m, plan) in self.plan.iter_mut().enumerate() {
+            let used = tri
+                .markers
+                .iter()
+                .zip(&tri.blobs)
+                .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam));
+            if used {
+                *plan = Search::Skip;
+            }
+            any |= matches!(plan, Search::Known { .. });
+        }
+        any
+    }
+
     /// The image radius `f·R/depth` of marker `m` centred at `centre` (reference frame)
     /// in camera `cam`; `None` when the sphere is not in front of the camera.
     fn predicted_radius_px(&self, cam: usize, m: usize, centre: &Point3<f64>) -> Option<f64> {
@@ -1149,27 +1173,9 @@ impl Tracker {
         t_ns: TimeNs,
         tri: &Triangulation,
     ) -> Result<Option<Isometry3<f64>>, InvalidPose> {
-        let (Some(a), Some(b)) = (tri.markers.first(), tri.markers.get(1)) else {
+        let Some(fits) = self.turn_fits(tri)? else {
             return Ok(None);
         };
-        let n = self.body_points.len();
-        if a.marker >= n || b.marker >= n {
-            return Ok(None);
-        }
-        let obs = self.observations(tri);
-        if !obs.iter().any(|o| o.single) {
-            return Ok(None);
-        }
-        let views: Vec<PixelObservation<'_>> = obs.iter().map(|o| o.view).collect();
-        let fits = kestrel_geometry::pose_from_axis_and_views(
-            (self.body_points[a.marker], self.body_points[b.marker]),
-            (a.point_in_ref_m, b.point_in_ref_m),
-            &views,
-            POSE_ITERATIONS,
-        )
-        .map_err(|e| InvalidPose::Solver(e.to_string()))?;
-        let limit = self.config.triangulation.max_residual_px;
-        let fits: Vec<_> = fits.into_iter().filter(|f| f.worst().1 <= limit).collect();
         match fits.as_slice() {
             [] => Ok(None),
             [best, rest @ ..] => {
@@ -1201,6 +1207,38 @@ impl Tracker {
                 Ok(Some(best.ref_from_body))
             }
         }
+    }
+
+    /// With exactly two triangulated markers and single views of others: the turns about
+    /// the line through the two that reproject every view within the limit, best first
+    /// ([`kestrel_geometry::pose_from_axis_and_views`]); `None` without single views.
+    fn turn_fits(
+        &self,
+        tri: &Triangulation,
+    ) -> Result<Option<Vec<kestrel_geometry::ReprojectionFit>>, InvalidPose> {
+        let (Some(a), Some(b)) = (tri.markers.first(), tri.markers.get(1)) else {
+            return Ok(None);
+        };
+        let n = self.body_points.len();
+        if a.marker >= n || b.marker >= n {
+            return Ok(None);
+        }
+        let obs = self.observations(tri);
+        if !obs.iter().any(|o| o.single) {
+            return Ok(None);
+        }
+        let views: Vec<PixelObservation<'_>> = obs.iter().map(|o| o.view).collect();
+        let fits = kestrel_geometry::pose_from_axis_and_views(
+            (self.body_points[a.marker], self.body_points[b.marker]),
+            (a.point_in_ref_m, b.point_in_ref_m),
+            &views,
+            POSE_ITERATIONS,
+        )
+        .map_err(|e| InvalidPose::Solver(e.to_string()))?;
+        let limit = self.config.triangulation.max_residual_px;
+        Ok(Some(
+            fits.into_iter().filter(|f| f.worst().1 <= limit).collect(),
+        ))
     }
 
     /// Of ambiguous turns `fits`, the one the last pose had: the fit nearest the rotation
@@ -1408,6 +1446,107 @@ impl Tracker {
         }
     }
 
+    /// When two triangulated markers and the single views of others allow two (or more)
+    /// turns about the line through them that fit alike (the error "… allow two turns
+    /// … apart"), looks again, in this frame, where each turn puts the markers that a
+    /// camera gave no triangulated view of: every camera searches them as balls of the
+    /// radius that turn predicts ([`Search::Known`]: a ball the full search turned down
+    /// as not round is judged with that radius), then triangulates and solves. A turn
+    /// is confirmed when its search adds views and gives a pose within a wrong pose
+    /// (5 cm, 5°) of the turn itself; the frame takes that pose only when exactly one
+    /// turn is confirmed (two confirmed, or none: the ambiguity stands, no guess).
+    /// [`Tracker::process`] runs it after the pose stage. Returns whether it took a pose.
+    pub fn resolve_ambiguity(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+        detections: &mut Vec<Result<Detections, CameraMiss>>,
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+    ) -> bool {
+        if images.len() != self.detectors.len() {
+            return false;
+        }
+        let mut search = |det: &mut MarkerDetector, cam: usize, plan: &[Search]| {
+            let img = images.get(cam).copied().flatten()?;
+            det.process_with(&img, t_ns, plan, false).ok()
+        };
+        self.resolve_with(t_ns, detections, tri, pose, &mut search)
+    }
+
+    /// [`Tracker::resolve_ambiguity`] with the search of one camera by `search(detector,
+    /// camera, plan)` (the camera's detector run on its image with the plan, or `None`).
+    fn resolve_with(
+        &mut self,
+        t_ns: TimeNs,
+        detections: &mut Vec<Result<Detections, CameraMiss>>,
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+        search: &mut CameraSearch<'_>,
+    ) -> bool {
+        if pose.is_ok() || tri.markers.len() != 2 || detections.len() != self.detectors.len() {
+            return false;
+        }
+        let Ok(Some(fits)) = self.turn_fits(tri) else {
+            return false;
+        };
+        // One turn per minimum, best first.
+        let mut turns: Vec<Isometry3<f64>> = Vec::new();
+        for f in &fits {
+            if turns
+                .iter()
+                .all(|t| t.rotation.angle_to(&f.ref_from_body.rotation) > AMBIGUOUS_TURN_RAD)
+            {
+                turns.push(f.ref_from_body);
+            }
+        }
+        if turns.len() < 2 {
+            return false;
+        }
+        let views_of =
+            |t: &Triangulation| t.blobs.iter().map(Vec::len).sum::<usize>() + t.single_views.len();
+        let before = views_of(tri);
+        // The candidates' fits must not leave their provisional pose behind.
+        let provisional = self.provisional;
+        let mut confirmed: Vec<(Vec<Result<Detections, CameraMiss>>, Triangulation)> = Vec::new();
+        for turn in &turns {
+            let mut dets = detections.clone();
+            for cam in 0..dets.len() {
+                let Some(Ok(d)) = dets.get_mut(cam) else {
+                    continue;
+                };
+                if !self.plan_unused(cam, turn, tri) {
+                    continue;
+                }
+                if let Some(found) = search(&mut self.detectors[cam], cam, &self.plan) {
+                    for b in found.blobs {
+                        d.blobs.retain(|x| x.marker != b.marker);
+                        d.blobs.push(b);
+                    }
+                    d.blobs.sort_by_key(|b| b.marker);
+                }
+            }
+            let mut t2 = self.triangulate(&dets);
+            if let Ok(p) = self.fit_body(t_ns, &mut t2) {
+                let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, turn);
+                if views_of(&t2) > before && dt <= SAME_POSE_M && dr <= SAME_POSE_RAD {
+                    confirmed.push((dets, t2));
+                }
+            }
+        }
+        self.provisional = provisional;
+        if confirmed.len() != 1 {
+            return false;
+        }
+        let Some((dets, mut t2)) = confirmed.pop() else {
+            return false;
+        };
+        *pose = self.solve_pose(t_ns, &mut t2);
+        *detections = dets;
+        *tri = t2;
+        pose.is_ok()
+    }
+
     /// After a pose from a *full* search (no prediction) — or a pose that fell apart
     /// because partly hidden views were dropped from it — searches again, in this frame,
     /// every marker the pose puts inside a camera's image that the pose did not use from
@@ -1438,20 +1577,7 @@ impl Tracker {
             let (Some(img), Some(Ok(d))) = (img, detections.get_mut(cam)) else {
                 continue;
             };
-            self.plan_for(cam, &ref_from_body);
-            let mut any = false;
-            for (m, plan) in self.plan.iter_mut().enumerate() {
-                let used = tri
-                    .markers
-                    .iter()
-                    .zip(&tri.blobs)
-                    .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam));
-                if used {
-                    *plan = Search::Skip;
-                }
-                any |= matches!(plan, Search::Known { .. });
-            }
-            if !any {
+            if !self.plan_unused(cam, &ref_from_body, tri) {
                 continue;
             }
             searched = true;
@@ -1529,8 +1655,10 @@ impl Tracker {
             pose = self.solve_pose(t_ns, &mut tri);
             lap(clock, t2, &mut times.pose_ns);
         }
-        // A pose from a full search: look again where it puts the markers it did not use.
+        // A pose from a full search: look again where it puts the markers it did not use;
+        // two turns that fit alike: look again where each puts them.
         let t3 = clock.now_ns();
+        self.resolve_ambiguity(t_ns, images, &mut detections, &mut tri, &mut pose);
         self.refine_with_pose(t_ns, images, &mut detections, &mut tri, &mut pose);
         lap(clock, t3, &mut times.detect_ns);
         pass.stage_times = measured.then_some(times);
@@ -1547,6 +1675,10 @@ impl Tracker {
         ))
     }
 }
+
+/// One camera's search in [`Tracker::resolve_ambiguity`]: `(detector, camera, plan)` →
+/// what the detector finds on the camera's image with that plan (`None`: no image).
+type CameraSearch<'s> = dyn FnMut(&mut MarkerDetector, usize, &[Search]) -> Option<Detections> + 's;
 
 /// Of candidate poses (each with the triangulation it used and how many views it kept),
 /// the answer: the one keeping the most views (among equals, the closest fit of the

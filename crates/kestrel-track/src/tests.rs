@@ -430,16 +430,26 @@ fn flip_case_with(
     t_ns: TimeNs,
     pose: &Isometry3<f64>,
 ) -> Result<BodyPose, InvalidPose> {
-    let (rig, body) = (paper_rig(), quad());
-    let mut dets = exact_detections(&rig, &body, pose);
+    let (_, dets) = flip_detections(pose);
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 2);
+    t.solve_pose(t_ns, &mut tri)
+}
+
+/// One camera's detections, as [`Tracker::detect`] gives them.
+type CameraDetections = Result<Detections, CameraMiss>;
+
+/// Every marker's exact image in both cameras at `pose`, and the same with camera 1's
+/// right and left left out (the flip case's detections).
+fn flip_detections(pose: &Isometry3<f64>) -> (Vec<CameraDetections>, Vec<CameraDetections>) {
+    let full = exact_detections(&paper_rig(), &quad(), pose);
+    let mut dets = full.clone();
     dets[1]
         .as_mut()
         .unwrap()
         .blobs
         .retain(|b| b.marker == 0 || b.marker == 2);
-    let mut tri = t.triangulate(&dets);
-    assert_eq!(tri.markers.len(), 2);
-    t.solve_pose(t_ns, &mut tri)
+    (full, dets)
 }
 
 fn flip_case(yaw: f64) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>) {
@@ -495,6 +505,75 @@ fn a_second_turn_that_fits_about_as_well_is_ambiguous() {
     // (within the centre noise of the best's 0.00), when solving, then no pose: the
     // views cannot tell the two turns apart.
     let (_, got) = flip_case(0.157);
+    let e = got.unwrap_err().to_string();
+    assert!(e.contains("allow two turns"), "{e}");
+}
+
+/// The flip case at yaw 0.157 (two turns that fit alike) as a fresh tracker solves it,
+/// with what a search where a turn puts the markers would find: camera 1's images of
+/// right and left, which its first detection missed, found when a search's prediction
+/// lies within its region of interest (2 r + 24 px) of them (`hidden_found`), or nothing.
+fn flip_resolved(hidden_found: bool) -> (Isometry3<f64>, Result<BodyPose, InvalidPose>, usize) {
+    let pose = flip_pose(0.157);
+    let mut t = tracker();
+    let (full, mut dets) = flip_detections(&pose);
+    let mut tri = t.triangulate(&dets);
+    let mut got = t.solve_pose(0, &mut tri);
+    assert!(
+        got.as_ref()
+            .is_err_and(|e| e.to_string().contains("allow two turns")),
+        "{got:?}"
+    );
+    let mut searches = 0;
+    let mut search = |_: &mut MarkerDetector, cam: usize, plan: &[Search]| {
+        searches += 1;
+        let seen = full[cam].as_ref().ok()?;
+        let blobs = plan
+            .iter()
+            .enumerate()
+            .filter_map(|(m, p)| match p {
+                Search::Known {
+                    center_px,
+                    radius_px,
+                } if hidden_found => seen
+                    .blobs
+                    .iter()
+                    .find(|b| {
+                        b.marker == m && (b.center_px - center_px).norm() <= 2.0 * radius_px + 24.0
+                    })
+                    .cloned(),
+                _ => None,
+            })
+            .collect();
+        Some(Detections {
+            camera: cam,
+            t_ns: 0,
+            blobs,
+        })
+    };
+    t.resolve_with(0, &mut dets, &mut tri, &mut got, &mut search);
+    (pose, got, searches)
+}
+
+#[test]
+fn two_turns_that_fit_alike_are_told_apart_by_looking_where_each_puts_the_markers() {
+    // Given two triangulated markers and single views that allow two turns alike, and a
+    // camera whose first search missed the other two markers, when each turn's
+    // predicted places are searched again, then only the true turn finds them there:
+    // the exact pose, from all four markers.
+    let (pose, got, searches) = flip_resolved(true);
+    let got = got.unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, [0, 1, 2, 3]);
+    assert!(searches >= 2, "each turn searched: {searches}");
+}
+
+#[test]
+fn two_turns_stay_ambiguous_when_looking_again_finds_nothing() {
+    // Given the same, when the searches where each turn puts the markers find nothing,
+    // then no pose: the ambiguity stands, no turn is guessed.
+    let (_, got, _) = flip_resolved(false);
     let e = got.unwrap_err().to_string();
     assert!(e.contains("allow two turns"), "{e}");
 }
