@@ -661,6 +661,14 @@ pub enum RejectReason {
         /// Largest accepted.
         max: f64,
     },
+    /// The core its centre was measured on (the soft centroid's plateau colour) is
+    /// another marker's colour and not its own, nor saturated: the blob is that
+    /// marker's ball with a rim blended into this marker's box (a red rim over a green
+    /// background reads yellow), not this marker.
+    ForeignCore {
+        /// Index of the class whose seed box admits the core colour.
+        other: usize,
+    },
     /// Touches the border of its search region (cut: searched again in full).
     CutByRegion,
     /// A plausible marker, but another candidate of the same colour was preferred.
@@ -704,6 +712,11 @@ impl std::fmt::Display for RejectReason {
                 f,
                 "elongated (spread {spread:.2} > {max:.2}, a half disc's): less than half \
                  visible, centre would be biased"
+            ),
+            RejectReason::ForeignCore { other } => write!(
+                f,
+                "its core has the colour of the body's marker {other}, not its own: that \
+                 marker's ball inside a rim of this colour, not this marker"
             ),
             RejectReason::CutByRegion => write!(f, "cut by the border of its search region"),
             RejectReason::RunnerUp => {
@@ -1379,6 +1392,48 @@ impl MarkerDetector {
         );
     }
 
+    /// The class (other than `k`) whose seed box admits the core colour of the soft
+    /// centroid `sf`, when class `k`'s grow box does not and the core is not saturated.
+    /// RGB: the plateau the coverage was measured against; YUYV (whose plateau is luma
+    /// only): with the median chroma of the 3×3 pixels at the soft centre.
+    fn foreign_core(&self, src: &Src<'_>, k: usize, sf: &refine::Soft) -> Option<usize> {
+        let plateau = [0, 1, 2].map(|c| (sf.bg[c] + sf.dir[c]).round().clamp(0.0, 255.0) as u8);
+        let yuv = if src.yuyv {
+            let (x0, y0) = (sf.u.round(), sf.v.round());
+            let (mut us, mut vs) = ([0u8; 9], [0u8; 9]);
+            let mut n = 0;
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (x, y) = (x0 + dx as f64, y0 + dy as f64);
+                    if x < 0.0 || y < 0.0 || x >= src.width as f64 || y >= src.height as f64 {
+                        continue;
+                    }
+                    let pair = (y as usize * src.width + (x as usize & !1)) * 2;
+                    us[n] = src.data[pair + 1];
+                    vs[n] = src.data[pair + 3];
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                return None;
+            }
+            us[..n].sort_unstable();
+            vs[..n].sort_unstable();
+            [plateau[0], us[n / 2], vs[n / 2]]
+        } else {
+            classify::yuv_from_rgb_fixed(plateau[0], plateau[1], plateau[2])
+        };
+        let own = self.classes.get(k)?;
+        if yuv[0] >= self.config.saturated_y || own.grow.contains(yuv[0], yuv[1], yuv[2]) {
+            return None;
+        }
+        self.classes
+            .iter()
+            .enumerate()
+            .find(|(j, c)| *j != k && c.yuv.contains(yuv[0], yuv[1], yuv[2]))
+            .map(|(j, _)| j)
+    }
+
     /// How well `blob` fits its marker (lower is better): the distance to the marker's
     /// last image when it is tracked, else how marker-like it is (unrecovered before
     /// recovered, then roundest, then fill nearest π/4).
@@ -1624,6 +1679,10 @@ impl MarkerDetector {
                 };
                 let soft =
                     refine::soft_centroid(src, (gu, gv), r_bb, cfg.soft_pad_px, &mut self.soft);
+                if let Some(other) = soft.as_ref().and_then(|sf| self.foreign_core(src, k, sf)) {
+                    reject(self, (mu, mv), r_bb, RejectReason::ForeignCore { other });
+                    return;
+                }
                 let (u, v, radius, soft) = match soft {
                     Some(s) if (s.u - gu).abs() <= 1.0 && (s.v - gv).abs() <= 1.0 => {
                         let fitted = if cfg.edge_fit {

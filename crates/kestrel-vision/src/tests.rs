@@ -1524,3 +1524,67 @@ fn less_than_half_visible_balls_are_rejected_as_elongated() {
     );
     assert!(biased_on < biased_off, "{biased_on} vs {biased_off}");
 }
+
+// ------------------------------------------------------------------------------------
+// A neighbour's colour at the core
+// ------------------------------------------------------------------------------------
+
+/// The default body's red and yellow boxes (`kestrel_sim::default_body`).
+fn red_and_yellow(min_r: f64, max_r: f64) -> Vec<MarkerClass> {
+    let class = |min: [u8; 3], max: [u8; 3]| MarkerClass {
+        yuv: YuvBox { min, max },
+        grow: YuvBox { min, max },
+        min_radius_px: min_r,
+        max_radius_px: max_r,
+    };
+    vec![
+        class([30, 40, 175], [255, 125, 255]),
+        class([60, 0, 135], [255, 100, 170]),
+    ]
+}
+
+/// Given a red ball with a soft edge (the coverage falls from 1 to 0 over ±3 px, a
+/// smoothstep: a defocused webcam, σ ≈ 1.6 px) on a bright green background (a poster
+/// behind the vehicle), when the frame is searched for red and yellow, then the red ball
+/// is found and no yellow marker is reported at it. The red rim blended with the green,
+/// (R, G, B) ≈ (177, 146, 62) at half coverage, has Y 146, U 81, V 150: inside the
+/// yellow box, so the rim is a yellow ring around the red ball, which the growth fills
+/// as a hole. Without the core test it was reported as the yellow marker, centred on
+/// the red ball (the webcam accuracy table's worst pose, 33 mm off, used such a blob).
+#[test]
+fn a_ring_of_a_neighbours_blended_colour_is_no_marker() {
+    let (w, h) = (80, 60);
+    let mut c = Canvas::new(w, h, [100.0, 253.0, 85.0]);
+    let (cu, cv, r) = (40.3, 30.6, 3.5);
+    for (i, p) in c.px.iter_mut().enumerate() {
+        let rho = ((i % w) as f64 - cu).hypot((i / w) as f64 - cv);
+        let t = ((rho - r) / 3.0).clamp(-1.0, 1.0);
+        let a = 0.5 - 0.75 * t + 0.25 * t * t * t;
+        for k in 0..3 {
+            p[k] += a * (RED[k] - p[k]);
+        }
+    }
+    let data = c.to_rgb8(0.0, &mut Rng::new(3));
+    let mut d = MarkerDetector::new(
+        DetectorConfig::default(),
+        red_and_yellow(2.0, 8.0),
+        w as u32,
+        h as u32,
+    )
+    .unwrap();
+    let out = d.process(&view(&data, w, h, PixelFormat::Rgb8), 0).unwrap();
+    let red = out.blobs.iter().find(|b| b.marker == 0).expect("red found");
+    assert!(err((cu, cv), red.center_px) < 0.05, "{red:?}");
+    assert!(
+        out.blobs.iter().all(|b| b.marker != 1),
+        "a yellow marker at the red ball: {:?}",
+        out.blobs
+    );
+    assert!(
+        d.rejected()
+            .iter()
+            .any(|x| x.marker == 1 && x.reason == RejectReason::ForeignCore { other: 0 }),
+        "{:?}",
+        d.rejected()
+    );
+}

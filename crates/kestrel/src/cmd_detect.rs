@@ -81,6 +81,7 @@ fn short_reason(r: &RejectReason) -> String {
         RejectReason::NotCircular { .. } => "corners".into(),
         RejectReason::TooHidden { .. } => "hidden".into(),
         RejectReason::Elongated { .. } => "hidden".into(),
+        RejectReason::ForeignCore { .. } => "other's core".into(),
         RejectReason::CutByRegion => "cut".into(),
         RejectReason::RunnerUp => "runner-up".into(),
         #[allow(unreachable_patterns)]
