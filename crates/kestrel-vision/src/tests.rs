@@ -1553,6 +1553,17 @@ fn red_and_yellow(min_r: f64, max_r: f64) -> Vec<MarkerClass> {
 /// the red ball (the webcam accuracy table's worst pose, 33 mm off, used such a blob).
 #[test]
 fn a_ring_of_a_neighbours_blended_colour_is_no_marker() {
+    ring_around_red(PixelFormat::Rgb8);
+}
+
+/// The same in YUYV, whose soft centroid measures luma only: the core's chroma is the
+/// median of the pixel pairs at its centre.
+#[test]
+fn yuyv_a_ring_of_a_neighbours_blended_colour_is_no_marker() {
+    ring_around_red(PixelFormat::Yuyv);
+}
+
+fn ring_around_red(format: PixelFormat) {
     let (w, h) = (80, 60);
     let mut c = Canvas::new(w, h, [100.0, 253.0, 85.0]);
     let (cu, cv, r) = (40.3, 30.6, 3.5);
@@ -1564,7 +1575,10 @@ fn a_ring_of_a_neighbours_blended_colour_is_no_marker() {
             p[k] += a * (RED[k] - p[k]);
         }
     }
-    let data = c.to_rgb8(0.0, &mut Rng::new(3));
+    let data = match format {
+        PixelFormat::Yuyv => c.to_yuyv(0.0, &mut Rng::new(3)),
+        _ => c.to_rgb8(0.0, &mut Rng::new(3)),
+    };
     let mut d = MarkerDetector::new(
         DetectorConfig::default(),
         red_and_yellow(2.0, 8.0),
@@ -1572,8 +1586,10 @@ fn a_ring_of_a_neighbours_blended_colour_is_no_marker() {
         h as u32,
     )
     .unwrap();
-    let out = d.process(&view(&data, w, h, PixelFormat::Rgb8), 0).unwrap();
+    let out = d.process(&view(&data, w, h, format), 0).unwrap();
     let red = out.blobs.iter().find(|b| b.marker == 0).expect("red found");
+    // Noise-free and radially symmetric: the red centre is exact to well under 0.05 px
+    // in either format (measured 0.001 RGB, 0.006 YUYV).
     assert!(err((cu, cv), red.center_px) < 0.05, "{red:?}");
     assert!(
         out.blobs.iter().all(|b| b.marker != 1),
