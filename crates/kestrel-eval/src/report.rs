@@ -850,12 +850,26 @@ fn findings(results: &[CaseResult], cals: &[CalibrationReport], budget: &[Budget
         .take(3)
         .map(|(n, a)| format!("{n} ({:.2} mm, {:.2}° without it)", a.x_mm, a.yaw_deg))
         .collect();
+    // At D = 4 m, what switching off blur, or everything, does to Δx: said as measured.
+    let versus = |off: Option<AbsMean>| match (on4, off) {
+        (Some(on), Some(off)) => format!(
+            "{:.2} mm ({})",
+            off.x_mm,
+            if off.x_mm > on.x_mm {
+                "worse"
+            } else {
+                "better"
+            }
+        ),
+        _ => "n/a".to_string(),
+    };
+    let worse =
+        |off: Option<AbsMean>| matches!((on4, off), (Some(on), Some(off)) if off.x_mm > on.x_mm);
     s.push_str(&format!(
         "- Error budget, converging: at D = 2 m (Δx {} mm, Δyaw {}° with every source on) \
          the sources that matter most, each switched off alone: {}. At D = 4 m (markers \
-         ≈ 5.5 px across) switching *off* blur or all sources makes Δx worse ({} → {} and \
-         {} mm): the centre of a small, sharp disc is biased toward the pixel grid, and the \
-         webcam's blur and noise dither it away.\n",
+         ≈ 5.5 px across, Δx {} mm with every source on), without blur Δx is {}, with \
+         every source off {}{}.\n",
         num(on2.map(|a| a.x_mm), 2),
         num(on2.map(|a| a.yaw_deg), 2),
         if ranked.is_empty() {
@@ -864,8 +878,14 @@ fn findings(results: &[CaseResult], cals: &[CalibrationReport], budget: &[Budget
             ranked.join(", ")
         },
         num(on4.map(|a| a.x_mm), 2),
-        num(blur4.map(|a| a.x_mm), 2),
-        num(off4.map(|a| a.x_mm), 2),
+        versus(blur4),
+        versus(off4),
+        if worse(blur4) || worse(off4) {
+            ": where it is worse, the centre of a small, sharp disc is biased toward the \
+             pixel grid, and the webcam's blur and noise dither it away"
+        } else {
+            ""
+        },
     ));
     for c in cals {
         s.push_str(&format!(

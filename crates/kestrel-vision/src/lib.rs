@@ -288,9 +288,13 @@ pub struct DetectorConfig {
     /// Smallest known radius the known-radius fit is used for, px. Default 3.5: below
     /// it the 16 limb rays leave ≈ 11 points on the visible 70 % of a 30 %-hidden limb,
     /// too few against pixel ripple to pin the centre (measured: 1.3–1.5 px errors in 4
-    /// of 40 balls of r ≈ 3.2 px; from 3.5 px up 1 in 40, see the vision tests); such a
-    /// blob keeps its plain centre and `kestrel-track`'s radius check drops it when it
-    /// is partly hidden.
+    /// of 40 balls of r ≈ 3.2 px; from 3.5 px up 1 in 40, see the vision tests). Below
+    /// it a blob gets the limb check, as in a full search, and one taken whole is
+    /// rejected as partly hidden when the area it covers at least half is below
+    /// `known_radius_whole²` of the known disc. That area is what tells: a glow fills out
+    /// the hits and the soft radius (and with it `kestrel-track`'s radius check), and
+    /// pixelisation keeps a whole ball of r 3–3.5 px above 0.87 of its disc in 199 of
+    /// 200 cases.
     pub min_known_radius_px: f64,
     /// Try occlusion recovery on non-round blobs. Default true.
     pub occlusion_recovery: bool,
@@ -1708,7 +1712,7 @@ impl MarkerDetector {
                 // With a known radius the known-radius fit below decides instead.
                 let limb = match soft {
                     Some(soft)
-                        if known.is_none()
+                        if known.is_none_or(|re| re < cfg.min_known_radius_px)
                             && cfg.limb_check
                             && cfg.occlusion_recovery
                             && r_bb >= cfg.min_recovery_radius_px =>
@@ -1776,6 +1780,28 @@ impl MarkerDetector {
                         if spread > max {
                             reject(self, (c.x, c.y), r, RejectReason::Elongated { spread, max });
                             return;
+                        }
+                        // Taken whole with a known radius too small for the known-radius
+                        // fit: partly hidden when the area covered at least half (inside
+                        // the edge's middle) has a radius below `known_radius_whole` of
+                        // the known one. Such a centre cannot be fitted, so it is not
+                        // used. The hits and the soft radius cannot tell: the glow fills
+                        // them out (a ball 41 % visible behind a boom read 24 hits, a
+                        // whole disc's, on the webcam preset).
+                        if let (None, Some(re)) = (&limb, known)
+                            && re < cfg.min_known_radius_px
+                        {
+                            let visible = area / (std::f64::consts::PI * re * re);
+                            let min = cfg.known_radius_whole * cfg.known_radius_whole;
+                            if visible < min {
+                                reject(
+                                    self,
+                                    (c.x, c.y),
+                                    re,
+                                    RejectReason::TooHidden { visible, min },
+                                );
+                                return;
+                            }
                         }
                     }
                 }

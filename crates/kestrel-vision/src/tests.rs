@@ -295,16 +295,7 @@ fn occlusion_run(format: PixelFormat, seed: u64) {
         let (cu, cv) = (rng.range(35.0, 45.0), rng.range(35.0, 45.0));
         let a = rng.range(0.0, std::f64::consts::TAU);
         let mut c = Canvas::new(w, h, BG);
-        c.disc(cu, cv, r, GREEN);
-        // A dark grey occluder (e.g. the frame of the quadcopter) with a straight edge.
-        c.half_plane(
-            cu,
-            cv,
-            (a.cos(), a.sin()),
-            d * r,
-            2.0 * r,
-            [35.0, 35.0, 38.0],
-        );
+        c.disc_behind_edge((cu, cv, r), GREEN, a, d);
         let data = c.to_rgb8(3.0, &mut rng);
         let plain = binary_centroid(&data, w, &class);
         let data = if format == PixelFormat::Yuyv {
@@ -1341,37 +1332,52 @@ fn known_radius_worst_case_within_half_a_pixel() {
     assert!(worst <= 0.5, "max {worst} px");
 }
 
+/// A green ball of a radius drawn from `r_range` at a random place in a 48×48 frame,
+/// hidden beyond the chord at `d·r` from its centre (a dark half plane at a random
+/// angle), searched by `det` with its radius known and its centre predicted within
+/// ±2 px: `(u, v, r, angle, detections)`.
+fn known_radius_case(
+    det: &mut MarkerDetector,
+    rng: &mut Rng,
+    r_range: (f64, f64),
+    d: f64,
+) -> (f64, f64, f64, f64, Detections) {
+    let (w, h) = (48usize, 48usize);
+    let r = rng.range(r_range.0, r_range.1);
+    let (cu, cv) = (rng.range(20.0, 28.0), rng.range(20.0, 28.0));
+    let a = rng.range(0.0, std::f64::consts::TAU);
+    let mut c = Canvas::new(w, h, BG);
+    c.disc_behind_edge((cu, cv, r), GREEN, a, d);
+    let data = c.to_rgb8(3.0, rng);
+    let plan = [Search::Known {
+        center_px: Point2::new(cu + rng.range(-2.0, 2.0), cv + rng.range(-2.0, 2.0)),
+        radius_px: r,
+    }];
+    let out = det
+        .process_with(&view(&data, w, h, PixelFormat::Rgb8), 0, &plan, false)
+        .unwrap();
+    (cu, cv, r, a, out)
+}
+
+/// A detector of one green class for [`known_radius_case`]'s frames.
+fn green_detector_48() -> MarkerDetector {
+    MarkerDetector::new(
+        DetectorConfig::default(),
+        vec![class_for(GREEN, 2.0, 16.0)],
+        48,
+        48,
+    )
+    .unwrap()
+}
+
 fn known_radius_run() -> (f64, f64) {
     let mut rng = Rng::new(41);
-    let (w, h) = (48usize, 48usize);
-    let class = class_for(GREEN, 2.0, 16.0);
-    let mut det =
-        MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32).unwrap();
+    let mut det = green_detector_48();
     let mut errs = Vec::new();
     for (hidden, trials) in [(0.3, 40), (0.6, 20)] {
         let d = chord_for_fraction(hidden);
         for trial in 0..trials {
-            let r = rng.range(3.5, 5.0);
-            let (cu, cv) = (rng.range(20.0, 28.0), rng.range(20.0, 28.0));
-            let a = rng.range(0.0, std::f64::consts::TAU);
-            let mut c = Canvas::new(w, h, BG);
-            c.disc(cu, cv, r, GREEN);
-            c.half_plane(
-                cu,
-                cv,
-                (a.cos(), a.sin()),
-                d * r,
-                2.0 * r,
-                [35.0, 35.0, 38.0],
-            );
-            let data = c.to_rgb8(3.0, &mut rng);
-            let plan = [Search::Known {
-                center_px: Point2::new(cu + rng.range(-2.0, 2.0), cv + rng.range(-2.0, 2.0)),
-                radius_px: r,
-            }];
-            let out = det
-                .process_with(&view(&data, w, h, PixelFormat::Rgb8), 0, &plan, false)
-                .unwrap();
+            let (cu, cv, r, a, out) = known_radius_case(&mut det, &mut rng, (3.5, 5.0), d);
             match (hidden < 0.5, out.blobs.first()) {
                 (true, Some(b)) => {
                     let e = err((cu, cv), b.center_px);
@@ -1603,4 +1609,32 @@ fn ring_around_red(format: PixelFormat) {
         "{:?}",
         d.rejected()
     );
+}
+
+/// Given balls too small for the known-radius fit (r 3.0–3.5 px, below
+/// `min_known_radius_px`) 30 % hidden by a straight edge, when each is searched with its
+/// radius known ([`Search::Known`], as when tracking), then every reported centre is
+/// within ½ px (the bound down to 50 % visible): the limb check recovers the ball
+/// or the area covered at least half shows it partly hidden and it is rejected. Before,
+/// such a blob was taken whole with its plain centre: 40 of 40 reported, all > ½ px off
+/// (median 0.77 px).
+#[test]
+fn small_partly_hidden_balls_with_a_known_radius_are_never_used_biased() {
+    let mut rng = Rng::new(43);
+    let mut det = green_detector_48();
+    let d = chord_for_fraction(0.3);
+    let mut reported = 0;
+    for trial in 0..40 {
+        let (cu, cv, r, _, out) = known_radius_case(&mut det, &mut rng, (3.0, 3.5), d);
+        if let Some(b) = out.blobs.first() {
+            reported += 1;
+            let e = err((cu, cv), b.center_px);
+            assert!(
+                e <= 0.5,
+                "trial {trial}: r {r:.2}, reported {e:.2} px off: {b:?}"
+            );
+        }
+    }
+    // Not all rejected: the limb check recovers about half of them.
+    assert!(reported >= 10, "only {reported} of 40 reported");
 }

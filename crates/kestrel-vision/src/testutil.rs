@@ -100,6 +100,27 @@ impl Canvas {
         }
     }
 
+    /// A disc of colour `col` hidden beyond the chord at `d·r` from its centre, in the
+    /// direction `angle`, by a dark grey occluder with a straight edge (the frame of the
+    /// quadcopter, a boom).
+    pub fn disc_behind_edge(
+        &mut self,
+        (cu, cv, r): (f64, f64, f64),
+        col: [f64; 3],
+        angle: f64,
+        d: f64,
+    ) {
+        self.disc(cu, cv, r, col);
+        self.half_plane(
+            cu,
+            cv,
+            (angle.cos(), angle.sin()),
+            d * r,
+            2.0 * r,
+            [35.0, 35.0, 38.0],
+        );
+    }
+
     pub fn disc(&mut self, cu: f64, cv: f64, r: f64, col: [f64; 3]) {
         self.paint((cu - r, cv - r, cu + r, cv + r), col, |u, v| {
             (u - cu).powi(2) + (v - cv).powi(2) <= r * r
