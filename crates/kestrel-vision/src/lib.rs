@@ -730,6 +730,15 @@ impl std::fmt::Display for RejectReason {
     }
 }
 
+/// Smallest share of a known radius ([`Search::Known`]) that a limb check's circle may
+/// have. A sphere's image is never narrower than `f·R/depth`, the radius a pose
+/// predicts (on the axis it is that circle; off the axis an ellipse whose minor
+/// semi-axis it is), and the limb fit measures a whole limb's radius to ≈ 0.2–0.3 px
+/// at r ≈ 3 px: a circle 10 % smaller than predicted was fitted to the curve of a cut,
+/// not to the ball (measured on balls of r 3–3.5 px 45–60 % hidden: such fits, 0.8–0.9
+/// of the radius, put the centre 0.56–0.74 px off).
+const KNOWN_LIMB_MIN_RATIO: f64 = 0.9;
+
 /// `(λ₁ − λ₂) / (A/π)` of a half disc (area `A`, radius `R`): `(4R/3π)² / (R²/2)` =
 /// `32 / (9π²)` (see [`DetectorConfig::max_spread`]).
 pub const HALF_DISC_SPREAD: f64 = 32.0 / (9.0 * std::f64::consts::PI * std::f64::consts::PI);
@@ -1717,7 +1726,17 @@ impl MarkerDetector {
                             && cfg.occlusion_recovery
                             && r_bb >= cfg.min_recovery_radius_px =>
                     {
-                        self.limb_check(src, &soft, &whole, (r_lo, r_hi))
+                        // With a known radius the fitted circle must not be smaller than
+                        // it (see `KNOWN_LIMB_MIN_RATIO`) nor larger than the radius
+                        // tolerance allows.
+                        let (lo, hi) = match known {
+                            Some(re) => (
+                                r_lo.max(re * KNOWN_LIMB_MIN_RATIO),
+                                r_hi.min(re * (1.0 + cfg.radius_tolerance)),
+                            ),
+                            None => (r_lo, r_hi),
+                        };
+                        self.limb_check(src, &soft, &whole, (lo, hi))
                     }
                     _ => None,
                 };

@@ -1612,29 +1612,34 @@ fn ring_around_red(format: PixelFormat) {
 }
 
 /// Given balls too small for the known-radius fit (r 3.0–3.5 px, below
-/// `min_known_radius_px`) 30 % hidden by a straight edge, when each is searched with its
-/// radius known ([`Search::Known`], as when tracking), then every reported centre is
-/// within ½ px (the bound down to 50 % visible): the limb check recovers the ball
-/// or the area covered at least half shows it partly hidden and it is rejected. Before,
-/// such a blob was taken whole with its plain centre: 40 of 40 reported, all > ½ px off
-/// (median 0.77 px).
+/// `min_known_radius_px`) 30, 45 and 60 % hidden by a straight edge, when each is
+/// searched with its radius known ([`Search::Known`], as when tracking), then every
+/// reported centre is within ½ px (the bound down to 50 % visible): the limb
+/// check recovers the ball, or the blob is rejected as partly hidden. Before, such a
+/// blob was taken whole with its plain centre (30 % hidden: 40 of 40 reported, all more
+/// than ½ px off, median 0.77 px), and then limb fits smaller than the known radius put
+/// some centres 0.56–0.74 px off.
 #[test]
 fn small_partly_hidden_balls_with_a_known_radius_are_never_used_biased() {
     let mut rng = Rng::new(43);
     let mut det = green_detector_48();
-    let d = chord_for_fraction(0.3);
-    let mut reported = 0;
-    for trial in 0..40 {
-        let (cu, cv, r, _, out) = known_radius_case(&mut det, &mut rng, (3.0, 3.5), d);
-        if let Some(b) = out.blobs.first() {
-            reported += 1;
-            let e = err((cu, cv), b.center_px);
-            assert!(
-                e <= 0.5,
-                "trial {trial}: r {r:.2}, reported {e:.2} px off: {b:?}"
-            );
+    for hidden in [0.3, 0.45, 0.6] {
+        let d = chord_for_fraction(hidden);
+        let mut reported = 0;
+        for trial in 0..40 {
+            let (cu, cv, r, _, out) = known_radius_case(&mut det, &mut rng, (3.0, 3.5), d);
+            if let Some(b) = out.blobs.first() {
+                reported += 1;
+                let e = err((cu, cv), b.center_px);
+                assert!(
+                    e <= 0.5,
+                    "{hidden} hidden, trial {trial}: r {r:.2}, reported {e:.2} px off: {b:?}"
+                );
+            }
+        }
+        // Not all rejected: the limb check recovers about half of the 30 % hidden.
+        if hidden < 0.4 {
+            assert!(reported >= 10, "only {reported} of 40 reported");
         }
     }
-    // Not all rejected: the limb check recovers about half of them.
-    assert!(reported >= 10, "only {reported} of 40 reported");
 }
