@@ -18,12 +18,52 @@ pub fn kestrel(args: &[&str]) -> Output {
         .unwrap()
 }
 
-/// A fresh, empty temporary folder `<prefix>-<pid>-<name>`.
+/// A fresh, empty temporary folder `<prefix>-<pid>-<name>`. It is left in place after
+/// the test (what a failing test wrote can be looked at); the folders of this prefix
+/// that earlier test runs left, more than [`STALE_TMP_S`] old, are removed first, so
+/// runs do not pile up (a README run leaves ≈ 220 MB; hundreds of runs filled a
+/// machine's disk).
 pub fn tmp_dir(prefix: &str, name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("{prefix}-{}-{name}", std::process::id()));
+    let tmp = std::env::temp_dir();
+    remove_stale(&tmp, prefix);
+    let d = tmp.join(format!("{prefix}-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Age after which another process's folder from [`tmp_dir`] is stale, s: longer than any
+/// test run, so a test binary running beside this one keeps its folders.
+pub const STALE_TMP_S: u64 = 3600;
+
+/// Removes the folders `<prefix>-<pid>-*` in `tmp` of other processes, last modified more
+/// than [`STALE_TMP_S`] ago.
+fn remove_stale(tmp: &Path, prefix: &str) {
+    let Ok(entries) = std::fs::read_dir(tmp) else {
+        return;
+    };
+    let own = std::process::id().to_string();
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(prefix)) else {
+            continue;
+        };
+        let Some((pid, _)) = rest.strip_prefix('-').and_then(|r| r.split_once('-')) else {
+            continue;
+        };
+        if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) || pid == own {
+            continue;
+        }
+        let old = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age.as_secs() > STALE_TMP_S);
+        if old {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 /// A path as `&str` (test paths are UTF-8).
