@@ -673,6 +673,14 @@ pub enum RejectReason {
         /// Index of the class whose seed box admits the core colour.
         other: usize,
     },
+    /// Rounder than [`DetectorConfig::min_roundness`] only within the small-blob slack,
+    /// or taken for a whole disc by a circle fit, and its coverage-weighted centre
+    /// strays from its robust centre of gravity (or cannot be computed): no centre to
+    /// trust (a neighbour's light in the window, a hidden part).
+    UncertainCentre {
+        /// Roundness of its hits.
+        roundness: f64,
+    },
     /// Touches the border of its search region (cut: searched again in full).
     CutByRegion,
     /// A plausible marker, but another candidate of the same colour was preferred.
@@ -721,6 +729,11 @@ impl std::fmt::Display for RejectReason {
                 f,
                 "its core has the colour of the body's marker {other}, not its own: that \
                  marker's ball inside a rim of this colour, not this marker"
+            ),
+            RejectReason::UncertainCentre { roundness } => write!(
+                f,
+                "roundness {roundness:.2} and its coverage centre strays from its centre of \
+                 gravity: no centre to trust"
             ),
             RejectReason::CutByRegion => write!(f, "cut by the border of its search region"),
             RejectReason::RunnerUp => {
@@ -1707,8 +1720,24 @@ impl MarkerDetector {
                         (u, v, s.radius, Some(s))
                     }
                     // The soft centroid strayed (a bright neighbour in the window): keep
-                    // the robust COG.
-                    _ => (gu, gv, area_r, None),
+                    // the robust COG of a round blob (with a known radius, one that is not
+                    // round is rejected below). Any other has no centre to trust: on the
+                    // webcam accuracy table 186 of 192 COG fallbacks were more than ½ px
+                    // off (median ≈ 2 px), nearly all partly hidden balls round only by
+                    // the small-blob slack or whole by a circle fit; of the 6 within ½ px,
+                    // 5 were round ≥ 0.9.
+                    _ if roundness >= cfg.min_roundness || (!round && known.is_some()) => {
+                        (gu, gv, area_r, None)
+                    }
+                    _ => {
+                        reject(
+                            self,
+                            (mu, mv),
+                            r_bb,
+                            RejectReason::UncertainCentre { roundness },
+                        );
+                        return;
+                    }
                 };
                 let whole = Blob2 {
                     marker: k,

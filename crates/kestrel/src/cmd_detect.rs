@@ -82,6 +82,7 @@ fn short_reason(r: &RejectReason) -> String {
         RejectReason::TooHidden { .. } => "hidden".into(),
         RejectReason::Elongated { .. } => "hidden".into(),
         RejectReason::ForeignCore { .. } => "other's core".into(),
+        RejectReason::UncertainCentre { .. } => "no centre".into(),
         RejectReason::CutByRegion => "cut".into(),
         RejectReason::RunnerUp => "runner-up".into(),
         #[allow(unreachable_patterns)]

@@ -88,3 +88,34 @@ fn without_json_a_table_goes_to_stderr_and_stdout_stays_empty() {
     let ov = image::open(d.join("ov.png")).unwrap();
     assert_eq!((ov.width(), ov.height()), (120, 90));
 }
+
+/// Regression: a 48×48 crop of Kestrel's own webcam-preset render (frame 76 of the
+/// webcam accuracy table, camera 0, `configs/quad.toml`), with the yellow marker ("left")
+/// 63 % visible behind the vehicle at (23.55, 23.68) and r 2.97 px. Its blob is round only
+/// within the small-blob slack (0.75) and its soft centroid strays from its centre of
+/// gravity; the detector used to report that centre of gravity, 1.74 px off (the table's
+/// worst pose then). Given the crop, when detected in full, then "left" is either not
+/// reported or within ½ px of the truth.
+#[test]
+fn a_barely_round_blob_whose_centres_disagree_is_not_reported_off() {
+    let img =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/webcam_partial_yellow.png");
+    let body = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../configs/quad.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_kestrel"))
+        .args(["detect", "--body"])
+        .arg(&body)
+        .arg("--image")
+        .arg(&img)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for m in doc["markers"].as_array().unwrap() {
+        if m["name"] == "left" {
+            let c = m["center_px"].as_array().unwrap();
+            let e = (c[0].as_f64().unwrap() - 23.55).hypot(c[1].as_f64().unwrap() - 23.68);
+            assert!(e <= 0.5, "left reported {e:.2} px off: {doc}");
+        }
+    }
+}

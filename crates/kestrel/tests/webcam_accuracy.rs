@@ -825,7 +825,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.44 mm (circle 2.12 mm)"]
+#[ignore = "issue 8 target, not yet met: median 1.41 mm (circle 1.97 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -834,7 +834,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 6.4 mm (circle 13.3 mm)"]
+#[ignore = "issue 8 target, not yet met: max 7.9 mm (circle 12.2 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
