@@ -84,12 +84,15 @@ fn lookalike_run(format: PixelFormat, bound_m: f64) {
             .map(|p| p.markers_used.contains(&marker))
             .unwrap_or(false);
         if used {
-            let m = out.markers.iter().find(|m| m.marker == marker).unwrap();
-            let d = (m.point_in_ref_m - truth_m.unwrap()).norm();
-            assert!(
-                d < bound_m,
-                "case {k}: marker {marker} used {d} m from the truth"
-            );
+            // Triangulated, its point is the real one; used as a single-camera view only,
+            // the pose check below judges it.
+            if let Some(m) = out.markers.iter().find(|m| m.marker == marker) {
+                let d = (m.point_in_ref_m - truth_m.unwrap()).norm();
+                assert!(
+                    d < bound_m,
+                    "case {k}: marker {marker} used {d} m from the truth"
+                );
+            }
         } else {
             dropped += 1;
         }
