@@ -267,7 +267,7 @@ impl CoreLine {
 
 /// `[Y, U, V]` of one pixel (YUYV: the pair's chroma).
 #[inline]
-fn yuv_at(src: &Src<'_>, x: usize, y: usize) -> [u8; 3] {
+pub(crate) fn yuv_at(src: &Src<'_>, x: usize, y: usize) -> [u8; 3] {
     if src.yuyv {
         let b = (y * src.width + (x & !1)) * 2;
         [

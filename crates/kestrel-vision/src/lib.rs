@@ -1425,18 +1425,13 @@ impl MarkerDetector {
     fn foreign_core(&self, src: &Src<'_>, k: usize, sf: &refine::Soft) -> Option<usize> {
         let plateau = [0, 1, 2].map(|c| (sf.bg[c] + sf.dir[c]).round().clamp(0.0, 255.0) as u8);
         let yuv = if src.yuyv {
-            let (x0, y0) = (sf.u.round(), sf.v.round());
+            let (x0, y0) = (sf.u.round() as i64, sf.v.round() as i64);
             let (mut us, mut vs) = ([0u8; 9], [0u8; 9]);
             let mut n = 0;
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let (x, y) = (x0 + dx as f64, y0 + dy as f64);
-                    if x < 0.0 || y < 0.0 || x >= src.width as f64 || y >= src.height as f64 {
-                        continue;
-                    }
-                    let pair = (y as usize * src.width + (x as usize & !1)) * 2;
-                    us[n] = src.data[pair + 1];
-                    vs[n] = src.data[pair + 3];
+            for y in (y0 - 1..=y0 + 1).filter(|&y| y >= 0 && y < src.height as i64) {
+                for x in (x0 - 1..=x0 + 1).filter(|&x| x >= 0 && x < src.width as i64) {
+                    let [_, u, v] = grow::yuv_at(src, x as usize, y as usize);
+                    (us[n], vs[n]) = (u, v);
                     n += 1;
                 }
             }
@@ -1814,9 +1809,22 @@ impl MarkerDetector {
                     }
                     (l, ..) => l,
                 };
+                // Two checks on the coverage's moments, which are computed once for both.
                 // Elongated like a disc cut at less than half its area: rejected, its
-                // centre would be biased (see `DetectorConfig::max_spread`).
-                if let (Some(max), Some(sf)) = (cfg.max_spread, soft.as_ref()) {
+                // centre would be biased (see `DetectorConfig::max_spread`). Taken whole
+                // with a known radius too small for the known-radius fit: partly hidden
+                // when the area covered at least half (inside the edge's middle) has a
+                // radius below `known_radius_whole` of the known one; such a centre cannot
+                // be fitted, so it is not used. The hits and the soft radius cannot tell:
+                // the glow fills them out (a ball 41 % visible behind a boom read 24 hits,
+                // a whole disc's, on the webcam preset).
+                let small_known = match (&limb, known) {
+                    (None, Some(re)) if re < cfg.min_known_radius_px => Some(re),
+                    _ => None,
+                };
+                if let Some(sf) = soft.as_ref()
+                    && (cfg.max_spread.is_some() || small_known.is_some())
+                {
                     let (c, r) = match &limb {
                         Some(b) => (b.center_px, b.radius_px),
                         None => (whole.center_px, whole.radius_px),
@@ -1825,20 +1833,13 @@ impl MarkerDetector {
                         refine::coverage_moments(src, sf, (c.x, c.y), r + cfg.soft_pad_px)
                     {
                         let spread = (l1 - l2) * std::f64::consts::PI / area;
-                        if spread > max {
+                        if let Some(max) = cfg.max_spread
+                            && spread > max
+                        {
                             reject(self, (c.x, c.y), r, RejectReason::Elongated { spread, max });
                             return;
                         }
-                        // Taken whole with a known radius too small for the known-radius
-                        // fit: partly hidden when the area covered at least half (inside
-                        // the edge's middle) has a radius below `known_radius_whole` of
-                        // the known one. Such a centre cannot be fitted, so it is not
-                        // used. The hits and the soft radius cannot tell: the glow fills
-                        // them out (a ball 41 % visible behind a boom read 24 hits, a
-                        // whole disc's, on the webcam preset).
-                        if let (None, Some(re)) = (&limb, known)
-                            && re < cfg.min_known_radius_px
-                        {
+                        if let Some(re) = small_known {
                             let visible = area / (std::f64::consts::PI * re * re);
                             let min = cfg.known_radius_whole * cfg.known_radius_whole;
                             if visible < min {
