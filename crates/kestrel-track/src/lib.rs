@@ -11,9 +11,13 @@
 //! two triangulated markers plus single views of a third give a pose too (when the
 //! single views do not fit together, each is left out in turn), and so do three
 //! triangulated markers that do not fit the body, from the two that do (the third's
-//! views tried as single views). Blobs the detector refused only for their outline (a
-//! glow bent by the background) reach the tracker as alternates and are used when the
-//! other camera and the body confirm them.
+//! views tried as single views). While tracking, one marker seen by two cameras plus
+//! single views of two more give a pose as well, fitted from the predicted pose and
+//! kept only near it (a camera that sees three markers while the other sees one
+//! behind the hub); its unused markers are then looked for again where it puts them.
+//! Blobs the detector refused only for their outline (a glow bent by the background)
+//! reach the tracker as alternates and are used when the other camera and the body
+//! confirm them.
 //!
 //! The stages are separate methods ([`Tracker::detect`], [`Tracker::triangulate`],
 //! [`Tracker::solve_pose`]) so a caller can time each; [`Tracker::process`] runs all
@@ -236,6 +240,13 @@ const PREDICTION_MAX_AGE_NS: TimeNs = 100_000_000;
 /// ambiguous turns seen lie 150–176° apart.
 const PREDICTED_TURN_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
 
+/// The turn the last pose had is taken only when the vehicle lies within this of where
+/// the last poses predict it (metres): constant velocity over [`PREDICTION_MAX_AGE_NS`]
+/// is off by `a·t²/2`, 2.5 cm at 5 m/s², and the turns about the line through two
+/// markers move the body's origin by its distance from that line at most twice
+/// (≲ 0.3 m on the default quad); farther off, the vehicle jumped.
+const PREDICTED_POSITION_M: f64 = 0.1;
+
 /// Two poses closer than this (metres, and radians below) are one answer measured from
 /// different views: the issue's line for a wrong pose (5 cm, 5°); a second solution of
 /// the same views (a flip about the line through two markers) lies far beyond it.
@@ -320,6 +331,9 @@ pub struct Tracker {
     history: Vec<(TimeNs, Isometry3<f64>)>,
     /// This frame's first pose when the radius check then dropped views from it.
     provisional: Option<Isometry3<f64>>,
+    /// Whether this frame's pose came from [`Tracker::pose_from_prediction`] (fewer than
+    /// two triangulated markers: weaker than what a full search may find).
+    from_prediction: bool,
     predicted: bool,
     plan: Vec<Search>,
 }
@@ -380,6 +394,7 @@ impl Tracker {
             config,
             history: Vec::with_capacity(2),
             provisional: None,
+            from_prediction: false,
             predicted: false,
             plan: vec![Search::Full; body.markers.len()],
         })
@@ -402,6 +417,11 @@ impl Tracker {
             d.reset();
         }
         self.history.clear();
+    }
+
+    /// Camera `cam`'s detector (its last search's rejections, its alternates).
+    pub fn detector(&self, cam: usize) -> Option<&MarkerDetector> {
+        self.detectors.get(cam)
     }
 
     /// Whether the last [`Tracker::detect`] searched only where the pose predicted the
@@ -750,8 +770,21 @@ impl Tracker {
         tri: &mut Triangulation,
     ) -> Result<BodyPose, InvalidPose> {
         let result = self.fit_body(t_ns, tri);
+        self.commit(t_ns, tri, &result);
+        result
+    }
+
+    /// What [`Tracker::solve_pose`] keeps of a frame's result: the detectors track the
+    /// blobs `tri` used (and search afresh for its inconsistent markers); a pose joins
+    /// the history (replacing this frame's earlier one), no pose clears it.
+    fn commit(
+        &mut self,
+        t_ns: TimeNs,
+        tri: &Triangulation,
+        result: &Result<BodyPose, InvalidPose>,
+    ) {
         self.update_tracks(tri);
-        match &result {
+        match result {
             Ok(p) => {
                 if self.history.last().is_some_and(|(t, _)| *t == t_ns) {
                     self.history.pop();
@@ -763,7 +796,6 @@ impl Tracker {
             }
             Err(_) => self.history.clear(),
         }
-        result
     }
 
     /// [`Tracker::fit_body_once`], then the radius check: a blob that the detector took
@@ -773,6 +805,7 @@ impl Tracker {
     /// refitted.
     fn fit_body(&mut self, t_ns: TimeNs, tri: &mut Triangulation) -> Result<BodyPose, InvalidPose> {
         self.provisional = None;
+        self.from_prediction = false;
         for _ in 0..self.body_points.len() {
             let pose = self.fit_body_once(t_ns, tri)?;
             if !self.drop_small_views(&pose.ref_from_body, tri) {
@@ -866,7 +899,7 @@ impl Tracker {
     }
 
     fn fit_body_once(
-        &self,
+        &mut self,
         t_ns: TimeNs,
         tri: &mut Triangulation,
     ) -> Result<BodyPose, InvalidPose> {
@@ -886,12 +919,19 @@ impl Tracker {
         if found.len() < 3 {
             if self.config.pixel_fit && found.len() == 2 {
                 if let Some(init) = self.pose_from_two(t_ns, tri)? {
-                    return self.pixel_pose(t_ns, tri, &init);
+                    return self.pixel_pose(t_ns, tri, &init, 2);
                 }
                 if let Some((pose, redone)) = self.pose_from_two_dropping_one(t_ns, tri)? {
                     *tri = redone;
                     return Ok(pose);
                 }
+            }
+            if self.config.pixel_fit
+                && let Some((pose, redone)) = self.pose_from_prediction(t_ns, tri)
+            {
+                *tri = redone;
+                self.from_prediction = true;
+                return Ok(pose);
             }
             return Err(InvalidPose::TooFewMarkers { found });
         }
@@ -1006,7 +1046,7 @@ impl Tracker {
                 limit_m: limit,
             });
         }
-        match self.pixel_pose(t_ns, tri, &best.ref_from_body) {
+        match self.pixel_pose(t_ns, tri, &best.ref_from_body, 2) {
             Err(InvalidPose::Solver(_)) if best.residual_m > limit => Err(InvalidPose::BadFit {
                 residual_m: best.residual_m,
                 limit_m: limit,
@@ -1157,9 +1197,44 @@ impl Tracker {
     ) -> Option<(BodyPose, Triangulation, usize)> {
         t2.alternates.clear();
         let init = self.pose_from_two(t_ns, &t2).ok()??;
-        let pose = self.pixel_pose(t_ns, &mut t2, &init).ok()?;
+        let pose = self.pixel_pose(t_ns, &mut t2, &init, 2).ok()?;
         let views_used = t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
         Some((pose, t2, views_used))
+    }
+
+    /// Fewer than three triangulated markers and no pose from two, while tracking: the
+    /// pixel fit over every view, started at the pose the earlier frames predict
+    /// ([`Tracker::predict`], the last pose at most [`PREDICTION_MAX_AGE_NS`] old). A
+    /// camera that sees three or four markers while the other sees only one (the others
+    /// hidden behind the hub, or lost on a background of their colour) still fixes the
+    /// pose: its views fix the turn, the marker seen by both fixes the depth. Needs at
+    /// least one triangulated marker that keeps both views, three markers and four views
+    /// in all, and the answer must lie within [`PREDICTED_POSITION_M`] and
+    /// [`PREDICTED_TURN_RAD`] of the prediction (a flip of the views of one camera, or
+    /// a vehicle that jumped, lies beyond); `None` otherwise. Returns the pose and the
+    /// triangulation it used.
+    fn pose_from_prediction(
+        &self,
+        t_ns: TimeNs,
+        tri: &Triangulation,
+    ) -> Option<(BodyPose, Triangulation)> {
+        let &(t_last, _) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
+        if t_ns - t_last > PREDICTION_MAX_AGE_NS || tri.markers.is_empty() {
+            return None;
+        }
+        let predicted = self.predict(t_ns)?;
+        let obs = self.observations(tri);
+        let mut markers: Vec<usize> = obs.iter().map(|o| o.marker).collect();
+        markers.sort_unstable();
+        markers.dedup();
+        if markers.len() < 3 || obs.len() < 4 {
+            return None;
+        }
+        let mut t2 = tri.clone();
+        let pose = self.pixel_pose(t_ns, &mut t2, &predicted, 1).ok()?;
+        let moved_m = (pose.ref_from_body.translation.vector - predicted.translation.vector).norm();
+        let turned_rad = pose.ref_from_body.rotation.angle_to(&predicted.rotation);
+        (moved_m <= PREDICTED_POSITION_M && turned_rad <= PREDICTED_TURN_RAD).then_some((pose, t2))
     }
 
     /// With exactly two triangulated markers: the pose from them and the single-camera
@@ -1243,8 +1318,10 @@ impl Tracker {
 
     /// Of ambiguous turns `fits`, the one the last pose had: the fit nearest the rotation
     /// of an earlier frame's pose from the last [`PREDICTION_MAX_AGE_NS`], when it lies within
-    /// [`PREDICTED_TURN_RAD`] of it and every fit that is another minimum (more than
-    /// [`AMBIGUOUS_TURN_RAD`] from it) lies beyond that.
+    /// [`PREDICTED_TURN_RAD`] of it, every fit that is another minimum (more than
+    /// [`AMBIGUOUS_TURN_RAD`] from it) lies beyond that, and its position lies within
+    /// [`PREDICTED_POSITION_M`] of the predicted one ([`Tracker::predict`]). Used in the
+    /// full-search retry of a frame too: the history is kept for it.
     fn turn_as_before(
         &self,
         t_ns: TimeNs,
@@ -1256,6 +1333,13 @@ impl Tracker {
         if t_ns - t_last > PREDICTION_MAX_AGE_NS {
             return None;
         }
+        // The vehicle must be where the earlier poses put it: after a jump (lost
+        // frames, a fresh entry into view) their rotation says nothing about this one.
+        let predicted = self.predict(t_ns)?;
+        let near_prediction = |f: &kestrel_geometry::ReprojectionFit| {
+            (f.ref_from_body.translation.vector - predicted.translation.vector).norm()
+                <= PREDICTED_POSITION_M
+        };
         let off = |f: &kestrel_geometry::ReprojectionFit| {
             f.ref_from_body.rotation.angle_to(&last.rotation)
         };
@@ -1267,7 +1351,8 @@ impl Tracker {
                 <= AMBIGUOUS_TURN_RAD
                 || off(f) > PREDICTED_TURN_RAD
         });
-        (off(near) <= PREDICTED_TURN_RAD && alone).then_some(near.ref_from_body)
+        (off(near) <= PREDICTED_TURN_RAD && alone && near_prediction(near))
+            .then_some(near.ref_from_body)
     }
 
     /// Every view the pixel fit can use: the views of the triangulated markers, then the
@@ -1311,12 +1396,14 @@ impl Tracker {
     /// The pose fitted to the pixels from `init`: views farther than the limit from
     /// where the pose puts their marker are dropped one at a time, worst first (a
     /// triangulated marker left with one view becomes a single view), as long as three
-    /// markers remain; `tri` is updated to what the pose used.
+    /// markers remain, `min_triangulated` of them still seen by two cameras; `tri` is
+    /// updated to what the pose used.
     fn pixel_pose(
         &self,
         t_ns: TimeNs,
         tri: &mut Triangulation,
         init: &Isometry3<f64>,
+        min_triangulated: usize,
     ) -> Result<BodyPose, InvalidPose> {
         let limit = self.config.triangulation.max_residual_px;
         let mut obs = self.observations(tri);
@@ -1397,7 +1484,7 @@ impl Tracker {
                         >= 2
                 })
                 .count();
-            if left < 3 || triangulated_left < 2 || dropped > MAX_DROPPED_VIEWS {
+            if left < 3 || triangulated_left < min_triangulated || dropped > MAX_DROPPED_VIEWS {
                 return Err(InvalidPose::BadReprojection {
                     what: format!(
                         "marker {:?} in camera {cam_name:?} is {worst:.1} px from where the \
@@ -1604,6 +1691,74 @@ impl Tracker {
         searched
     }
 
+    /// After a pose from [`Tracker::pose_from_prediction`] (one triangulated marker):
+    /// searches this frame again where that pose puts every marker, judging each blob
+    /// as a full search would ([`Search::Near`]: no known radius, so a whole ball beside
+    /// clutter that the known-radius fit refused is fitted as a circle, and a view the
+    /// first pass took is measured afresh), then triangulates and solves again — what a
+    /// full-frame retry finds, at the cost of a few regions of interest. The new pose
+    /// replaces the first when it no longer needed the prediction or uses more markers;
+    /// else the first stands. Returns whether it replaced it.
+    fn look_again_near(
+        &mut self,
+        t_ns: TimeNs,
+        images: &[Option<ImageView<'_>>],
+        detections: &mut [Result<Detections, CameraMiss>],
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+    ) -> bool {
+        let Ok(first) = pose.as_ref() else {
+            return false;
+        };
+        let ref_from_body = first.ref_from_body;
+        if images.len() != self.detectors.len() {
+            return false;
+        }
+        let mut dets = detections.to_vec();
+        let mut searched = false;
+        for (cam, img) in images.iter().enumerate() {
+            let (Some(img), Some(Ok(d))) = (img, dets.get_mut(cam)) else {
+                continue;
+            };
+            self.plan_for(cam, &ref_from_body);
+            for plan in &mut self.plan {
+                if let Search::Known {
+                    center_px,
+                    radius_px,
+                } = *plan
+                {
+                    *plan = Search::Near {
+                        center_px,
+                        radius_px,
+                    };
+                }
+            }
+            searched = true;
+            if let Ok(found) = self.detectors[cam].process_with(img, t_ns, &self.plan, false) {
+                *d = found;
+            }
+        }
+        if !searched {
+            return false;
+        }
+        let used_before = first.markers_used.len();
+        let mut t2 = self.triangulate(&dets);
+        let fit = self.fit_body(t_ns, &mut t2);
+        let better = fit
+            .as_ref()
+            .is_ok_and(|p| !self.from_prediction || p.markers_used.len() > used_before);
+        if better {
+            self.commit(t_ns, &t2, &fit);
+            *tri = t2;
+            *pose = fit;
+            detections.clone_from_slice(&dets);
+        } else {
+            self.from_prediction = true;
+            self.update_tracks(tri);
+        }
+        better
+    }
+
     /// All three stages for one rig frame.
     pub fn process(
         &mut self,
@@ -1640,10 +1795,22 @@ impl Tracker {
         let mut tri = self.triangulate(&detections);
         lap(clock, t1, &mut times.triangulate_ns);
         let t2 = clock.now_ns();
+        let history_before = self.history.clone();
         let mut pose = self.solve_pose(t_ns, &mut tri);
         lap(clock, t2, &mut times.pose_ns);
+        if pose.is_ok() && self.from_prediction {
+            // A pose from fewer than two triangulated markers, fitted from the
+            // prediction: look again where it puts the markers it did not use.
+            let t0 = clock.now_ns();
+            self.look_again_near(t_ns, images, &mut detections, &mut tri, &mut pose);
+            lap(clock, t0, &mut times.detect_ns);
+        }
         if pose.is_err() && self.predicted {
-            // The prediction found no pose: search this frame again in full.
+            // The prediction found no pose: search this frame again in full. The poses
+            // of the frames before still tell ambiguous turns apart there
+            // ([`Tracker::turn_as_before`], which checks that the vehicle is where they
+            // predict): the failed first pass is no reason to forget them.
+            self.history.clone_from(&history_before);
             pass.full_search_retry = true;
             let t0 = clock.now_ns();
             detections = self.detect_full(t_ns, images)?;

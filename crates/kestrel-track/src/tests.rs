@@ -577,3 +577,52 @@ fn two_turns_stay_ambiguous_when_looking_again_finds_nothing() {
     let e = got.unwrap_err().to_string();
     assert!(e.contains("allow two turns"), "{e}");
 }
+
+/// The vehicle at `yaw0` posed at t = 0 with every marker in both cameras; then, one
+/// frame later, the vehicle at `pose` seen whole by camera 1 and only at front by
+/// camera 0 (the others hidden from it, or lost on a background of their colour):
+/// one triangulated marker and three single views.
+fn one_triangulated_case(t: &mut Tracker, pose: &Isometry3<f64>) -> Result<BodyPose, InvalidPose> {
+    let mut dets = exact_detections(&paper_rig(), &quad(), pose);
+    dets[0].as_mut().unwrap().blobs.retain(|b| b.marker == 0);
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 1);
+    assert_eq!(tri.single_views.len(), 3);
+    t.solve_pose(33_333_333, &mut tri)
+}
+
+#[test]
+fn one_marker_in_both_cameras_and_three_in_one_give_the_pose_while_tracking() {
+    // Given a tracker that posed the vehicle one frame ago, 1.7° of yaw and 1 cm away,
+    // when camera 0 sees only front and camera 1 sees all four, then the pixel fit from
+    // the predicted pose gives the exact pose from all four markers.
+    let mut t = tracker_posed_at(0.127);
+    let mut pose = flip_pose(0.157);
+    pose.translation.vector.x += 0.01;
+    let got = one_triangulated_case(&mut t, &pose).unwrap();
+    let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
+    assert!(dt < 1e-7 && dr < 1e-7, "dt {dt} dr {dr}");
+    assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
+}
+
+#[test]
+fn one_triangulated_marker_is_no_pose_without_a_prediction() {
+    // Given a fresh tracker (nothing to start the fit from, nothing to check it
+    // against), when solving the same views, then no pose.
+    let e = one_triangulated_case(&mut tracker(), &flip_pose(0.157)).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "only 1 marker(s) triangulated (front); a pose needs 3"
+    );
+}
+
+#[test]
+fn one_triangulated_marker_is_no_pose_after_a_jump() {
+    // Given a tracker that posed the vehicle one frame ago 0.3 m from where it is now
+    // (beyond PREDICTED_POSITION_M: it jumped, or the last pose was wrong), when solving,
+    // then no pose: the prediction is no witness for the fit.
+    let mut t = tracker_posed_at(0.157);
+    let mut pose = flip_pose(0.157);
+    pose.translation.vector.x += 0.3;
+    assert!(one_triangulated_case(&mut t, &pose).is_err());
+}

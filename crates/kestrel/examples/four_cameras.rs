@@ -27,7 +27,7 @@
 mod circle_flight;
 
 use anyhow::{Context, bail, ensure};
-use circle_flight::{CENTRE_BELOW_M, CENTRE_DISTANCE_M, circle_pose};
+use circle_flight::{CENTRE_BELOW_M, CENTRE_DISTANCE_M, circle_pose_list};
 use kestrel_geometry::Camera;
 use kestrel_geometry::rigs::{PAPER_BASELINE_M, PAPER_CONVERGE_DEG, paper_rig, rig_from_cam};
 use kestrel_sim::default_body;
@@ -295,16 +295,7 @@ fn main() -> anyhow::Result<()> {
     std::fs::write(&rig2_path, kestrel_config::rig_to_toml(&rig2))?;
     std::fs::write(&body_path, kestrel_config::body_to_toml(&default_body()))?;
 
-    let lap_s = FRAMES as f64 / FPS;
-    let poses: Vec<kestrel_io::PoseListEntry> = (0..FRAMES)
-        .map(|i| {
-            let p = circle_pose(i as f64 / FPS, lap_s);
-            kestrel_io::PoseListEntry {
-                position_m: p.translation.vector.into(),
-                rotation: kestrel_io::rows(p.rotation.to_rotation_matrix().matrix()),
-            }
-        })
-        .collect();
+    let poses = circle_pose_list(FRAMES, FPS, FRAMES);
     let poses_path = dir.join("poses.json");
     std::fs::write(&poses_path, serde_json::to_string_pretty(&poses)?)?;
 

@@ -78,14 +78,6 @@ fn track(frames: &Path, out: &Path, extra: &[&str]) -> Output {
     kestrel(&args)
 }
 
-fn lines(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 #[test]
 fn render_then_track_recovers_the_rendered_poses() {
     let dir = tmp("ok");
@@ -103,9 +95,9 @@ fn render_then_track_recovers_the_rendered_poses() {
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}: {summary}");
     }
-    let poses = lines(&out);
+    let poses = cli::jsonl(&out);
     assert_eq!(poses.len(), 12);
-    let truth: Vec<serde_json::Value> = lines(&frames.join("truth.jsonl"));
+    let truth: Vec<serde_json::Value> = cli::jsonl(&frames.join("truth.jsonl"));
     let mut valid = 0;
     for (p, t) in poses.iter().zip(&truth) {
         assert_eq!(p["frame_of_reference"], "camera");
@@ -132,7 +124,7 @@ fn render_then_track_recovers_the_rendered_poses() {
     let out_w = dir.join("world.jsonl");
     let o = track(&frames, &out_w, &["--frame-of-reference", "world"]);
     assert!(o.status.success());
-    let w = lines(&out_w);
+    let w = cli::jsonl(&out_w);
     let first = w.iter().find(|p| p["valid"] == true).unwrap();
     assert_eq!(first["frame_of_reference"], "world");
     for k in 0..3 {
@@ -168,7 +160,7 @@ fn corrupt_truncated_and_wrongly_sized_frames_are_invalid_with_a_reason() {
         !keys.iter().any(|k| k.contains("marker(s) triangulated")),
         "{keys:?}"
     );
-    let p = lines(&out);
+    let p = cli::jsonl(&out);
     assert_eq!(p.len(), 6, "every frame still has a line");
     let reason = |i: usize| p[i]["reason"].as_str().unwrap_or("").to_string();
     assert_eq!(p[1]["valid"], false);
@@ -251,7 +243,7 @@ fn too_few_markers_is_invalid_with_the_reason() {
     let out = dir.join("p.jsonl");
     let o = track(&frames, &out, &[]);
     assert!(o.status.success());
-    for p in lines(&out) {
+    for p in cli::jsonl(&out) {
         assert_eq!(p["valid"], false);
         assert!(
             p["reason"].as_str().unwrap().contains("a pose needs 3"),
@@ -284,7 +276,7 @@ fn no_readable_frame_exits_with_code_3() {
         e.contains("none of the 2 frame(s)") && e.contains("000000.png"),
         "{e}"
     );
-    assert_eq!(lines(&out).len(), 2);
+    assert_eq!(cli::jsonl(&out).len(), 2);
 }
 
 #[test]

@@ -27,3 +27,23 @@ pub fn circle_pose(t_s: f64, lap_s: f64) -> Isometry3<f64> {
     );
     centre * world_from_body
 }
+
+/// The first `frames` poses of a lap of `lap_frames` frames at `fps`, as a
+/// `kestrel render --poses` list.
+#[allow(dead_code)] // not every crate that includes this file renders through the CLI
+pub fn circle_pose_list(
+    frames: usize,
+    fps: f64,
+    lap_frames: usize,
+) -> Vec<kestrel_io::PoseListEntry> {
+    let lap_s = lap_frames as f64 / fps;
+    (0..frames)
+        .map(|i| {
+            let p = circle_pose(i as f64 / fps, lap_s);
+            kestrel_io::PoseListEntry {
+                position_m: p.translation.vector.into(),
+                rotation: kestrel_io::rows(p.rotation.to_rotation_matrix().matrix()),
+            }
+        })
+        .collect()
+}

@@ -121,3 +121,12 @@ pub fn render_example(dir: &Path, frames: &Path, n: usize, extra: &[&str]) -> Ou
     args.extend_from_slice(extra);
     kestrel(&args)
 }
+
+/// The JSON values of a JSON-lines file (`poses.jsonl`, `truth.jsonl`).
+pub fn jsonl(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
