@@ -165,8 +165,11 @@ pub struct TrackerConfig {
     /// of the prediction (off-axis stretch ≤ 1/cos 30° along one axis, the estimator's
     /// ±5 %); a ball partly hidden by an edge that the detector did not recognise as cut
     /// has the area radius `√visible · r`, so this rejects those ≲ 56 % visible, whose
-    /// centres are off by ≳ 1 px, instead of using them biased. Blobs the detector
-    /// recovered carry the fitted radius and are bounded by its visible fraction instead.
+    /// centres are off by ≳ 1 px, instead of using them biased. A blob the detector
+    /// recovered carries the radius of the circle fitted to its limb, the whole ball's
+    /// when the fit found the ball: one below this ratio was fitted to part of an outline
+    /// (seen: r 2.1 px for a ball of 3.3 px, 36 % visible, its centre 1.6 px off), and is
+    /// dropped the same way.
     pub min_radius_ratio: f64,
     /// Fit the pose to the pixels (multi-camera PnP over every view, single-camera views
     /// of untriangulated markers included) after the helper-point fit. Default true. The
@@ -827,9 +830,6 @@ impl Tracker {
             let centre = ref_from_body * self.body_points[m];
             let mut small: Vec<(usize, f64, f64)> = Vec::new();
             for (cam, b) in &tri.blobs[k] {
-                if b.recovered {
-                    continue;
-                }
                 let Some(expected) = self.predicted_radius_px(*cam, m, &centre) else {
                     continue;
                 };

@@ -332,6 +332,28 @@ fn a_view_dropped_as_partly_hidden_leaves_the_other_view_as_a_single_view() {
 }
 
 #[test]
+fn a_recovered_circle_smaller_than_the_ball_is_dropped_too() {
+    // Given camera 1's view of left recovered by a circle fit that found a circle half
+    // the ball's size, its centre 0.8 px off (fitted to part of an outline), when
+    // solving, then that view is dropped like a whole-looking small blob: the exact pose
+    // from the other views, and the reason given.
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let mut t = tracker();
+    let mut dets = exact_detections(&rig, &body, &pose);
+    for b in &mut dets[1].as_mut().unwrap().blobs {
+        if b.marker == 3 {
+            b.radius_px = 1.8;
+            b.recovered = true;
+            b.center_px.x += 0.8;
+        }
+    }
+    let mut tri = t.triangulate(&dets);
+    assert_eq!(tri.markers.len(), 4);
+    let got = t.solve_pose(0, &mut tri).unwrap();
+    assert_exact_and_reported(&got, &pose, &[0, 1, 2, 3], &tri, 3, "partly hidden");
+}
+
+#[test]
 fn a_marker_seen_by_one_camera_is_reported() {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
     let t = tracker();
