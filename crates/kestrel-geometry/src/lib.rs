@@ -62,6 +62,7 @@ pub use camera::{
 pub use error::{DropReason, GeometryError};
 pub use reproject::{
     PixelObservation, ReprojectionFit, pose_from_axis_and_views, refine_body_pose,
+    refine_body_pose_robust,
 };
 pub use se3::{
     MeanPose, hat, interpolate_pose, mean_pose, pose_error, rotation_angle_rad, se3_exp, se3_log,

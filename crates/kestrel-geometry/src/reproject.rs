@@ -58,10 +58,20 @@ impl ReprojectionFit {
 /// Sum of squared residuals of `obs` under `pose`; `None` when a marker lands behind a
 /// camera.
 fn cost(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>) -> Option<f64> {
+    cost_huber(obs, pose, None)
+}
+
+/// Twice the Huber cost of the residuals' norms with threshold `k` px (the squared
+/// norm up to `k`, linear beyond); the plain sum of squares without `k`.
+fn cost_huber(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>, k: Option<f64>) -> Option<f64> {
     let mut s = 0.0;
     for o in obs {
         let px = o.camera.project(&(pose * o.point_in_body_m))?;
-        s += (px - o.center_px).norm_squared();
+        let r2 = (px - o.center_px).norm_squared();
+        s += match k {
+            Some(k) if r2 > k * k => 2.0 * k * r2.sqrt() - k * k,
+            _ => r2,
+        };
     }
     Some(s)
 }
@@ -79,6 +89,31 @@ pub fn refine_body_pose(
     obs: &[PixelObservation<'_>],
     initial: &Isometry3<f64>,
     max_iterations: usize,
+) -> Result<ReprojectionFit, GeometryError> {
+    refine_body_pose_with(obs, initial, max_iterations, None)
+}
+
+/// [`refine_body_pose`] with a Huber loss of threshold `huber_px` on each view's
+/// residual (iteratively reweighted: a view farther off than `huber_px` weighs
+/// `huber_px / residual`), so one view off by several times the centre noise pulls the
+/// pose by its threshold, not by its whole residual.
+///
+/// # Errors
+/// As [`refine_body_pose`].
+pub fn refine_body_pose_robust(
+    obs: &[PixelObservation<'_>],
+    initial: &Isometry3<f64>,
+    max_iterations: usize,
+    huber_px: f64,
+) -> Result<ReprojectionFit, GeometryError> {
+    refine_body_pose_with(obs, initial, max_iterations, Some(huber_px))
+}
+
+fn refine_body_pose_with(
+    obs: &[PixelObservation<'_>],
+    initial: &Isometry3<f64>,
+    max_iterations: usize,
+    huber_px: Option<f64>,
 ) -> Result<ReprojectionFit, GeometryError> {
     if obs.len() < 3 {
         return Err(GeometryError::TooFewMarkers {
@@ -101,7 +136,7 @@ pub fn refine_body_pose(
         }
     }
     let mut pose = *initial;
-    let mut current = cost(obs, &pose).ok_or(GeometryError::Degenerate {
+    let mut current = cost_huber(obs, &pose, huber_px).ok_or(GeometryError::Degenerate {
         what: "a marker projects behind its camera",
     })?;
     let mut lambda = 1e-3;
@@ -119,13 +154,17 @@ pub fn refine_body_pose(
                 });
             };
             let r = px - o.center_px;
+            let w = match huber_px {
+                Some(k) if r.norm() > k => k / r.norm(),
+                _ => 1.0,
+            };
             // p(ω, τ) = exp(ω)·R·b + t + τ: ∂p/∂ω = −[R·b]×, ∂p/∂τ = I.
             let j_w = -(j_p * hat(&q));
             let mut j = nalgebra::Matrix2x6::<f64>::zeros();
             j.fixed_view_mut::<2, 3>(0, 0).copy_from(&j_w);
             j.fixed_view_mut::<2, 3>(0, 3).copy_from(&j_p);
-            jtj += j.transpose() * j;
-            jtr += j.transpose() * r;
+            jtj += w * (j.transpose() * j);
+            jtr += w * (j.transpose() * r);
         }
         if iterations == 1 && !determined(&jtj) {
             return Err(GeometryError::Degenerate {
@@ -150,7 +189,7 @@ pub fn refine_body_pose(
                 Translation3::from(pose.translation.vector + tau),
                 so3_exp(&omega) * pose.rotation,
             );
-            match cost(obs, &trial) {
+            match cost_huber(obs, &trial, huber_px) {
                 Some(c) if c <= current => {
                     let small = step.norm() < 1e-10;
                     pose = trial;
@@ -367,6 +406,36 @@ mod tests {
             .unwrap();
             let (dt, da) = pose_gap(&fits[0].ref_from_body, &t);
             prop_assert!(dt < 1e-7 && da < 1e-7, "{dt} m {da} rad");
+        }
+    }
+
+    /// One view of eight 2 px off (a biased centre), Huber threshold k = 0.2 px: at the
+    /// answer that view weighs `k / r` ≈ 0.1, and the others, whose residuals rise to at
+    /// most ≈ 0.6 px as the pose gives way, weigh at least k / 0.6 px = ⅓; to first
+    /// order the view pulls the pose at most 0.1 / ⅓ = 0.3 as far as in least squares.
+    /// Asserted: at most half as far (room for the nonlinearity; measured 0.17–0.36).
+    /// With exact views both give the truth.
+    #[test]
+    fn the_huber_fit_bounds_one_biased_view() {
+        let cams = cameras_from_rig(&paper_rig());
+        let body = quad_markers_in_body(0.17);
+        for (i, yaw) in [0.3f64, 1.2, 2.5, -0.8].into_iter().enumerate() {
+            let t = truth(0.1, -0.05, yaw, Vector3::new(0.1, 0.0, 0.2));
+            let mut obs = observe(&cams, &body, &t, &[]);
+            let exact = refine_body_pose_robust(&obs, &t, 30, 0.2).unwrap();
+            let (dt, da) = pose_gap(&exact.ref_from_body, &t);
+            assert!(dt < 1e-9 && da < 1e-9, "exact views: {dt} m {da} rad");
+            let k = (2 * i + 1) % obs.len();
+            obs[k].center_px.x += 2.0 * yaw.cos();
+            obs[k].center_px.y += 2.0 * yaw.sin();
+            let ls = refine_body_pose(&obs, &t, 30).unwrap();
+            let robust = refine_body_pose_robust(&obs, &t, 30, 0.2).unwrap();
+            let (e_ls, _) = pose_gap(&ls.ref_from_body, &t);
+            let (e_robust, _) = pose_gap(&robust.ref_from_body, &t);
+            assert!(
+                e_robust <= 0.5 * e_ls,
+                "yaw {yaw}: Huber {e_robust} m against least squares {e_ls} m"
+            );
         }
     }
 

@@ -209,6 +209,15 @@ pub struct TrackOutput {
     pub pose: Result<BodyPose, InvalidPose>,
 }
 
+/// Huber threshold of the pixel fit, px ([`kestrel_geometry::refine_body_pose_robust`]):
+/// about 1.345 σ (Huber's 95 %-efficiency constant) for the centre noise of whole
+/// markers on the webcam model, σ ≈ 0.15 px (median error 0.09 px, p90 0.38 px: heavier
+/// tails than a Gaussian's, which is what the loss is for). A view farther off — a
+/// partly hidden ball's biased centre, a neighbour's glow — pulls the pose by the
+/// threshold instead of its whole residual. Used only while every camera that gives
+/// views gives at least three (see `Tracker::pixel_pose`).
+const HUBER_PX: f64 = 0.2;
+
 /// Most alternate 3-D hypotheses kept per marker.
 pub const MAX_HYPOTHESES: usize = 4;
 
@@ -1393,7 +1402,9 @@ impl Tracker {
         obs
     }
 
-    /// The pose fitted to the pixels from `init`: views farther than the limit from
+    /// The pose fitted to the pixels from `init` with the Huber loss of [`HUBER_PX`]
+    /// when every camera that gives views gives three or more (else least squares: a
+    /// camera's only two views cannot spare one), then views farther than the limit from
     /// where the pose puts their marker are dropped one at a time, worst first (a
     /// triangulated marker left with one view becomes a single view), as long as three
     /// markers remain, `min_triangulated` of them still seen by two cameras; `tri` is
@@ -1412,8 +1423,18 @@ impl Tracker {
         let mut dropped_views: Vec<Obs<'_>> = Vec::new();
         loop {
             let views: Vec<PixelObservation<'_>> = obs.iter().map(|o| o.view).collect();
-            let fit = kestrel_geometry::refine_body_pose(&views, &init, POSE_ITERATIONS)
-                .map_err(|e| InvalidPose::Solver(e.to_string()))?;
+            // Each camera must keep a view to spare: down-weighting one of a camera's
+            // only two views would leave the depth to the other camera alone.
+            let spare = (0..self.cameras.len()).all(|c| {
+                let n = obs.iter().filter(|o| o.camera == c).count();
+                n == 0 || n >= 3
+            });
+            let fit = if spare {
+                kestrel_geometry::refine_body_pose_robust(&views, &init, POSE_ITERATIONS, HUBER_PX)
+            } else {
+                kestrel_geometry::refine_body_pose(&views, &init, POSE_ITERATIONS)
+            }
+            .map_err(|e| InvalidPose::Solver(e.to_string()))?;
             let (i, worst) = fit.worst();
             let mut markers: Vec<usize> = obs.iter().map(|o| o.marker).collect();
             markers.sort_unstable();

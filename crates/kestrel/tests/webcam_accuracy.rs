@@ -825,7 +825,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 1.40 mm (circle 1.98 mm)"]
+#[ignore = "issue 8 target, not yet met: median 0.96 mm (circle 1.56 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -834,7 +834,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 7.9 mm (circle 12.2 mm)"]
+#[ignore = "issue 8 target, not yet met: max 13.2 mm (circle 12.2 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
