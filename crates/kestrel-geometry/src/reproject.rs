@@ -58,20 +58,24 @@ impl ReprojectionFit {
 /// Sum of squared residuals of `obs` under `pose`; `None` when a marker lands behind a
 /// camera.
 fn cost(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>) -> Option<f64> {
-    cost_huber(obs, pose, None)
-}
-
-/// Twice the Huber cost of the residuals' norms with threshold `k` px (the squared
-/// norm up to `k`, linear beyond); the plain sum of squares without `k`.
-fn cost_huber(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>, k: Option<f64>) -> Option<f64> {
     let mut s = 0.0;
     for o in obs {
         let px = o.camera.project(&(pose * o.point_in_body_m))?;
-        let r2 = (px - o.center_px).norm_squared();
-        s += match k {
-            Some(k) if r2 > k * k => 2.0 * k * r2.sqrt() - k * k,
-            _ => r2,
-        };
+        s += (px - o.center_px).norm_squared();
+    }
+    Some(s)
+}
+
+/// The sum of `weights[i]` × the squared residual of view `i` at `pose`.
+fn weighted_cost(
+    obs: &[PixelObservation<'_>],
+    pose: &Isometry3<f64>,
+    weights: &[f64],
+) -> Option<f64> {
+    let mut s = 0.0;
+    for (o, w) in obs.iter().zip(weights) {
+        let px = o.camera.project(&(pose * o.point_in_body_m))?;
+        s += w * (px - o.center_px).norm_squared();
     }
     Some(s)
 }
@@ -136,15 +140,21 @@ fn refine_body_pose_with(
         }
     }
     let mut pose = *initial;
-    let mut current = cost_huber(obs, &pose, huber_px).ok_or(GeometryError::Degenerate {
+    let mut current = cost(obs, &pose).ok_or(GeometryError::Degenerate {
         what: "a marker projects behind its camera",
     })?;
     let mut lambda = 1e-3;
     let mut iterations = 0;
+    // Iteratively reweighted: each iteration fixes the Huber weights at the current pose
+    // and takes a Levenberg–Marquardt step on that weighted sum of squares (a smooth
+    // cost, so its steps are accepted as least squares' are).
+    let mut weights: Vec<f64> = Vec::with_capacity(obs.len());
     for _ in 0..max_iterations {
         iterations += 1;
         let mut jtj = Matrix6::<f64>::zeros();
         let mut jtr = Vector6::<f64>::zeros();
+        weights.clear();
+        let mut weighted = 0.0;
         for o in obs {
             let q = pose.rotation * o.point_in_body_m.coords;
             let p = Point3::from(q + pose.translation.vector);
@@ -158,6 +168,8 @@ fn refine_body_pose_with(
                 Some(k) if r.norm() > k => k / r.norm(),
                 _ => 1.0,
             };
+            weights.push(w);
+            weighted += w * r.norm_squared();
             // p(ω, τ) = exp(ω)·R·b + t + τ: ∂p/∂ω = −[R·b]×, ∂p/∂τ = I.
             let j_w = -(j_p * hat(&q));
             let mut j = nalgebra::Matrix2x6::<f64>::zeros();
@@ -189,9 +201,21 @@ fn refine_body_pose_with(
                 Translation3::from(pose.translation.vector + tau),
                 so3_exp(&omega) * pose.rotation,
             );
-            match cost_huber(obs, &trial, huber_px) {
-                Some(c) if c <= current => {
-                    let small = step.norm() < 1e-10;
+            let (trial_cost, before) = match huber_px {
+                None => (cost(obs, &trial), current),
+                Some(_) => (weighted_cost(obs, &trial, &weights), weighted),
+            };
+            match trial_cost {
+                Some(c) if c <= before => {
+                    // Least squares converges quadratically: it stops on a step of 1e-10.
+                    // The reweighted steps shrink only linearly (by ≈ 0.45 a step on the
+                    // tracker's frames, 14 iterations to 1e-6 against 20 to 1e-8): a
+                    // step of 1e-6 (1 µm, 1 µrad, a thousandth of the tracking's error)
+                    // is converged for any use here.
+                    let small = match huber_px {
+                        None => step.norm() < 1e-10,
+                        Some(_) => step.norm() < 1e-6,
+                    };
                     pose = trial;
                     current = c;
                     lambda = (lambda * 0.3).max(1e-9);
