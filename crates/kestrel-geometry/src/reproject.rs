@@ -58,19 +58,14 @@ impl ReprojectionFit {
 /// Sum of squared residuals of `obs` under `pose`; `None` when a marker lands behind a
 /// camera.
 fn cost(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>) -> Option<f64> {
-    let mut s = 0.0;
-    for o in obs {
-        let px = o.camera.project(&(pose * o.point_in_body_m))?;
-        s += (px - o.center_px).norm_squared();
-    }
-    Some(s)
+    weighted_cost(obs, pose, std::iter::repeat(1.0))
 }
 
 /// The sum of `weights[i]` × the squared residual of view `i` at `pose`.
 fn weighted_cost(
     obs: &[PixelObservation<'_>],
     pose: &Isometry3<f64>,
-    weights: &[f64],
+    weights: impl IntoIterator<Item = f64>,
 ) -> Option<f64> {
     let mut s = 0.0;
     for (o, w) in obs.iter().zip(weights) {
@@ -203,7 +198,10 @@ fn refine_body_pose_with(
             );
             let (trial_cost, before) = match huber_px {
                 None => (cost(obs, &trial), current),
-                Some(_) => (weighted_cost(obs, &trial, &weights), weighted),
+                Some(_) => (
+                    weighted_cost(obs, &trial, weights.iter().copied()),
+                    weighted,
+                ),
             };
             match trial_cost {
                 Some(c) if c <= before => {

@@ -431,11 +431,6 @@ impl Tracker {
         self.history.clear();
     }
 
-    /// Camera `cam`'s detector (its last search's rejections, its alternates).
-    pub fn detector(&self, cam: usize) -> Option<&MarkerDetector> {
-        self.detectors.get(cam)
-    }
-
     /// Whether the last [`Tracker::detect`] searched only where the pose predicted the
     /// markers. When such a frame gives no pose, [`Tracker::detect_full`] searches it
     /// again in full ([`Tracker::process`] does so itself).
@@ -1211,6 +1206,18 @@ impl Tracker {
         Some((pose, t2, views_used))
     }
 
+    /// The last pose of an earlier frame, when it is at most [`PREDICTION_MAX_AGE_NS`]
+    /// old, and the pose predicted for `t_ns` ([`Tracker::predict`]). An earlier frame's
+    /// only: this frame's own first pose (before the refine pass) is no independent
+    /// witness.
+    fn recent_pose(&self, t_ns: TimeNs) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
+        let &(t_last, last) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
+        if t_ns - t_last > PREDICTION_MAX_AGE_NS {
+            return None;
+        }
+        Some((last, self.predict(t_ns)?))
+    }
+
     /// Fewer than three triangulated markers and no pose from two, while tracking: the
     /// pixel fit over every view, started at the pose the earlier frames predict
     /// ([`Tracker::predict`], the last pose at most [`PREDICTION_MAX_AGE_NS`] old). A
@@ -1227,11 +1234,10 @@ impl Tracker {
         t_ns: TimeNs,
         tri: &Triangulation,
     ) -> Option<(BodyPose, Triangulation)> {
-        let &(t_last, _) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
-        if t_ns - t_last > PREDICTION_MAX_AGE_NS || tri.markers.is_empty() {
+        if tri.markers.is_empty() {
             return None;
         }
-        let predicted = self.predict(t_ns)?;
+        let (_, predicted) = self.recent_pose(t_ns)?;
         let obs = self.observations(tri);
         let mut markers: Vec<usize> = obs.iter().map(|o| o.marker).collect();
         markers.sort_unstable();
@@ -1336,15 +1342,9 @@ impl Tracker {
         t_ns: TimeNs,
         fits: &[kestrel_geometry::ReprojectionFit],
     ) -> Option<Isometry3<f64>> {
-        // An earlier frame's pose only: this frame's own first pose (before the refine
-        // pass) is no independent witness.
-        let &(t_last, last) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
-        if t_ns - t_last > PREDICTION_MAX_AGE_NS {
-            return None;
-        }
+        let (last, predicted) = self.recent_pose(t_ns)?;
         // The vehicle must be where the earlier poses put it: after a jump (lost
         // frames, a fresh entry into view) their rotation says nothing about this one.
-        let predicted = self.predict(t_ns)?;
         let near_prediction = |f: &kestrel_geometry::ReprojectionFit| {
             (f.ref_from_body.translation.vector - predicted.translation.vector).norm()
                 <= PREDICTED_POSITION_M
@@ -1816,22 +1816,25 @@ impl Tracker {
         let mut tri = self.triangulate(&detections);
         lap(clock, t1, &mut times.triangulate_ns);
         let t2 = clock.now_ns();
-        let history_before = self.history.clone();
-        let mut pose = self.solve_pose(t_ns, &mut tri);
+        let mut pose = self.fit_body(t_ns, &mut tri);
+        // The prediction found no pose: this frame is searched again in full below.
+        // That pass's result is the frame's, so this one is not kept: the poses of the
+        // frames before still tell ambiguous turns apart there
+        // ([`Tracker::turn_as_before`], which checks that the vehicle is where they
+        // predict), and the full search sets every detector's tracks afresh.
+        let retry = pose.is_err() && self.predicted;
+        if !retry {
+            self.commit(t_ns, &tri, &pose);
+        }
         lap(clock, t2, &mut times.pose_ns);
         if pose.is_ok() && self.from_prediction {
             // A pose from fewer than two triangulated markers, fitted from the
-            // prediction: look again where it puts the markers it did not use.
+            // prediction: look again where it puts every marker.
             let t0 = clock.now_ns();
             self.look_again_near(t_ns, images, &mut detections, &mut tri, &mut pose);
             lap(clock, t0, &mut times.detect_ns);
         }
-        if pose.is_err() && self.predicted {
-            // The prediction found no pose: search this frame again in full. The poses
-            // of the frames before still tell ambiguous turns apart there
-            // ([`Tracker::turn_as_before`], which checks that the vehicle is where they
-            // predict): the failed first pass is no reason to forget them.
-            self.history.clone_from(&history_before);
+        if retry {
             pass.full_search_retry = true;
             let t0 = clock.now_ns();
             detections = self.detect_full(t_ns, images)?;
