@@ -5,7 +5,7 @@
 use super::*;
 use kestrel_geometry::rigs::paper_rig;
 use kestrel_types::{MarkerSpec, YuvBox};
-use nalgebra::{Point2, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
 
 fn quad() -> Body {
     let m = |name: &str, x: f64, y: f64| MarkerSpec {
@@ -649,13 +649,11 @@ fn one_triangulated_marker_is_no_pose_after_a_jump() {
     assert!(one_triangulated_case(&mut t, &pose).is_err());
 }
 
-/// One view as the pixel fit takes it: the camera, the marker in the body, its centre.
-type View1 = (Camera, Point3<f64>, Point2<f64>);
-
-/// The true pose seen exactly by both cameras, camera 1 only at `cam1_markers`, with camera 1's
-/// view of front 1 px off; the views as the pixel fit sees them, and the pose the
-/// tracker solves from them.
-fn one_biased_view(cam1_markers: &[usize]) -> (Vec<View1>, BodyPose) {
+/// The true pose seen exactly by both cameras, camera 1 only at `cam1_markers`, with
+/// camera 1's view of front 1 px off: how far the tracker's pose lies from the
+/// least-squares and from the Huber fit of those views (both started at the truth),
+/// metres.
+fn distances_to_both_fits(cam1_markers: &[usize]) -> (f64, f64) {
     let (rig, body, pose) = (paper_rig(), quad(), true_pose());
     let mut dets = exact_detections(&rig, &body, &pose);
     let d1 = dets[1].as_mut().unwrap();
@@ -665,44 +663,26 @@ fn one_biased_view(cam1_markers: &[usize]) -> (Vec<View1>, BodyPose) {
             b.center_px.x += 1.0;
         }
     }
-    let views = dets
+    let cams: Vec<Camera> = rig.cameras.iter().map(Camera::new).collect();
+    let obs: Vec<PixelObservation<'_>> = dets
         .iter()
-        .enumerate()
-        .flat_map(|(c, d)| {
-            let cam = Camera::new(&rig.cameras[c]);
-            d.as_ref()
-                .unwrap()
-                .blobs
-                .iter()
-                .map(|b| {
-                    (
-                        cam,
-                        Point3::from(body.markers[b.marker].position_in_body_m),
-                        b.center_px,
-                    )
-                })
-                .collect::<Vec<_>>()
+        .zip(&cams)
+        .flat_map(|(d, camera)| {
+            d.as_ref().unwrap().blobs.iter().map(|b| PixelObservation {
+                camera,
+                point_in_body_m: Point3::from(body.markers[b.marker].position_in_body_m),
+                center_px: b.center_px,
+            })
         })
         .collect();
+    let ls = kestrel_geometry::refine_body_pose(&obs, &pose, 50).unwrap();
+    let huber = kestrel_geometry::refine_body_pose_robust(&obs, &pose, 50, HUBER_PX).unwrap();
     let mut t = tracker();
     let mut tri = t.triangulate(&dets);
-    (views, t.solve_pose(0, &mut tri).unwrap())
-}
-
-/// The least-squares and the Huber fit of `views`, started at the truth.
-fn both_fits(views: &[View1]) -> (Isometry3<f64>, Isometry3<f64>) {
-    let obs: Vec<PixelObservation<'_>> = views
-        .iter()
-        .map(|(camera, p, px)| PixelObservation {
-            camera,
-            point_in_body_m: *p,
-            center_px: *px,
-        })
-        .collect();
-    let start = true_pose();
-    let ls = kestrel_geometry::refine_body_pose(&obs, &start, 50).unwrap();
-    let huber = kestrel_geometry::refine_body_pose_robust(&obs, &start, 50, HUBER_PX).unwrap();
-    (ls.ref_from_body, huber.ref_from_body)
+    let got = t.solve_pose(0, &mut tri).unwrap().ref_from_body;
+    let (to_ls, _) = kestrel_geometry::se3::pose_error(&got, &ls.ref_from_body);
+    let (to_huber, _) = kestrel_geometry::se3::pose_error(&got, &huber.ref_from_body);
+    (to_ls, to_huber)
 }
 
 #[test]
@@ -710,10 +690,7 @@ fn the_pixel_fit_is_robust_when_every_camera_can_spare_a_view() {
     // Given all four markers in both cameras and camera 1's front 1 px off, when
     // solving, then the pose is the Huber fit's (1 µm, its stopping step, against a
     // least-squares answer that differs by far more).
-    let (views, got) = one_biased_view(&[0, 1, 2, 3]);
-    let (ls, huber) = both_fits(&views);
-    let (to_huber, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &huber);
-    let (to_ls, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &ls);
+    let (to_ls, to_huber) = distances_to_both_fits(&[0, 1, 2, 3]);
     assert!(
         to_huber < 1e-5 && to_ls > 1e-4,
         "Huber {to_huber} m, LS {to_ls} m"
@@ -725,10 +702,7 @@ fn the_pixel_fit_keeps_least_squares_when_a_camera_has_two_views() {
     // Given camera 1 seeing only front and back, front 1 px off, when solving, then the
     // pose is the least-squares fit's: down-weighting one of camera 1's two views would
     // leave the depth to camera 0.
-    let (views, got) = one_biased_view(&[0, 2]);
-    let (ls, huber) = both_fits(&views);
-    let (to_huber, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &huber);
-    let (to_ls, _) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &ls);
+    let (to_ls, to_huber) = distances_to_both_fits(&[0, 2]);
     assert!(
         to_ls < 1e-7 && to_huber > 1e-5,
         "LS {to_ls} m, Huber {to_huber} m"

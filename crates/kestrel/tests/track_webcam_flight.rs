@@ -20,17 +20,13 @@ mod cli;
 
 use circle_flight::circle_pose_list;
 use cli::{kestrel, s};
-use nalgebra::Matrix3;
+use kestrel_geometry::se3::pose_error;
+use kestrel_io::{PoseLine, TruthLine, read_jsonl};
 
 /// Frames of the example's lap, its frame rate, and the frames rendered here.
 const LAP_FRAMES: usize = 200;
 const FPS: f64 = 30.0;
 const FRAMES: usize = 48;
-
-fn rows(v: &serde_json::Value) -> Matrix3<f64> {
-    let r = |i: usize, j: usize| v["rotation"][i][j].as_f64().unwrap();
-    Matrix3::from_fn(r)
-}
 
 #[test]
 fn a_camera_that_sees_one_marker_and_a_retry_with_two_turns_keep_the_pose() {
@@ -93,35 +89,23 @@ fn a_camera_that_sees_one_marker_and_a_retry_with_two_turns_keep_the_pose() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let (got, truth) = (
-        cli::jsonl(&tracked),
-        cli::jsonl(&frames.join("truth.jsonl")),
-    );
+    let got: Vec<PoseLine> = read_jsonl(&tracked).unwrap();
+    let truth: Vec<TruthLine> = read_jsonl(&frames.join("truth.jsonl")).unwrap();
     assert_eq!(got.len(), FRAMES);
-    let lost: Vec<(usize, String)> = got
+    let lost: Vec<(usize, Option<&String>)> = got
         .iter()
-        .enumerate()
-        .filter(|(_, p)| p["valid"] != true)
-        .map(|(i, p)| (i, p["reason"].to_string()))
+        .filter(|p| !p.valid)
+        .map(|p| (p.frame, p.reason.as_ref()))
         .collect();
     assert!(lost.is_empty(), "frames without a pose: {lost:?}");
-    for (i, (p, t)) in got.iter().zip(&truth).enumerate() {
-        let d_m: f64 = (0..3)
-            .map(|k| {
-                (p["position_m"][k].as_f64().unwrap() - t["position_m"][k].as_f64().unwrap())
-                    .powi(2)
-            })
-            .sum::<f64>()
-            .sqrt();
-        let r = rows(p).transpose() * rows(t);
-        let angle_deg = ((r.trace() - 1.0) / 2.0)
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees();
+    for (p, t) in got.iter().zip(&truth) {
+        let (d_m, angle) = pose_error(&p.ref_from_body().unwrap(), &t.ref_from_body());
         assert!(
-            d_m <= 0.05 && angle_deg <= 5.0,
-            "frame {i}: {:.1} mm, {angle_deg:.2}° off the truth",
-            d_m * 1e3
+            d_m <= 0.05 && angle.to_degrees() <= 5.0,
+            "frame {}: {:.1} mm, {:.2}° off the truth",
+            p.frame,
+            d_m * 1e3,
+            angle.to_degrees()
         );
     }
 }
