@@ -326,6 +326,26 @@ pub struct DetectorConfig {
     /// ≈ 0.05 px on sharp renders and ≈ 0.11 px on the webcam preset, against ≈ 0.02
     /// and ≈ 0.09 px fitted; the fit costs ≈ 2 µs per tracked marker (r ≈ 9 px).
     pub edge_fit: bool,
+    /// Measure the rim of a ball on the background of its own octant when the ring
+    /// around it is not one colour (a poster's or a window's edge behind the ball; see
+    /// `refine::SectorBg`), RGB images only. Default false, from what it measured (the
+    /// POV-Ray and table figures with the default switched to true):
+    /// - a blue ball across the edge of a green poster (the test
+    ///   `split_background_centres_a_ball_on_a_poster_edge`): median centre error 0.041
+    ///   → 0.0095 px, p90 0.079 → 0.029;
+    /// - POV-Ray sets (`kestrel track` against the truth, RMS mm): static 1.21 → 1.49,
+    ///   webcam 2.75 → 2.30, bright 2.96 → 2.36, path 0.99 → 0.90 (maxima 2.54 → 3.60,
+    ///   5.28 → 4.11, 7.78 → 4.33, 2.55 → 2.46);
+    /// - Kestrel's webcam accuracy table: webcam preset median / max 0.963 / 13.2 →
+    ///   0.898 / 10.8 mm, circle flight 1.56 / 12.2 → 1.47 / 7.1, but one more frame
+    ///   without a pose (98.5 % of the eligible, against the ≥ 99 % the tracking issue
+    ///   asks), and the single-effect rows' medians from 8 % lower (JPEG) to 10 % higher
+    ///   (glow).
+    ///
+    /// Better where the background really changes, not yet better everywhere: an octant
+    /// whose ring holds a neighbour's glow or the vehicle a few pixels out gets a wrong
+    /// axis when its vote is close.
+    pub split_background: bool,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
     /// ray ends beyond the cut with probability ≈ 0.13 % (3σ, one-sided), so among ≤ 32
@@ -389,6 +409,7 @@ impl Default for DetectorConfig {
             min_occluder_edge_pts: 2,
             limb_check: true,
             edge_fit: true,
+            split_background: false,
             known_radius_whole: 0.9,
             min_known_radius_px: 3.5,
             grow: true,
@@ -1698,8 +1719,13 @@ impl MarkerDetector {
                 ) else {
                     return;
                 };
-                let soft =
-                    refine::soft_centroid(src, (gu, gv), r_bb, cfg.soft_pad_px, &mut self.soft);
+                let soft = refine::soft_centroid(
+                    src,
+                    (gu, gv),
+                    (r_bb, cfg.soft_pad_px),
+                    cfg.split_background,
+                    &mut self.soft,
+                );
                 if let Some(other) = soft.as_ref().and_then(|sf| self.foreign_core(src, k, sf)) {
                     reject(self, (mu, mv), r_bb, RejectReason::ForeignCore { other });
                     return;

@@ -149,6 +149,8 @@ pub(crate) struct SoftScratch {
     kasa: Vec<KasaTerms>,
     /// Unit directions of the limb rays, `LIMB_RAYS_MAX` evenly spaced.
     dirs: Vec<(f64, f64)>,
+    /// The background ring's pixels per octant (see [`SectorBg`]).
+    sector_px: [Vec<[u8; 3]>; SECTORS],
 }
 
 impl SoftScratch {
@@ -315,6 +317,169 @@ pub(crate) struct Soft {
     /// Background colour and plateau − background (the coverage axis).
     pub bg: [f32; 3],
     pub dir: [f32; 3],
+    /// Per-octant coverage axes when the background ring is not one colour (see
+    /// [`SectorBg`]); `None`: `bg` and `dir` hold all around.
+    pub sectors: Option<SectorBg>,
+}
+
+/// Octants of the background ring that [`SectorBg`] tells apart.
+const SECTORS: usize = 8;
+
+/// Fewest ring pixels an octant needs for its own median (fewer: the whole ring's).
+const SECTOR_MIN_PX: usize = 3;
+
+/// The background behind a ball that does not sit in front of one colour: a poster's
+/// or a window's edge across it, a lit wall beside a dark one. A rim pixel blends the
+/// ball with what lies directly behind it, which the ring pixels just outside it in the
+/// same direction show; with one background colour for the whole window the rim on the
+/// other side projects off the line background → plateau and weighs nothing, and the
+/// centre moves away from that side by up to `4r/3π` (half a disc left out: 1.3 px on a
+/// ball of 3 px radius). So, when some octant's median colour lies farther from the
+/// whole ring's than the foreign-colour cut ([`FOREIGN_REL`]` · |m − b| + `
+/// [`FOREIGN_ABS_DN`]: from there on the rim in front of it weighs nothing), an
+/// octant may get its own axis, from its own ring median to the same plateau, and each
+/// pixel is measured on the axis of its octant around the ring's centre. Nearer, the
+/// one axis still measures that rim (a little off), and an octant's median of a few
+/// pixels would only add noise. An octant keeps the whole ring's axis unless its own
+/// puts more of the window's pixels there on a line background → plateau (see
+/// `sector_backgrounds`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SectorBg {
+    cu: f32,
+    cv: f32,
+    params: [CovParams; SECTORS],
+}
+
+/// The octant (`0..8`, in the order of increasing angle from +x) of the offset
+/// `(dx, dy)`.
+#[inline(always)]
+fn octant(dx: f32, dy: f32) -> usize {
+    let (ax, ay) = (dx.abs(), dy.abs());
+    match (dx >= 0.0, dy >= 0.0) {
+        (true, true) => usize::from(ay > ax),
+        (false, true) => 2 + usize::from(ax > ay),
+        (false, false) => 4 + usize::from(ay > ax),
+        (true, false) => 6 + usize::from(ax > ay),
+    }
+}
+
+impl SectorBg {
+    /// The coverage axis of the pixel at `(x, y)`.
+    #[inline(always)]
+    fn at(&self, x: f32, y: f32) -> &CovParams {
+        &self.params[octant(x - self.cu, y - self.cv)]
+    }
+}
+
+/// The octants' backgrounds of the ring `spans` (pixels farther than `√win2` from
+/// `seed`; RGB images) and, when they are not one colour with `bg`, their coverage axes towards
+/// `plateau` where those explain the window better than the whole ring's axis `cp` (see
+/// [`SectorBg`]). `px` is scratch space, one list per octant.
+fn sector_backgrounds(
+    src: &Src<'_>,
+    seed: (f64, f64),
+    spans: &[RowSpans],
+    win2: f64,
+    (bg, plateau, cp): ([f64; 3], [f64; 3], &CovParams),
+    px: &mut [Vec<[u8; 3]>; SECTORS],
+) -> Option<SectorBg> {
+    px.iter_mut().for_each(Vec::clear);
+    let (cu, cv) = (seed.0 as f32, seed.1 as f32);
+    let mut push = |x: usize, y: usize| {
+        let k = octant(x as f32 - cu, y as f32 - cv);
+        let i = y * src.width + x;
+        px[k].push([src.data[3 * i], src.data[3 * i + 1], src.data[3 * i + 2]]);
+    };
+    for r in spans {
+        let (a, b) = r.outer;
+        let dy2 = (r.y as f64 - seed.1).powi(2);
+        match r.win {
+            Some((ia, ib)) => {
+                (a..ia).chain(ib + 1..=b).for_each(|x| push(x, r.y));
+            }
+            None => (a..=b)
+                .filter(|&x| (x as f64 - seed.0).powi(2) + dy2 > win2)
+                .for_each(|x| push(x, r.y)),
+        }
+    }
+    let dir = [0, 1, 2].map(|c| plateau[c] - bg[c]);
+    let contrast = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+    let cut = (FOREIGN_REL * contrast + FOREIGN_ABS_DN) as f32;
+    let mut split = false;
+    let mut medians = [[0.0f32; 3]; SECTORS];
+    let mut vals: Vec<u8> = Vec::new();
+    for (m, list) in medians.iter_mut().zip(px.iter()) {
+        for c in 0..3 {
+            m[c] = if list.len() < SECTOR_MIN_PX {
+                bg[c] as f32
+            } else {
+                vals.clear();
+                vals.extend(list.iter().map(|p| p[c]));
+                let n = vals.len() / 2;
+                f32::from(*vals.select_nth_unstable(n).1)
+            };
+        }
+        let off = [0, 1, 2].map(|c| m[c] - bg[c] as f32);
+        split |= off[0] * off[0] + off[1] * off[1] + off[2] * off[2] > cut * cut;
+    }
+    if !split {
+        return None;
+    }
+    let global = *cp;
+    let own = medians.map(|m| cov_params(m, plateau));
+    // Per octant, the axis that puts more of the window's pixels there on the line
+    // background → plateau (a blend of the two): the octant's own where its ring shows
+    // what lies behind the rim (a poster's edge), the whole ring's where its ring holds
+    // something beyond the rim's background (a neighbouring marker, a part of the
+    // vehicle a few pixels out).
+    let mut votes = [0i32; SECTORS];
+    for r in spans {
+        let Some((ia, ib)) = r.win else { continue };
+        let i = r.y * src.width;
+        for x in ia..=ib {
+            let k = octant(x as f32 - cu, r.y as f32 - cv);
+            let p = src.colour_at(i + x);
+            votes[k] += i32::from(project(p, &own[k]).1) - i32::from(project(p, &global).1);
+        }
+    }
+    let own_wins = |k: usize| votes[k] > 0;
+    if !(0..SECTORS).any(own_wins) {
+        return None;
+    }
+    let params = std::array::from_fn(|k| if own_wins(k) { own[k] } else { global });
+    Some(SectorBg { cu, cv, params })
+}
+
+/// Colour `p` on the axis `cp`: its coverage (unclamped) and whether it lies within
+/// the foreign-colour cut of the line `cp.bg → plateau`.
+#[inline(always)]
+fn project(p: [f32; 3], cp: &CovParams) -> (f32, bool) {
+    let d = [p[0] - cp.bg[0], p[1] - cp.bg[1], p[2] - cp.bg[2]];
+    let dot = d[0] * cp.dir[0] + d[1] * cp.dir[1] + d[2] * cp.dir[2];
+    let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    (dot * cp.inv_d2, dd - dot * dot * cp.inv_d2 <= cp.foreign2)
+}
+
+/// The coverage axis from background `bg` to `plateau`, with the foreign-colour cut
+/// of [`soft_centroid`]; one that weighs every pixel 0 when the two do not differ.
+fn cov_params(bg: [f32; 3], plateau: [f64; 3]) -> CovParams {
+    let dir = [0, 1, 2].map(|c| plateau[c] as f32 - bg[c]);
+    let d2 = dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2];
+    if d2 <= 1.0 {
+        return CovParams {
+            bg,
+            dir,
+            inv_d2: 0.0,
+            foreign2: -1.0,
+        };
+    }
+    let foreign = FOREIGN_REL as f32 * d2.sqrt() + FOREIGN_ABS_DN as f32;
+    CovParams {
+        bg,
+        dir,
+        inv_d2: 1.0 / d2,
+        foreign2: foreign * foreign,
+    }
 }
 
 /// Largest radius of the core whose median colour is the plateau, px.
@@ -409,14 +574,14 @@ impl Src<'_> {
 pub(crate) fn soft_centroid(
     src: &Src<'_>,
     seed: (f64, f64),
-    radius: f64,
-    pad: f64,
+    (radius, pad): (f64, f64),
+    split_background: bool,
     s: &mut SoftScratch,
 ) -> Option<Soft> {
     if src.yuyv {
-        soft_centroid_ch::<1>(src, seed, radius, pad, s)
+        soft_centroid_ch::<1>(src, seed, radius, pad, false, s)
     } else {
-        soft_centroid_ch::<3>(src, seed, radius, pad, s)
+        soft_centroid_ch::<3>(src, seed, radius, pad, split_background, s)
     }
 }
 
@@ -429,6 +594,7 @@ fn soft_centroid_ch<const CH: usize>(
     seed: (f64, f64),
     radius: f64,
     pad: f64,
+    split_background: bool,
     s: &mut SoftScratch,
 ) -> Option<Soft> {
     let win = radius + pad;
@@ -507,6 +673,22 @@ fn soft_centroid_ch<const CH: usize>(
         inv_d2: (1.0 / d2) as f32,
         foreign2: (foreign * foreign) as f32,
     };
+    // RGB only: on YUYV's luma alone a pixel of the wrong octant's background cannot be
+    // told from the rim (no foreign-colour test in one dimension), and per-octant axes
+    // trade one bias for another (a blue ball on a green poster's edge, the scenes of
+    // the test `split_background_centres_a_ball_on_a_poster_edge`: median 0.15 → 0.22 px).
+    let sectors = if CH == 3 && split_background {
+        sector_backgrounds(
+            src,
+            seed,
+            &s.spans,
+            win2,
+            (bg, plateau, &cp),
+            &mut s.sector_px,
+        )
+    } else {
+        None
+    };
     // YUYV: a pixel's weight depends on its luma alone, so one table of the 256 weights
     // (computed by the same expression) replaces the per-pixel arithmetic.
     let luma_w: Option<[f32; 256]> =
@@ -533,7 +715,10 @@ fn soft_centroid_ch<const CH: usize>(
                 }
             }
         }
-        let (sw, sx, sy) = weigh_rows(src, &s.rows, &cp, luma_w.as_ref(), &mut s.weights);
+        let (sw, sx, sy) = match &sectors {
+            None => weigh_rows(src, &s.rows, &cp, luma_w.as_ref(), &mut s.weights),
+            Some(sec) => weigh_rows_sectors(src, &s.rows, sec),
+        };
         if sw <= 0.0 {
             return out;
         }
@@ -544,6 +729,7 @@ fn soft_centroid_ch<const CH: usize>(
             radius: (sw / std::f64::consts::PI).sqrt(),
             bg: cp.bg,
             dir: cp.dir,
+            sectors,
         });
         // Re-centre only when the window was noticeably off: a window displaced by δ
         // biases the centroid only through the (median-subtracted, ≈ 0) background, so
@@ -646,6 +832,28 @@ fn weigh_rows(
     (sw, sx, sy)
 }
 
+/// [`weigh_rows`] with each pixel on its octant's coverage axis (see [`SectorBg`]): the
+/// rare case, summed pixel by pixel.
+fn weigh_rows_sectors(
+    src: &Src<'_>,
+    rows: &[(usize, usize, usize)],
+    sec: &SectorBg,
+) -> (f64, f64, f64) {
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    for &(y, xa, xb) in rows {
+        for x in xa..=xb {
+            let w = f64::from(soft_weight(
+                src.colour_at(y * src.width + x),
+                sec.at(x as f32, y as f32),
+            ));
+            sw += w;
+            sx += w * x as f64;
+            sy += w * y as f64;
+        }
+    }
+    (sw, sx, sy)
+}
+
 /// Half-width of the band of pixels around the soft centroid's circle that
 /// [`edge_fit`] fits, px. A webcam's edge spreads over σ ≈ 0.9 px (the pixel's 1-px
 /// box, σ 0.29; defocus 0.5; bilinear demosaicing and the 4:2:0 chroma up-sampling
@@ -726,10 +934,10 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
             .flatten()
         {
             Some((ia, ib)) => {
-                e.push_row(src, &cp, y, (xa, ia.saturating_sub(1)), s0.u, dy, xa < ia);
-                e.push_row(src, &cp, y, (ib + 1, xb), s0.u, dy, ib < xb);
+                e.push_row(src, &cp, y, (xa, ia.saturating_sub(1)), s0, dy, xa < ia);
+                e.push_row(src, &cp, y, (ib + 1, xb), s0, dy, ib < xb);
             }
-            None => e.push_row(src, &cp, y, (xa, xb), s0.u, dy, true),
+            None => e.push_row(src, &cp, y, (xa, xb), s0, dy, true),
         }
     }
     if e.len() < 16 {
@@ -794,7 +1002,7 @@ impl EdgeSamples {
         self.w.reserve(n);
     }
 
-    /// Pixels `a..=b` of row `y` (when `any`), at offset `dy` and `x − u0`.
+    /// Pixels `a..=b` of row `y` (when `any`), at offset `dy` and `x − s0.u`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn push_row(
@@ -803,7 +1011,7 @@ impl EdgeSamples {
         cp: &CovParams,
         y: usize,
         (a, b): (usize, usize),
-        u0: f64,
+        s0: &Soft,
         dy: f32,
         any: bool,
     ) {
@@ -811,7 +1019,7 @@ impl EdgeSamples {
             return;
         }
         let i = y * src.width;
-        let x0 = (a as f64 - u0) as f32;
+        let x0 = (a as f64 - s0.u) as f32;
         let n = b + 1 - a;
         let start = self.x.len();
         self.x.extend((0..n).map(|k| x0 + k as f32));
@@ -819,6 +1027,16 @@ impl EdgeSamples {
         self.c.resize(start + n, 0.0);
         self.w.resize(start + n, 1.0);
         let (c, w) = (&mut self.c[start..], &mut self.w[start..]);
+        if let Some(sec) = &s0.sectors {
+            // Each pixel on its octant's axis (the same arithmetic as below).
+            for (k, (ck, wk)) in c.iter_mut().zip(w.iter_mut()).enumerate() {
+                let x = a + k;
+                let (cov, keep) = project(src.colour_at(i + x), sec.at(x as f32, y as f32));
+                *ck = cov;
+                *wk = if keep { 1.0 } else { 0.0 };
+            }
+            return;
+        }
         if src.yuyv {
             // A YUYV colour is [Y, 0, 0]: never off the line, coverage from Y alone.
             let (b0, d0) = (cp.bg[0], cp.dir[0] * cp.inv_d2);
@@ -1086,6 +1304,7 @@ fn dist(x: f64, y: f64) -> f64 {
 }
 
 /// The coverage axis of [`coverage`].
+#[derive(Debug, Clone, Copy)]
 struct CovParams {
     bg: [f32; 3],
     dir: [f32; 3],

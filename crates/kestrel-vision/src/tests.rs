@@ -1643,3 +1643,61 @@ fn small_partly_hidden_balls_with_a_known_radius_are_never_used_biased() {
         }
     }
 }
+
+/// A blue ball in front of the edge of a bright green poster (the edge at a random
+/// angle, within 0.6 r of the centre), whole: the centre errors of `n` seeded scenes.
+fn poster_edge_errors(format: PixelFormat, split_background: bool, n: usize) -> Vec<f64> {
+    let mut rng = Rng::new(5);
+    let (w, h) = (64usize, 64usize);
+    let cfg = DetectorConfig {
+        split_background,
+        ..DetectorConfig::default()
+    };
+    let mut det =
+        MarkerDetector::new(cfg, vec![class_for(BLUE, 2.0, 16.0)], w as u32, h as u32).unwrap();
+    let poster = [60.0, 170.0, 70.0];
+    let mut errs = Vec::new();
+    for _ in 0..n {
+        let r = rng.range(4.0, 12.0);
+        let (cu, cv) = (rng.range(26.0, 38.0), rng.range(26.0, 38.0));
+        let ang = rng.range(0.0, std::f64::consts::TAU);
+        let d = rng.range(-0.6, 0.6) * r;
+        let mut c = Canvas::new(w, h, BG);
+        c.half_plane(cu, cv, (ang.cos(), ang.sin()), d, 64.0, poster);
+        c.disc(cu, cv, r, BLUE);
+        let data = match format {
+            PixelFormat::Yuyv => c.to_yuyv(2.0, &mut rng),
+            _ => c.to_rgb8(2.0, &mut rng),
+        };
+        det.reset();
+        let out = det.process(&view(&data, w, h, format), 0).unwrap();
+        assert_eq!(out.blobs.len(), 1, "r {r:.1} at ({cu:.1}, {cv:.1})");
+        errs.push(err((cu, cv), out.blobs[0].center_px));
+    }
+    errs
+}
+
+/// Given a ball across a poster's edge, when the background is split by octant
+/// ([`DetectorConfig::split_background`]), then its centre is as good as on a plain
+/// background — median ≤ 0.02 px, the ideal camera's figure on the webcam accuracy
+/// table (0.019) — and clearly better than with one background colour, whose rim on
+/// the poster's side weighs nothing (measured 0.041 px median, 0.0095 split). YUYV is
+/// left as it was (luma alone cannot tell the poster from the rim).
+#[test]
+fn split_background_centres_a_ball_on_a_poster_edge() {
+    let (mut one, mut split) = (
+        poster_edge_errors(PixelFormat::Rgb8, false, 200),
+        poster_edge_errors(PixelFormat::Rgb8, true, 200),
+    );
+    let (m1, ms) = (median(&mut one), median(&mut split));
+    let p90 = split[split.len() * 9 / 10];
+    eprintln!("poster edge, rgb: one background {m1:.4} px, split {ms:.4} px (p90 {p90:.4})");
+    assert!(ms <= 0.02, "split median {ms}");
+    assert!(p90 <= 0.05, "split p90 {p90}");
+    assert!(m1 >= 2.0 * ms, "one background {m1} vs split {ms}");
+    let (yo, ys) = (
+        poster_edge_errors(PixelFormat::Yuyv, false, 50),
+        poster_edge_errors(PixelFormat::Yuyv, true, 50),
+    );
+    assert_eq!(yo, ys);
+}
