@@ -343,6 +343,10 @@ pub struct Tracker {
     history: Vec<(TimeNs, Isometry3<f64>)>,
     /// This frame's first pose when the radius check then dropped views from it.
     provisional: Option<Isometry3<f64>>,
+    /// The disagreeing candidates of this frame's [`Tracker::pose_from_pairs`], with the
+    /// triangulations they used, when they left it ambiguous (see
+    /// [`Tracker::resolve_ambiguity`]).
+    ambiguous: Vec<(Isometry3<f64>, Triangulation)>,
     /// Whether this frame's pose came from [`Tracker::pose_from_prediction`] (fewer than
     /// two triangulated markers: weaker than what a full search may find).
     from_prediction: bool,
@@ -406,6 +410,7 @@ impl Tracker {
             config,
             history: Vec::with_capacity(2),
             provisional: None,
+            ambiguous: Vec::new(),
             from_prediction: false,
             predicted: false,
             plan: vec![Search::Full; body.markers.len()],
@@ -812,6 +817,7 @@ impl Tracker {
     /// refitted.
     fn fit_body(&mut self, t_ns: TimeNs, tri: &mut Triangulation) -> Result<BodyPose, InvalidPose> {
         self.provisional = None;
+        self.ambiguous.clear();
         self.from_prediction = false;
         for _ in 0..self.body_points.len() {
             let pose = self.fit_body_once(t_ns, tri)?;
@@ -1070,7 +1076,7 @@ impl Tracker {
     /// never a guess. Returns the pose and the triangulation it used (the third
     /// marker's views that it dropped are reported there as not fitting the body).
     fn pose_from_pairs(
-        &self,
+        &mut self,
         t_ns: TimeNs,
         tri: &Triangulation,
     ) -> Result<Option<(BodyPose, Triangulation)>, InvalidPose> {
@@ -1093,15 +1099,22 @@ impl Tracker {
                 found.extend(self.pose_of_subset(t_ns, t2));
             }
         }
-        let Some((pose, mut redone)) = one_answer(found, |dt, dr| {
+        let candidates: Vec<(Isometry3<f64>, Triangulation)> = found
+            .iter()
+            .map(|(p, t, _)| (p.ref_from_body, t.clone()))
+            .collect();
+        let answer = one_answer(found, |dt, dr| {
             format!(
                 "three triangulated markers do not fit the body, and leaving out one \
                  marker's views in turn gives poses {:.0} mm and {:.0}° apart",
                 dt * 1e3,
                 dr.to_degrees()
             )
-        })?
-        else {
+        });
+        if answer.is_err() {
+            self.ambiguous = candidates;
+        }
+        let Some((pose, mut redone)) = answer? else {
             return Ok(None);
         };
         for (mk, views) in tri.markers.iter().zip(&tri.blobs) {
@@ -1563,7 +1576,11 @@ impl Tracker {
     /// is confirmed when its search adds views and gives a pose within a wrong pose
     /// (5 cm, 5°) of the turn itself; the frame takes that pose only when exactly one
     /// turn is confirmed (two confirmed, or none: the ambiguity stands, no guess).
-    /// [`Tracker::process`] runs it after the pose stage. Returns whether it took a pose.
+    /// Likewise when three triangulated markers left the pose stage with disagreeing
+    /// candidates (one of them from a wrong blob): each candidate looks again where it
+    /// puts the markers it did not use, and the frame takes the one candidate whose
+    /// search gives a pose within a wrong pose of it. [`Tracker::process`] runs it after
+    /// the pose stage. Returns whether it took a pose.
     pub fn resolve_ambiguity(
         &mut self,
         t_ns: TimeNs,
@@ -1592,7 +1609,13 @@ impl Tracker {
         pose: &mut Result<BodyPose, InvalidPose>,
         search: &mut CameraSearch<'_>,
     ) -> bool {
-        if pose.is_ok() || tri.markers.len() != 2 || detections.len() != self.detectors.len() {
+        if pose.is_ok() || detections.len() != self.detectors.len() {
+            return false;
+        }
+        if !self.ambiguous.is_empty() {
+            return self.resolve_pairs(t_ns, detections, tri, pose, search);
+        }
+        if tri.markers.len() != 2 {
             return false;
         }
         let Ok(Some(fits)) = self.turn_fits(tri) else {
@@ -1710,6 +1733,103 @@ impl Tracker {
             *pose = self.solve_pose(t_ns, tri);
         }
         searched
+    }
+
+    /// [`Tracker::resolve_with`] for three triangulated markers whose pairs gave poses
+    /// that disagree ([`Tracker::pose_from_pairs`]: one marker came from a wrong blob, a
+    /// lookalike or a runner-up, and which one the views alone cannot tell). Each
+    /// distinct candidate looks again where it puts every marker that it did not use in
+    /// a camera, as balls of the radius it predicts ([`Search::Known`]: the real ball
+    /// the wrong blob stood in for, touching another, is judged with its radius); it is
+    /// confirmed when the views found then, triangulated and solved afresh, give a pose
+    /// within a wrong pose of it that keeps at least as many views as it did. The
+    /// searches also replace the detectors' runner-ups, so a candidate that stood on a
+    /// runner-up blob is not confirmed unless its search finds that blob again (the
+    /// webcam accuracy table's frame 83: a yellow ball touching a red one, 2.9 px in
+    /// radius, stood for by a runner-up; the two other candidates, 55 and 185 mm off,
+    /// are not confirmed). The frame takes that pose only when exactly one candidate is
+    /// confirmed.
+    fn resolve_pairs(
+        &mut self,
+        t_ns: TimeNs,
+        detections: &mut Vec<Result<Detections, CameraMiss>>,
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+        search: &mut CameraSearch<'_>,
+    ) -> bool {
+        let views_of =
+            |t: &Triangulation| t.blobs.iter().map(Vec::len).sum::<usize>() + t.single_views.len();
+        let mut candidates = std::mem::take(&mut self.ambiguous);
+        candidates.sort_by_key(|(_, t)| std::cmp::Reverse(views_of(t)));
+        let mut distinct: Vec<(Isometry3<f64>, Triangulation)> = Vec::new();
+        for (p, t) in candidates {
+            let apart = |q: &Isometry3<f64>| {
+                let (dt, dr) = kestrel_geometry::se3::pose_error(&p, q);
+                dt > SAME_POSE_M || dr > SAME_POSE_RAD
+            };
+            if distinct.iter().all(|(q, _)| apart(q)) {
+                distinct.push((p, t));
+            }
+        }
+        if distinct.len() < 2 {
+            return false;
+        }
+        let provisional = self.provisional;
+        let mut confirmed: Vec<(Vec<Result<Detections, CameraMiss>>, Triangulation)> = Vec::new();
+        for (cand, used) in &distinct {
+            let mut dets = detections.clone();
+            for cam in 0..dets.len() {
+                let Some(Ok(d)) = dets.get_mut(cam) else {
+                    continue;
+                };
+                self.plan_for(cam, cand);
+                let mut any = false;
+                for (m, plan) in self.plan.iter_mut().enumerate() {
+                    let in_use = used
+                        .markers
+                        .iter()
+                        .zip(&used.blobs)
+                        .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam))
+                        || used
+                            .single_views
+                            .iter()
+                            .any(|(sm, c, _)| *sm == m && *c == cam);
+                    if in_use {
+                        *plan = Search::Skip;
+                    }
+                    any |= matches!(plan, Search::Known { .. });
+                }
+                if !any {
+                    continue;
+                }
+                if let Some(found) = search(&mut self.detectors[cam], cam, &self.plan) {
+                    for b in found.blobs {
+                        d.blobs.retain(|x| x.marker != b.marker);
+                        d.blobs.push(b);
+                    }
+                    d.blobs.sort_by_key(|b| b.marker);
+                }
+            }
+            let mut t2 = self.triangulate(&dets);
+            if let Ok(p) = self.fit_body(t_ns, &mut t2) {
+                let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, cand);
+                if views_of(&t2) >= views_of(used) && dt <= SAME_POSE_M && dr <= SAME_POSE_RAD {
+                    confirmed.push((dets, t2));
+                }
+            }
+        }
+        self.provisional = provisional;
+        self.ambiguous.clear();
+        if confirmed.len() != 1 {
+            return false;
+        }
+        let Some((dets, mut t2)) = confirmed.pop() else {
+            return false;
+        };
+        *pose = self.solve_pose(t_ns, &mut t2);
+        *detections = dets;
+        *tri = t2;
+        pose.is_ok()
     }
 
     /// After a pose from [`Tracker::pose_from_prediction`] (one triangulated marker):
@@ -1847,7 +1967,8 @@ impl Tracker {
             lap(clock, t2, &mut times.pose_ns);
         }
         // A pose from a full search: look again where it puts the markers it did not use;
-        // two turns that fit alike: look again where each puts them.
+        // two turns, or pairs of triangulated markers, that fit alike: look again where
+        // each puts them.
         let t3 = clock.now_ns();
         self.resolve_ambiguity(t_ns, images, &mut detections, &mut tri, &mut pose);
         self.refine_with_pose(t_ns, images, &mut detections, &mut tri, &mut pose);

@@ -326,25 +326,21 @@ pub struct DetectorConfig {
     /// ≈ 0.05 px on sharp renders and ≈ 0.11 px on the webcam preset, against ≈ 0.02
     /// and ≈ 0.09 px fitted; the fit costs ≈ 2 µs per tracked marker (r ≈ 9 px).
     pub edge_fit: bool,
-    /// Measure the rim of a ball on the background of its own octant when the ring
-    /// around it is not one colour (a poster's or a window's edge behind the ball; see
-    /// `refine::SectorBg`), RGB images only. Default false, from what it measured (the
-    /// POV-Ray and table figures with the default switched to true):
+    /// Measure each rim pixel of a ball against the background it is a blend with when
+    /// the ring around the ball is not one colour (a poster's or a window's edge behind
+    /// it; see `refine::SectorBg`), RGB images only. Default true, from what it measured
+    /// (off → on):
     /// - a blue ball across the edge of a green poster (the test
     ///   `split_background_centres_a_ball_on_a_poster_edge`): median centre error 0.041
-    ///   → 0.0095 px, p90 0.079 → 0.029;
-    /// - POV-Ray sets (`kestrel track` against the truth, RMS mm): static 1.21 → 1.49,
-    ///   webcam 2.75 → 2.30, bright 2.96 → 2.36, path 0.99 → 0.90 (maxima 2.54 → 3.60,
-    ///   5.28 → 4.11, 7.78 → 4.33, 2.55 → 2.46);
-    /// - Kestrel's webcam accuracy table: webcam preset median / max 0.963 / 13.2 →
-    ///   0.898 / 10.8 mm, circle flight 1.56 / 12.2 → 1.47 / 7.1, but one more frame
-    ///   without a pose (98.5 % of the eligible, against the ≥ 99 % the tracking issue
-    ///   asks), and the single-effect rows' medians from 8 % lower (JPEG) to 10 % higher
-    ///   (glow).
-    ///
-    /// Better where the background really changes, not yet better everywhere: an octant
-    /// whose ring holds a neighbour's glow or the vehicle a few pixels out gets a wrong
-    /// axis when its vote is close.
+    ///   → 0.007 px, p90 0.079 → 0.018; with a neighbour beyond the rim instead
+    ///   (`split_background_keeps_the_room_behind_a_rim_with_a_neighbour_beyond`):
+    ///   unchanged;
+    /// - POV-Ray sets (`kestrel track` against the truth, median / max mm): static
+    ///   1.02 / 2.54 → 0.67 / 3.08, webcam 1.77 / 5.28 → 1.39 / 3.95, bright 1.90 / 7.78
+    ///   → 1.90 / 6.11, path 0.81 / 2.55 → 0.72 / 1.57;
+    /// - Kestrel's webcam accuracy table: webcam preset 0.963 / 13.2 → 0.909 / 8.3 mm,
+    ///   circle flight 1.56 / 12.2 → 1.39 / 6.8, the single-effect rows' medians from
+    ///   18 % lower (JPEG) to 6 % higher (neutral).
     pub split_background: bool,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
@@ -409,7 +405,7 @@ impl Default for DetectorConfig {
             min_occluder_edge_pts: 2,
             limb_check: true,
             edge_fit: true,
-            split_background: false,
+            split_background: true,
             known_radius_whole: 0.9,
             min_known_radius_px: 3.5,
             grow: true,

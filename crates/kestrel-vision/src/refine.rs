@@ -330,23 +330,23 @@ const SECTOR_MIN_PX: usize = 3;
 
 /// The background behind a ball that does not sit in front of one colour: a poster's
 /// or a window's edge across it, a lit wall beside a dark one. A rim pixel blends the
-/// ball with what lies directly behind it, which the ring pixels just outside it in the
-/// same direction show; with one background colour for the whole window the rim on the
-/// other side projects off the line background → plateau and weighs nothing, and the
-/// centre moves away from that side by up to `4r/3π` (half a disc left out: 1.3 px on a
-/// ball of 3 px radius). So, when some octant's median colour lies farther from the
-/// whole ring's than the foreign-colour cut ([`FOREIGN_REL`]` · |m − b| + `
-/// [`FOREIGN_ABS_DN`]: from there on the rim in front of it weighs nothing), an
-/// octant may get its own axis, from its own ring median to the same plateau, and each
-/// pixel is measured on the axis of its octant around the ring's centre. Nearer, the
-/// one axis still measures that rim (a little off), and an octant's median of a few
-/// pixels would only add noise. An octant keeps the whole ring's axis unless its own
-/// puts more of the window's pixels there on a line background → plateau (see
-/// `sector_backgrounds`).
+/// ball with what lies directly behind it; with one background colour for the whole
+/// window the rim in front of another colour projects off the line background →
+/// plateau and weighs nothing, and the centre moves away from that side by up to
+/// `4r/3π` (half a disc left out: 1.3 px on a ball of 3 px radius). So, when some
+/// octant's median ring colour lies farther from the whole ring's than the
+/// foreign-colour cut ([`FOREIGN_REL`]` · |m − b| + `[`FOREIGN_ABS_DN`]: from there on
+/// the rim in front of it would weigh nothing), each pixel is measured on whichever of
+/// two lines it lies nearer to: from the whole ring's background or from its octant's,
+/// both to the same plateau ([`SectorBg::project`]). Nearer, the one line still
+/// measures that rim (a little off), and an octant's median of a few pixels would only
+/// add noise. Per pixel, not per octant: an octant's ring may hold a neighbour a few
+/// pixels beyond the rim while the room lies right behind it.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct SectorBg {
     cu: f32,
     cv: f32,
+    global: CovParams,
     params: [CovParams; SECTORS],
 }
 
@@ -364,17 +364,40 @@ fn octant(dx: f32, dy: f32) -> usize {
 }
 
 impl SectorBg {
-    /// The coverage axis of the pixel at `(x, y)`.
+    /// Colour `p` of the pixel at `(x, y)` as [`project`] gives it on the line it lies
+    /// nearer to: from the whole ring's background or from its octant's. A rim pixel is
+    /// a blend of the ball and whatever lies right behind it, which may be either (a
+    /// poster's edge behind one side; a neighbour in the octant's ring but the room
+    /// behind the rim).
     #[inline(always)]
-    fn at(&self, x: f32, y: f32) -> &CovParams {
-        &self.params[octant(x - self.cu, y - self.cv)]
+    fn project(&self, p: [f32; 3], x: f32, y: f32) -> (f32, bool) {
+        let own = &self.params[octant(x - self.cu, y - self.cv)];
+        let (a, b) = (off_line(p, &self.global), off_line(p, own));
+        if a <= b {
+            project(p, &self.global)
+        } else {
+            project(p, own)
+        }
     }
 }
 
+/// How far colour `p` lies from the line `cp.bg → plateau`, as a share of the
+/// foreign-colour cut (squared; ≤ 1: on the line).
+#[inline(always)]
+fn off_line(p: [f32; 3], cp: &CovParams) -> f32 {
+    if cp.foreign2 <= 0.0 {
+        return f32::INFINITY;
+    }
+    let d = [p[0] - cp.bg[0], p[1] - cp.bg[1], p[2] - cp.bg[2]];
+    let dot = d[0] * cp.dir[0] + d[1] * cp.dir[1] + d[2] * cp.dir[2];
+    let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    (dd - dot * dot * cp.inv_d2) / cp.foreign2
+}
+
 /// The octants' backgrounds of the ring `spans` (pixels farther than `√win2` from
-/// `seed`; RGB images) and, when they are not one colour with `bg`, their coverage axes towards
-/// `plateau` where those explain the window better than the whole ring's axis `cp` (see
-/// [`SectorBg`]). `px` is scratch space, one list per octant.
+/// `seed`; RGB images) and, when they are not one colour with `bg`, their coverage axes
+/// towards `plateau` beside the whole ring's axis `cp` (see [`SectorBg`]). `px` is
+/// scratch space, one list per octant.
 fn sector_backgrounds(
     src: &Src<'_>,
     seed: (f64, f64),
@@ -425,29 +448,12 @@ fn sector_backgrounds(
     if !split {
         return None;
     }
-    let global = *cp;
-    let own = medians.map(|m| cov_params(m, plateau));
-    // Per octant, the axis that puts more of the window's pixels there on the line
-    // background → plateau (a blend of the two): the octant's own where its ring shows
-    // what lies behind the rim (a poster's edge), the whole ring's where its ring holds
-    // something beyond the rim's background (a neighbouring marker, a part of the
-    // vehicle a few pixels out).
-    let mut votes = [0i32; SECTORS];
-    for r in spans {
-        let Some((ia, ib)) = r.win else { continue };
-        let i = r.y * src.width;
-        for x in ia..=ib {
-            let k = octant(x as f32 - cu, r.y as f32 - cv);
-            let p = src.colour_at(i + x);
-            votes[k] += i32::from(project(p, &own[k]).1) - i32::from(project(p, &global).1);
-        }
-    }
-    let own_wins = |k: usize| votes[k] > 0;
-    if !(0..SECTORS).any(own_wins) {
-        return None;
-    }
-    let params = std::array::from_fn(|k| if own_wins(k) { own[k] } else { global });
-    Some(SectorBg { cu, cv, params })
+    Some(SectorBg {
+        cu,
+        cv,
+        global: *cp,
+        params: medians.map(|m| cov_params(m, plateau)),
+    })
 }
 
 /// Colour `p` on the axis `cp`: its coverage (unclamped) and whether it lies within
@@ -842,10 +848,12 @@ fn weigh_rows_sectors(
     let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
     for &(y, xa, xb) in rows {
         for x in xa..=xb {
-            let w = f64::from(soft_weight(
-                src.colour_at(y * src.width + x),
-                sec.at(x as f32, y as f32),
-            ));
+            let (c, keep) = sec.project(src.colour_at(y * src.width + x), x as f32, y as f32);
+            let w = if keep {
+                f64::from(c.clamp(-0.1, 1.0))
+            } else {
+                0.0
+            };
             sw += w;
             sx += w * x as f64;
             sy += w * y as f64;
@@ -1031,7 +1039,7 @@ impl EdgeSamples {
             // Each pixel on its octant's axis (the same arithmetic as below).
             for (k, (ck, wk)) in c.iter_mut().zip(w.iter_mut()).enumerate() {
                 let x = a + k;
-                let (cov, keep) = project(src.colour_at(i + x), sec.at(x as f32, y as f32));
+                let (cov, keep) = sec.project(src.colour_at(i + x), x as f32, y as f32);
                 *ck = cov;
                 *wk = if keep { 1.0 } else { 0.0 };
             }

@@ -1701,3 +1701,85 @@ fn split_background_centres_a_ball_on_a_poster_edge() {
     );
     assert_eq!(yo, ys);
 }
+
+/// Centre errors of `n` seeded red balls (r 2.5–8 px, on a grey 20–120 DN room) with
+/// something a few pixels beyond the rim in one direction — a dark boom, a green
+/// disc, a glowing blue ball — so that one octant of the background ring holds it
+/// while the room lies right behind the rim.
+fn neighbour_in_ring_errors(split_background: bool, n: usize) -> Vec<f64> {
+    let mut rng = Rng::new(9);
+    let (w, h) = (64usize, 64usize);
+    let cfg = DetectorConfig {
+        split_background,
+        ..DetectorConfig::default()
+    };
+    let mut det =
+        MarkerDetector::new(cfg, vec![class_for(RED, 2.0, 16.0)], w as u32, h as u32).unwrap();
+    let mut errs = Vec::new();
+    for t in 0..n {
+        let r = rng.range(2.5, 8.0);
+        let (cu, cv) = (rng.range(28.0, 36.0), rng.range(28.0, 36.0));
+        let ang = rng.range(0.0, std::f64::consts::TAU);
+        let gap = rng.range(0.5, 4.0);
+        let mut c = Canvas::new(w, h, [rng.range(20.0, 120.0); 3]);
+        let (ca, sa) = (ang.cos(), ang.sin());
+        match t % 3 {
+            0 => c.rect(
+                cu + (r + gap + 2.0) * ca,
+                cv + (r + gap + 2.0) * sa,
+                2.0,
+                8.0,
+                ang,
+                [35.0, 35.0, 38.0],
+            ),
+            1 => c.disc(
+                cu + (2.0 * r + gap) * ca,
+                cv + (2.0 * r + gap) * sa,
+                r,
+                GREEN,
+            ),
+            _ => c.glowing_sphere(
+                cu + (2.0 * r + gap) * ca,
+                cv + (2.0 * r + gap) * sa,
+                r,
+                BLUE,
+                0.2,
+            ),
+        }
+        c.disc(cu, cv, r, RED);
+        let data = c.to_rgb8(2.5, &mut rng);
+        det.reset();
+        let out = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        assert_eq!(out.blobs.len(), 1, "scene {t}");
+        errs.push(err((cu, cv), out.blobs[0].center_px));
+    }
+    errs
+}
+
+/// Given a ball with a neighbour in one octant of its background ring but the room
+/// right behind its rim, when the background is split, then each rim pixel is measured
+/// against the background it is a blend with (the room), and the centres are as good
+/// as with one background colour: the mean error within 0.002 px of it (four standard
+/// errors of a mean of 300 errors of σ ≈ 0.008 px), the worst within 0.01 px. Letting
+/// the octant's own background win by a count of its pixels instead had put the worst
+/// at 0.089 px (against 0.026).
+#[test]
+fn split_background_keeps_the_room_behind_a_rim_with_a_neighbour_beyond() {
+    let (one, split) = (
+        neighbour_in_ring_errors(false, 300),
+        neighbour_in_ring_errors(true, 300),
+    );
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let worst = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "neighbour in the ring: one background mean {:.4} worst {:.4} px; split mean {:.4} worst {:.4} px",
+        mean(&one),
+        worst(&one),
+        mean(&split),
+        worst(&split)
+    );
+    assert!(mean(&split) <= mean(&one) + 0.002);
+    assert!(worst(&split) <= worst(&one) + 0.01);
+}

@@ -807,9 +807,11 @@ fn assert_99_percent_posed(r: &Row) {
     );
 }
 
-/// Met on independent frames: 129 of 130 (the one lost, frame 48, has a lookalike in
-/// one camera; without it the views left allow two flips that fit alike, RMS 0.23
-/// against 0.28 px).
+/// Met on independent frames: 129 of 130. The one lost, frame 102, has one marker
+/// triangulated: camera "right" misses a fully visible ball and a 66 % visible one, and
+/// the third is 41 % visible there. Frame 83 (a yellow ball touching a red one in camera
+/// "right", stood for by a runner-up blob) is posed since the tracker looks again where
+/// each disagreeing candidate puts the markers it did not use.
 #[test]
 fn issue8_target_99_percent_of_eligible_frames_posed() {
     assert_99_percent_posed(row(Camera::Webcam, Flight::Random));
@@ -825,7 +827,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.96 mm (circle 1.56 mm)"]
+#[ignore = "issue 8 target, not yet met: median 0.91 mm (circle 1.39 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -834,7 +836,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 13.2 mm (circle 12.2 mm)"]
+#[ignore = "issue 8 target, not yet met: max 8.3 mm (circle 6.8 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);
@@ -848,7 +850,7 @@ fn issue8_target_max_position_error_3_mm() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.090 px (circle 0.102 px)"]
+#[ignore = "issue 8 target, not yet met: median 0.086 px (circle 0.095 px)"]
 fn issue8_target_whole_marker_centres_0_05_px_median() {
     for r in webcam_rows() {
         let m = median(&r.whole_err_px);
