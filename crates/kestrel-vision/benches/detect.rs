@@ -131,6 +131,7 @@ fn classes() -> Vec<MarkerClass> {
                 grow: b,
                 min_radius_px: 3.0,
                 max_radius_px: 15.0,
+                diameter_m: None,
             }
         })
         .collect()

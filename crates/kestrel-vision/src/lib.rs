@@ -494,6 +494,10 @@ pub struct MarkerClass {
     pub min_radius_px: f64,
     /// Largest plausible image radius, px (marker at the smallest distance).
     pub max_radius_px: f64,
+    /// The ball's diameter, m, when known (from the body file). Between two found
+    /// balls whose diameters are known the detector can tell that one cannot be in
+    /// front of the other (see [`RejectReason::BehindOther`]); `None` skips that test.
+    pub diameter_m: Option<f64>,
 }
 
 impl MarkerClass {
@@ -538,6 +542,7 @@ impl MarkerClass {
             grow: spec.grow_box(),
             min_radius_px: image_radius(max_distance_m),
             max_radius_px: image_radius(min_distance_m),
+            diameter_m: Some(spec.diameter_m),
         };
         class.validate(0)?;
         Ok(class)
@@ -698,6 +703,16 @@ pub enum RejectReason {
         /// Roundness of its hits.
         roundness: f64,
     },
+    /// Most of its disc lies inside another found marker's disc in front of which it
+    /// cannot be (its image is smaller than a ball of its diameter in front would be):
+    /// a fragment of that ball's rim read as this colour, or this ball more than
+    /// [`DetectorConfig::min_visible_fraction`] hidden behind it (centre biased).
+    BehindOther {
+        /// Index of the class whose disc covers it.
+        other: usize,
+        /// Share of its disc inside the other's.
+        covered: f64,
+    },
     /// Touches the border of its search region (cut: searched again in full).
     CutByRegion,
     /// A plausible marker, but another candidate of the same colour was preferred.
@@ -751,6 +766,12 @@ impl std::fmt::Display for RejectReason {
                 f,
                 "roundness {roundness:.2} and its coverage centre strays from its centre of \
                  gravity: no centre to trust"
+            ),
+            RejectReason::BehindOther { other, covered } => write!(
+                f,
+                "{:.0} % of its disc lies inside the disc of the body's marker {other}, \
+                 which it cannot be in front of: a fragment of that ball, or hidden behind it",
+                covered * 100.0
             ),
             RejectReason::CutByRegion => write!(f, "cut by the border of its search region"),
             RejectReason::RunnerUp => {
@@ -1172,6 +1193,7 @@ impl MarkerDetector {
                 }
             }
         }
+        self.reject_behind_others();
         let mut out = Detections {
             camera: self.camera,
             t_ns,
@@ -1218,6 +1240,44 @@ impl MarkerDetector {
             });
         }
         Ok(out)
+    }
+
+    /// Drops each chosen blob that lies mostly inside another chosen blob's disc and
+    /// cannot be in front of it ([`RejectReason::BehindOther`]). A ball in front of
+    /// another is nearer, so its image is at least as large as the other's scaled by
+    /// their diameters (`r_k ≥ r_j · d_k / d_j`); a smaller one is behind it, and with
+    /// more than `1 −` [`DetectorConfig::min_visible_fraction`] of its disc inside the
+    /// other's it is either hidden past the point where its centre can be trusted or
+    /// not a ball at all (a rim of the other ball whose blend reads as this colour).
+    fn reject_behind_others(&mut self) {
+        let max_covered = 1.0 - self.config.min_visible_fraction;
+        for k in 0..self.best.len() {
+            let (Some(ck), Some(dk)) = (&self.best[k], self.classes[k].diameter_m) else {
+                continue;
+            };
+            let (pk, rk) = (ck.blob.center_px, ck.blob.radius_px);
+            let behind = (0..self.best.len()).find_map(|j| {
+                let cj = self.best[j].as_ref().filter(|_| j != k)?;
+                let dj = self.classes[j].diameter_m?;
+                let rj = cj.blob.radius_px;
+                if rk >= rj * dk / dj {
+                    return None;
+                }
+                let covered = disc_overlap((pk - cj.blob.center_px).norm(), rk, rj)
+                    / (std::f64::consts::PI * rk * rk);
+                (covered > max_covered).then_some((j, covered))
+            });
+            if let Some((other, covered)) = behind
+                && let Some(c) = self.best[k].take()
+            {
+                self.rejected.push(Rejected {
+                    marker: k,
+                    center_px: c.blob.center_px,
+                    radius_px: c.blob.radius_px,
+                    reason: RejectReason::BehindOther { other, covered },
+                });
+            }
+        }
     }
 
     /// The plausible candidates of the last [`MarkerDetector::process`] call that lost to
@@ -1938,4 +1998,25 @@ impl MarkerDetector {
             self.alt_scratch.push(cand);
         }
     }
+}
+
+/// Area of the intersection of two discs of radii `r1` and `r2` whose centres lie `d`
+/// apart (the lens of two circular segments), px².
+pub(crate) fn disc_overlap(d: f64, r1: f64, r2: f64) -> f64 {
+    use std::f64::consts::PI;
+    let (small, large) = if r1 <= r2 { (r1, r2) } else { (r2, r1) };
+    if d >= r1 + r2 {
+        return 0.0;
+    }
+    if d + small <= large {
+        return PI * small * small;
+    }
+    // Each disc's segment beyond the common chord: r² acos(x / r) − x √(r² − x²), with
+    // x the chord's distance from that disc's centre.
+    let x1 = (d * d + r1 * r1 - r2 * r2) / (2.0 * d);
+    let x2 = d - x1;
+    let seg = |r: f64, x: f64| {
+        r * r * (x / r).clamp(-1.0, 1.0).acos() - x * (r * r - x * x).max(0.0).sqrt()
+    };
+    seg(r1, x1) + seg(r2, x2)
 }

@@ -1041,6 +1041,7 @@ fn sim_classes() -> Vec<MarkerClass> {
             grow: YuvBox { min, max },
             min_radius_px: 2.3,
             max_radius_px: 30.0,
+            diameter_m: None,
         })
         .collect()
 }
@@ -1542,6 +1543,7 @@ fn red_and_yellow(min_r: f64, max_r: f64) -> Vec<MarkerClass> {
         grow: YuvBox { min, max },
         min_radius_px: min_r,
         max_radius_px: max_r,
+        diameter_m: None,
     };
     vec![
         class([30, 40, 175], [255, 125, 255]),
@@ -1782,4 +1784,96 @@ fn split_background_keeps_the_room_behind_a_rim_with_a_neighbour_beyond() {
     );
     assert!(mean(&split) <= mean(&one) + 0.002);
     assert!(worst(&split) <= worst(&one) + 0.01);
+}
+
+// ------------------------------------------------------------------------------------
+// A blob inside another ball's disc
+// ------------------------------------------------------------------------------------
+
+/// `disc_overlap` against closed forms: apart, one inside the other, two equal discs a
+/// radius apart (`r²(2π/3 − √3/2)`), and a seeded Monte Carlo estimate for unequal ones.
+#[test]
+fn disc_overlap_matches_closed_forms_and_sampling() {
+    use std::f64::consts::PI;
+    assert_eq!(disc_overlap(10.0, 4.0, 5.0), 0.0);
+    assert!((disc_overlap(1.0, 4.0, 10.0) - PI * 16.0).abs() < 1e-12);
+    assert!((disc_overlap(1.0, 10.0, 4.0) - PI * 16.0).abs() < 1e-12);
+    let r = 3.0;
+    let want = r * r * (2.0 * PI / 3.0 - 3f64.sqrt() / 2.0);
+    assert!((disc_overlap(r, r, r) - want).abs() < 1e-12);
+    // Disc 1 (r 4) at the origin, disc 2 (r 7) at (8, 0): the share of 400 000 uniform
+    // samples of disc 1's bounding square inside both. Binomial σ of the area estimate:
+    // 64·√(p(1−p)/n) ≈ 0.05 px² at p ≈ 0.2; the bound is 4σ.
+    let (r1, r2, d) = (4.0, 7.0, 8.0);
+    let mut rng = Rng::new(5);
+    let n = 400_000;
+    let hits = (0..n)
+        .filter(|_| {
+            let (x, y) = (rng.range(-r1, r1), rng.range(-r1, r1));
+            x * x + y * y <= r1 * r1 && (x - d).powi(2) + y * y <= r2 * r2
+        })
+        .count();
+    let sampled = 4.0 * r1 * r1 * hits as f64 / n as f64;
+    assert!(
+        (disc_overlap(d, r1, r2) - sampled).abs() < 0.2,
+        "{} vs {sampled}",
+        disc_overlap(d, r1, r2)
+    );
+}
+
+/// Given a green ball (r 20 px) and a small blue disc (r 4 px) painted inside its rim
+/// (what a rim blended with the room reads as on a real photo), when the classes know
+/// their diameters (equal), then the blue one is rejected as lying inside the green
+/// ball (it cannot be in front: it would look larger); with the diameters unknown it is
+/// taken, and a blue disc of the same size mostly outside the green one stays.
+#[test]
+fn a_blob_inside_a_larger_ball_of_the_same_size_is_rejected() {
+    let (w, h) = (96usize, 96usize);
+    let classes = |d: Option<f64>| {
+        [GREEN, BLUE]
+            .map(|c| MarkerClass {
+                diameter_m: d,
+                ..class_for(c, 2.0, 30.0)
+            })
+            .to_vec()
+    };
+    let run = |blue_u: f64, d: Option<f64>| {
+        let mut cv = Canvas::new(w, h, BG);
+        cv.disc(44.0, 48.0, 20.0, GREEN);
+        cv.disc(blue_u, 48.0, 4.0, BLUE);
+        let data = cv.to_rgb8(2.0, &mut Rng::new(3));
+        let mut det =
+            MarkerDetector::new(DetectorConfig::default(), classes(d), w as u32, h as u32).unwrap();
+        let found = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        let rejected = det.rejected().to_vec();
+        (found.blobs, rejected)
+    };
+    // Inside: centre 14 px from the green centre, 14 + 4 < 20.
+    let (blobs, rejected) = run(58.0, Some(0.04));
+    assert!(blobs.iter().any(|b| b.marker == 0), "green lost: {blobs:?}");
+    assert!(
+        !blobs.iter().any(|b| b.marker == 1),
+        "blue taken: {blobs:?}"
+    );
+    let r = rejected
+        .iter()
+        .find(|r| r.marker == 1 && matches!(r.reason, RejectReason::BehindOther { .. }))
+        .expect("blue rejected as inside the green ball");
+    match r.reason {
+        RejectReason::BehindOther { other, covered } => {
+            assert_eq!(other, 0);
+            assert!(covered > 0.99, "covered {covered}");
+        }
+        _ => unreachable!(),
+    }
+    let (blobs, _) = run(58.0, None);
+    assert!(
+        blobs.iter().any(|b| b.marker == 1),
+        "no diameters: {blobs:?}"
+    );
+    // Mostly outside: centre 23 px from the green centre, 3 px beyond its rim.
+    let (blobs, _) = run(67.0, Some(0.04));
+    assert!(blobs.iter().any(|b| b.marker == 1), "outside: {blobs:?}");
 }

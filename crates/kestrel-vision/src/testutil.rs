@@ -215,6 +215,7 @@ pub fn class_for(col: [f64; 3], min_r: f64, max_r: f64) -> MarkerClass {
         grow: b,
         min_radius_px: min_r,
         max_radius_px: max_r,
+        diameter_m: None,
     }
 }
 

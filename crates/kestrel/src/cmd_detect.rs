@@ -53,6 +53,7 @@ pub fn classes_of(markers: &[MarkerSpec]) -> Vec<MarkerClass> {
             grow: m.grow_box(),
             min_radius_px: MIN_RADIUS_PX,
             max_radius_px: MAX_RADIUS_PX,
+            diameter_m: Some(m.diameter_m),
         })
         .collect()
 }
@@ -83,6 +84,7 @@ fn short_reason(r: &RejectReason) -> String {
         RejectReason::Elongated { .. } => "hidden".into(),
         RejectReason::ForeignCore { .. } => "other's core".into(),
         RejectReason::UncertainCentre { .. } => "no centre".into(),
+        RejectReason::BehindOther { .. } => "inside another".into(),
         RejectReason::CutByRegion => "cut".into(),
         RejectReason::RunnerUp => "runner-up".into(),
         #[allow(unreachable_patterns)]
