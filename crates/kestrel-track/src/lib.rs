@@ -491,12 +491,14 @@ impl Tracker {
     }
 
     /// [`Tracker::plan_for`] `ref_from_body`, skipping the markers `tri` triangulated
-    /// with a view from camera `cam`; returns whether any marker is left to search.
+    /// with a view from camera `cam` (and, with `singles`, those it used as single
+    /// views from it); returns whether any marker is left to search.
     fn plan_unused(
         &mut self,
         cam: usize,
         ref_from_body: &Isometry3<f64>,
         tri: &Triangulation,
+        singles: bool,
     ) -> bool {
         self.plan_for(cam, ref_from_body);
         let mut any = false;
@@ -505,7 +507,12 @@ impl Tracker {
                 .markers
                 .iter()
                 .zip(&tri.blobs)
-                .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam));
+                .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam))
+                || (singles
+                    && tri
+                        .single_views
+                        .iter()
+                        .any(|(sm, c, _)| *sm == m && *c == cam));
             if used {
                 *plan = Search::Skip;
             }
@@ -1215,7 +1222,7 @@ impl Tracker {
         t2.alternates.clear();
         let init = self.pose_from_two(t_ns, &t2).ok()??;
         let pose = self.pixel_pose(t_ns, &mut t2, &init, 2).ok()?;
-        let views_used = t2.blobs.iter().map(Vec::len).sum::<usize>() + t2.single_views.len();
+        let views_used = views_of(&t2);
         Some((pose, t2, views_used))
     }
 
@@ -1634,44 +1641,74 @@ impl Tracker {
         if turns.len() < 2 {
             return false;
         }
-        let views_of =
-            |t: &Triangulation| t.blobs.iter().map(Vec::len).sum::<usize>() + t.single_views.len();
-        let before = views_of(tri);
-        // The candidates' fits must not leave their provisional pose behind.
+        // Confirmed only by adding views to the two markers' own.
+        let min_views = views_of(tri) + 1;
+        let candidates: Vec<(Isometry3<f64>, &Triangulation, usize)> =
+            turns.iter().map(|t| (*t, &*tri, min_views)).collect();
+        let Some((dets, t2)) = self.confirm_one(t_ns, detections, &candidates, false, search)
+        else {
+            return false;
+        };
+        self.take_confirmed(t_ns, (dets, t2), detections, tri, pose)
+    }
+
+    /// Of `candidates` (a pose, the triangulation it used, the views its confirmation
+    /// must keep), the one confirmed: each looks again in every camera where it puts the
+    /// markers it did not use there ([`Tracker::plan_unused`], with `singles` its single
+    /// views counted as used), as balls of the radius it predicts, and is confirmed when
+    /// those detections, triangulated and solved afresh, give a pose within a wrong pose
+    /// (5 cm, 5°) of it that keeps at least its views. `None` unless exactly one is
+    /// confirmed (two confirmed, or none: the ambiguity stands, no guess). The
+    /// candidates' fits leave neither their provisional pose nor their ambiguity behind.
+    fn confirm_one(
+        &mut self,
+        t_ns: TimeNs,
+        detections: &[Result<Detections, CameraMiss>],
+        candidates: &[(Isometry3<f64>, &Triangulation, usize)],
+        singles: bool,
+        search: &mut CameraSearch<'_>,
+    ) -> Option<(Vec<Result<Detections, CameraMiss>>, Triangulation)> {
         let provisional = self.provisional;
         let mut confirmed: Vec<(Vec<Result<Detections, CameraMiss>>, Triangulation)> = Vec::new();
-        for turn in &turns {
-            let mut dets = detections.clone();
+        for &(cand, used, min_views) in candidates {
+            let mut dets = detections.to_vec();
             for cam in 0..dets.len() {
                 let Some(Ok(d)) = dets.get_mut(cam) else {
                     continue;
                 };
-                if !self.plan_unused(cam, turn, tri) {
+                if !self.plan_unused(cam, &cand, used, singles) {
                     continue;
                 }
                 if let Some(found) = search(&mut self.detectors[cam], cam, &self.plan) {
-                    for b in found.blobs {
-                        d.blobs.retain(|x| x.marker != b.marker);
-                        d.blobs.push(b);
-                    }
-                    d.blobs.sort_by_key(|b| b.marker);
+                    take_found(d, found);
                 }
             }
             let mut t2 = self.triangulate(&dets);
             if let Ok(p) = self.fit_body(t_ns, &mut t2) {
-                let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, turn);
-                if views_of(&t2) > before && dt <= SAME_POSE_M && dr <= SAME_POSE_RAD {
+                let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, &cand);
+                if views_of(&t2) >= min_views && dt <= SAME_POSE_M && dr <= SAME_POSE_RAD {
                     confirmed.push((dets, t2));
                 }
             }
         }
         self.provisional = provisional;
+        self.ambiguous.clear();
         if confirmed.len() != 1 {
-            return false;
+            return None;
         }
-        let Some((dets, mut t2)) = confirmed.pop() else {
-            return false;
-        };
+        confirmed.pop()
+    }
+
+    /// The frame takes the detections and triangulation of a confirmed candidate and
+    /// the pose solved from them; returns whether that gave a pose.
+    fn take_confirmed(
+        &mut self,
+        t_ns: TimeNs,
+        (dets, mut t2): (Vec<Result<Detections, CameraMiss>>, Triangulation),
+        detections: &mut Vec<Result<Detections, CameraMiss>>,
+        tri: &mut Triangulation,
+        pose: &mut Result<BodyPose, InvalidPose>,
+    ) -> bool {
         *pose = self.solve_pose(t_ns, &mut t2);
         *detections = dets;
         *tri = t2;
@@ -1708,7 +1745,7 @@ impl Tracker {
             let (Some(img), Some(Ok(d))) = (img, detections.get_mut(cam)) else {
                 continue;
             };
-            if !self.plan_unused(cam, &ref_from_body, tri) {
+            if !self.plan_unused(cam, &ref_from_body, tri, false) {
                 continue;
             }
             searched = true;
@@ -1721,11 +1758,7 @@ impl Tracker {
                 }
             }
             if let Ok(found) = self.detectors[cam].process_with(img, t_ns, &self.plan, false) {
-                for b in found.blobs {
-                    d.blobs.retain(|x| x.marker != b.marker);
-                    d.blobs.push(b);
-                }
-                d.blobs.sort_by_key(|b| b.marker);
+                take_found(d, found);
             }
         }
         if searched {
@@ -1757,8 +1790,6 @@ impl Tracker {
         pose: &mut Result<BodyPose, InvalidPose>,
         search: &mut CameraSearch<'_>,
     ) -> bool {
-        let views_of =
-            |t: &Triangulation| t.blobs.iter().map(Vec::len).sum::<usize>() + t.single_views.len();
         let mut candidates = std::mem::take(&mut self.ambiguous);
         candidates.sort_by_key(|(_, t)| std::cmp::Reverse(views_of(t)));
         let mut distinct: Vec<(Isometry3<f64>, Triangulation)> = Vec::new();
@@ -1774,62 +1805,12 @@ impl Tracker {
         if distinct.len() < 2 {
             return false;
         }
-        let provisional = self.provisional;
-        let mut confirmed: Vec<(Vec<Result<Detections, CameraMiss>>, Triangulation)> = Vec::new();
-        for (cand, used) in &distinct {
-            let mut dets = detections.clone();
-            for cam in 0..dets.len() {
-                let Some(Ok(d)) = dets.get_mut(cam) else {
-                    continue;
-                };
-                self.plan_for(cam, cand);
-                let mut any = false;
-                for (m, plan) in self.plan.iter_mut().enumerate() {
-                    let in_use = used
-                        .markers
-                        .iter()
-                        .zip(&used.blobs)
-                        .any(|(mk, bl)| mk.marker == m && bl.iter().any(|(c, _)| *c == cam))
-                        || used
-                            .single_views
-                            .iter()
-                            .any(|(sm, c, _)| *sm == m && *c == cam);
-                    if in_use {
-                        *plan = Search::Skip;
-                    }
-                    any |= matches!(plan, Search::Known { .. });
-                }
-                if !any {
-                    continue;
-                }
-                if let Some(found) = search(&mut self.detectors[cam], cam, &self.plan) {
-                    for b in found.blobs {
-                        d.blobs.retain(|x| x.marker != b.marker);
-                        d.blobs.push(b);
-                    }
-                    d.blobs.sort_by_key(|b| b.marker);
-                }
-            }
-            let mut t2 = self.triangulate(&dets);
-            if let Ok(p) = self.fit_body(t_ns, &mut t2) {
-                let (dt, dr) = kestrel_geometry::se3::pose_error(&p.ref_from_body, cand);
-                if views_of(&t2) >= views_of(used) && dt <= SAME_POSE_M && dr <= SAME_POSE_RAD {
-                    confirmed.push((dets, t2));
-                }
-            }
-        }
-        self.provisional = provisional;
-        self.ambiguous.clear();
-        if confirmed.len() != 1 {
-            return false;
-        }
-        let Some((dets, mut t2)) = confirmed.pop() else {
+        let candidates: Vec<(Isometry3<f64>, &Triangulation, usize)> =
+            distinct.iter().map(|(p, t)| (*p, t, views_of(t))).collect();
+        let Some(found) = self.confirm_one(t_ns, detections, &candidates, true, search) else {
             return false;
         };
-        *pose = self.solve_pose(t_ns, &mut t2);
-        *detections = dets;
-        *tri = t2;
-        pose.is_ok()
+        self.take_confirmed(t_ns, found, detections, tri, pose)
     }
 
     /// After a pose from [`Tracker::pose_from_prediction`] (one triangulated marker):
@@ -1990,6 +1971,22 @@ impl Tracker {
 
 /// One camera's search in [`Tracker::resolve_ambiguity`]: `(detector, camera, plan)` →
 /// what the detector finds on the camera's image with that plan (`None`: no image).
+/// Views a triangulation uses: every camera's view of each triangulated marker, and
+/// its single views.
+fn views_of(t: &Triangulation) -> usize {
+    t.blobs.iter().map(Vec::len).sum::<usize>() + t.single_views.len()
+}
+
+/// Puts the blobs of `found` (a camera searched again) into that camera's detections
+/// `d` in place of the blobs of the same markers, in marker order.
+fn take_found(d: &mut Detections, found: Detections) {
+    for b in found.blobs {
+        d.blobs.retain(|x| x.marker != b.marker);
+        d.blobs.push(b);
+    }
+    d.blobs.sort_by_key(|b| b.marker);
+}
+
 type CameraSearch<'s> = dyn FnMut(&mut MarkerDetector, usize, &[Search]) -> Option<Detections> + 's;
 
 /// Of candidate poses (each with the triangulation it used and how many views it kept),

@@ -372,26 +372,24 @@ impl SectorBg {
     #[inline(always)]
     fn project(&self, p: [f32; 3], x: f32, y: f32) -> (f32, bool) {
         let own = &self.params[octant(x - self.cu, y - self.cv)];
-        let (a, b) = (off_line(p, &self.global), off_line(p, own));
-        if a <= b {
-            project(p, &self.global)
+        let (g, o) = (project(p, &self.global), project(p, own));
+        let line = |(cov, off2): (f32, f32), cp: &CovParams| (cov, off2 <= cp.foreign2);
+        if off_line(g.1, &self.global) <= off_line(o.1, own) {
+            line(g, &self.global)
         } else {
-            project(p, own)
+            line(o, own)
         }
     }
 }
 
-/// How far colour `p` lies from the line `cp.bg → plateau`, as a share of the
-/// foreign-colour cut (squared; ≤ 1: on the line).
+/// How far a colour whose squared distance from the line `cp.bg → plateau` is `off2`
+/// lies from it, as a share of the foreign-colour cut (squared; ≤ 1: on the line).
 #[inline(always)]
-fn off_line(p: [f32; 3], cp: &CovParams) -> f32 {
+fn off_line(off2: f32, cp: &CovParams) -> f32 {
     if cp.foreign2 <= 0.0 {
         return f32::INFINITY;
     }
-    let d = [p[0] - cp.bg[0], p[1] - cp.bg[1], p[2] - cp.bg[2]];
-    let dot = d[0] * cp.dir[0] + d[1] * cp.dir[1] + d[2] * cp.dir[2];
-    let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    (dd - dot * dot * cp.inv_d2) / cp.foreign2
+    off2 / cp.foreign2
 }
 
 /// The octants' backgrounds of the ring `spans` (pixels farther than `√win2` from
@@ -430,16 +428,15 @@ fn sector_backgrounds(
     let cut = (FOREIGN_REL * contrast + FOREIGN_ABS_DN) as f32;
     let mut split = false;
     let mut medians = [[0.0f32; 3]; SECTORS];
-    let mut vals: Vec<u8> = Vec::new();
-    for (m, list) in medians.iter_mut().zip(px.iter()) {
+    for (m, list) in medians.iter_mut().zip(px.iter_mut()) {
         for c in 0..3 {
             m[c] = if list.len() < SECTOR_MIN_PX {
                 bg[c] as f32
             } else {
-                vals.clear();
-                vals.extend(list.iter().map(|p| p[c]));
-                let n = vals.len() / 2;
-                f32::from(*vals.select_nth_unstable(n).1)
+                // Reordering the list by one channel leaves the others' values as they
+                // were, so each channel's median is selected in place.
+                let n = list.len() / 2;
+                f32::from(list.select_nth_unstable_by_key(n, |p| p[c]).1[c])
             };
         }
         let off = [0, 1, 2].map(|c| m[c] - bg[c] as f32);
@@ -456,14 +453,14 @@ fn sector_backgrounds(
     })
 }
 
-/// Colour `p` on the axis `cp`: its coverage (unclamped) and whether it lies within
-/// the foreign-colour cut of the line `cp.bg → plateau`.
+/// Colour `p` on the axis `cp`: its coverage (unclamped) and its squared distance from
+/// the line `cp.bg → plateau` (within the foreign-colour cut when `≤ cp.foreign2`).
 #[inline(always)]
-fn project(p: [f32; 3], cp: &CovParams) -> (f32, bool) {
+fn project(p: [f32; 3], cp: &CovParams) -> (f32, f32) {
     let d = [p[0] - cp.bg[0], p[1] - cp.bg[1], p[2] - cp.bg[2]];
     let dot = d[0] * cp.dir[0] + d[1] * cp.dir[1] + d[2] * cp.dir[2];
     let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    (dot * cp.inv_d2, dd - dot * dot * cp.inv_d2 <= cp.foreign2)
+    (dot * cp.inv_d2, dd - dot * dot * cp.inv_d2)
 }
 
 /// The coverage axis from background `bg` to `plateau`, with the foreign-colour cut
