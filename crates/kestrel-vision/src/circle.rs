@@ -2,7 +2,7 @@
 //! pixels, fit a circle (Kåsa algebraic, then Gauss–Newton geometric) while discarding
 //! edge pixels on the occluder's boundary.
 
-use crate::cc::Run;
+use crate::cc::{Labeller, Run};
 use crate::refine::{Src, median};
 use nalgebra::{Matrix3, Vector3};
 
@@ -27,6 +27,9 @@ pub(crate) struct RecoveryScratch {
     inlier: Vec<bool>,
     angles: Vec<f64>,
     res: Vec<f64>,
+    row_mask: Vec<u16>,
+    blob: Vec<u8>,
+    dist: Vec<u16>,
 }
 
 impl RecoveryScratch {
@@ -79,19 +82,8 @@ pub(crate) fn recover<'r>(
     let x1 = (bx1 + pad).min(width - 1);
     let y1 = (by1 + pad).min(height - 1);
     let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
-    s.mask.clear();
-    s.mask.resize(ww * wh, 0);
-    for r in runs {
-        let row = (r.y as usize - y0) * ww;
-        s.mask[row + r.x0 as usize - x0..=row + r.x1 as usize - x0].fill(1);
-    }
     // Which window sides are image borders (beyond them: unknown, treated as set).
-    let border = Borders {
-        left: x0 == 0,
-        right: x1 == width - 1,
-        top: y0 == 0,
-        bottom: y1 == height - 1,
-    };
+    let border = rasterise(runs, (x0, y0, x1, y1), (width, height), &mut s.mask);
     for _ in 0..p.closing_radius {
         morph(&s.mask, &mut s.tmp, ww, wh, true, border);
         std::mem::swap(&mut s.mask, &mut s.tmp);
@@ -201,6 +193,167 @@ pub(crate) fn recover<'r>(
         s.pts.push((sx / k, sy / k));
     }
     fit_robust(p, s)
+}
+
+/// Morphological opening of the blob made of `runs` (bounding box `bbox` =
+/// `(x_min, x_max, y_min, y_max)`) by a square of half-size `rho`: erosion then dilation
+/// (by chessboard distance transforms). What survives is the union of the squares of side `2 rho + 1`
+/// that fit in the blob, so a ball of radius `r > rho` keeps its outline (its edge
+/// pixels move in by at most `rho² / 2r`, ≤ 0.3 px for `rho = r / 4` at `r ≤ 30`) while
+/// a glow streak or a touching object thinner than `2 rho + 1` comes off. Outside the
+/// image counts as blob (a ball cut by the image border is not eroded from there). The
+/// result, a subset of the blob, is labelled into `out` with class bit `class`.
+///
+/// Returns whether something was cut off that reaches farther than `2 rho` (Chebyshev)
+/// from what is left: an attachment longer than the square is wide. An opening also
+/// trims a polygon's corners, by at most `rho √2` for corners of 90° or more; those are
+/// no attachment.
+pub(crate) fn open_blob<'r>(
+    runs: impl Iterator<Item = &'r Run>,
+    bbox: (u32, u32, u32, u32),
+    (width, height): (usize, usize),
+    rho: usize,
+    class: u8,
+    s: &mut RecoveryScratch,
+    out: &mut Labeller,
+) -> bool {
+    let (x0, x1, y0, y1) = (
+        bbox.0 as usize,
+        (bbox.1 as usize).min(width - 1),
+        bbox.2 as usize,
+        (bbox.3 as usize).min(height - 1),
+    );
+    let (ww, wh) = (x1 + 1 - x0, y1 + 1 - y0);
+    let border = rasterise(runs, (x0, y0, x1, y1), (width, height), &mut s.mask);
+    s.blob.clear();
+    s.blob.extend_from_slice(&s.mask);
+    // Erosion: the pixels farther than rho from every unset pixel (beyond a window side
+    // inside the image: unset; beyond the image border: set). Then dilation: the pixels
+    // within rho of an eroded one.
+    let none = Borders {
+        left: false,
+        right: false,
+        top: false,
+        bottom: false,
+    };
+    let inside = Borders {
+        left: !border.left,
+        right: !border.right,
+        top: !border.top,
+        bottom: !border.bottom,
+    };
+    let rho16 = u16::try_from(rho).unwrap_or(u16::MAX / 4);
+    chessboard_dt(&s.blob, false, (ww, wh), inside, &mut s.dist);
+    for (m, &d) in s.mask.iter_mut().zip(&s.dist) {
+        *m = u8::from(d > rho16);
+    }
+    chessboard_dt(&s.mask, true, (ww, wh), none, &mut s.dist);
+    for ((m, &d), &b) in s.mask.iter_mut().zip(&s.dist).zip(&s.blob) {
+        *m = u8::from(d <= rho16 && b != 0);
+    }
+    // What came off and lies farther than 2 rho from what is left.
+    chessboard_dt(&s.mask, true, (ww, wh), none, &mut s.dist);
+    let attached = s
+        .blob
+        .iter()
+        .zip(&s.dist)
+        .any(|(&b, &d)| b != 0 && d > 2 * rho16);
+    out.clear();
+    let bit = 1u16 << class;
+    let mut row_mask = std::mem::take(&mut s.row_mask);
+    row_mask.clear();
+    row_mask.resize(ww, 0);
+    for j in 0..wh {
+        let mut any = false;
+        for (m, &c) in row_mask.iter_mut().zip(&s.mask[j * ww..(j + 1) * ww]) {
+            *m = if c != 0 { bit } else { 0 };
+            any |= c != 0;
+        }
+        if any {
+            out.push_row((y0 + j) as u32, x0 as u32, &row_mask);
+        } else {
+            out.break_rows();
+        }
+    }
+    out.finish();
+    s.row_mask = row_mask;
+    attached
+}
+
+/// Chessboard (Chebyshev) distance of every pixel of a `w × h` window to the nearest
+/// pixel whose mask value is set (`target`) or unset, saturating at `u16::MAX`; beyond
+/// each window side marked in `beyond` lies target, elsewhere none. Two raster passes
+/// (exact for the chessboard metric).
+fn chessboard_dt(
+    mask: &[u8],
+    target: bool,
+    (w, h): (usize, usize),
+    beyond: Borders,
+    d: &mut Vec<u16>,
+) {
+    const FAR: u16 = u16::MAX;
+    d.clear();
+    d.resize(w * h, FAR);
+    let at = |d: &[u16], i: isize, j: isize| -> u16 {
+        if i < 0 || j < 0 || i >= w as isize || j >= h as isize {
+            let t = (i < 0 && beyond.left)
+                || (j < 0 && beyond.top)
+                || (i >= w as isize && beyond.right)
+                || (j >= h as isize && beyond.bottom);
+            if t { 0 } else { FAR }
+        } else {
+            d[j as usize * w + i as usize]
+        }
+    };
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            if (mask[k] != 0) == target {
+                d[k] = 0;
+                continue;
+            }
+            let (i, j) = (i as isize, j as isize);
+            let m = at(d, i - 1, j)
+                .min(at(d, i - 1, j - 1))
+                .min(at(d, i, j - 1))
+                .min(at(d, i + 1, j - 1));
+            d[k] = m.saturating_add(1);
+        }
+    }
+    for j in (0..h).rev() {
+        for i in (0..w).rev() {
+            let k = j * w + i;
+            let (ii, jj) = (i as isize, j as isize);
+            let m = at(d, ii + 1, jj)
+                .min(at(d, ii + 1, jj + 1))
+                .min(at(d, ii, jj + 1))
+                .min(at(d, ii - 1, jj + 1));
+            d[k] = d[k].min(m.saturating_add(1));
+        }
+    }
+}
+
+/// Paints `runs` into `mask`, the window `x0..=x1 × y0..=y1` of a `width × height`
+/// image (1 set, 0 unset); returns which window sides are image borders.
+fn rasterise<'r>(
+    runs: impl Iterator<Item = &'r Run>,
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+    (width, height): (usize, usize),
+    mask: &mut Vec<u8>,
+) -> Borders {
+    let ww = x1 + 1 - x0;
+    mask.clear();
+    mask.resize(ww * (y1 + 1 - y0), 0);
+    for r in runs {
+        let row = (r.y as usize - y0) * ww;
+        mask[row + r.x0 as usize - x0..=row + r.x1 as usize - x0].fill(1);
+    }
+    Borders {
+        left: x0 == 0,
+        right: x1 == width - 1,
+        top: y0 == 0,
+        bottom: y1 == height - 1,
+    }
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -496,4 +649,61 @@ fn geometric(pts: &[(f64, f64)], use_pt: &[bool], init: CircleFit) -> Option<Cir
         }
     }
     Some(c)
+}
+
+#[cfg(test)]
+mod dt_tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::{Borders, chessboard_dt};
+    use proptest::prelude::*;
+
+    /// Brute force: the smallest `max(|di|, |dj|)` to a target pixel or to a cell beyond
+    /// a marked side (the cells just beyond the window, at any distance along it).
+    fn brute(mask: &[u8], target: bool, w: usize, h: usize, b: Borders) -> Vec<u16> {
+        let mut out = vec![u16::MAX; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                let mut best = u16::MAX;
+                for q in 0..h {
+                    for p in 0..w {
+                        if (mask[q * w + p] != 0) == target {
+                            let d = (i.abs_diff(p)).max(j.abs_diff(q)) as u16;
+                            best = best.min(d);
+                        }
+                    }
+                }
+                if b.left {
+                    best = best.min(i as u16 + 1);
+                }
+                if b.right {
+                    best = best.min((w - i) as u16);
+                }
+                if b.top {
+                    best = best.min(j as u16 + 1);
+                }
+                if b.bottom {
+                    best = best.min((h - j) as u16);
+                }
+                out[j * w + i] = best;
+            }
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, rng_seed: proptest::test_runner::RngSeed::Fixed(17), ..ProptestConfig::default() })]
+        /// The two-pass transform equals the brute-force chessboard distance.
+        #[test]
+        fn chessboard_dt_matches_brute_force(
+            w in 1usize..12, h in 1usize..12, bits in proptest::collection::vec(0u8..4, 144),
+            target in any::<bool>(), sides in 0u8..16,
+        ) {
+            // Sparse targets (one pixel in four set) so that distances grow beyond 1.
+            let mask: Vec<u8> = bits[..w * h].iter().map(|&b| u8::from(b == 0)).collect();
+            let b = Borders { left: sides & 1 != 0, right: sides & 2 != 0, top: sides & 4 != 0, bottom: sides & 8 != 0 };
+            let mut d = Vec::new();
+            chessboard_dt(&mask, target, (w, h), b, &mut d);
+            prop_assert_eq!(d, brute(&mask, target, w, h, b));
+        }
+    }
 }

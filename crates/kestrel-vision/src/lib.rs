@@ -342,6 +342,21 @@ pub struct DetectorConfig {
     ///   circle flight 1.56 / 12.2 → 1.39 / 6.8, the single-effect rows' medians from
     ///   18 % lower (JPEG) to 6 % higher (neutral).
     pub split_background: bool,
+    /// A blob rejected as no circle (not round and no circle fits its outline, or hits
+    /// sticking out of its circle) is tried once more with its thin attachments cut off:
+    /// a morphological opening by a square of half-size `ρ = ⌊r / 4⌋` (`r` its area
+    /// radius; `ρ ≥ 2`, and `r` at least [`DetectorConfig::min_recovery_radius_px`])
+    /// removes what is thinner than half a ball's radius — the LED's glow on the table
+    /// under a ball, a thin object of its colour touching it — and keeps the ball (see
+    /// `circle::open_blob`). When what came off reaches farther than `2ρ` from what is
+    /// left (an attachment, not a polygon's corner, which the opening trims by at most
+    /// `ρ √2`) and the largest piece is most of the blob, that piece is judged again and
+    /// centred on the circle fitted to its outline (its soft centroid would see what was
+    /// cut off); a whole one is not flagged `recovered`. Default true. Real photos
+    /// (`colours_cli real_leds`): desk.png's red ball (a glow streak on the table under
+    /// it) is found, 2.8 px from its hand label (r 31); Kestrel's webcam accuracy table
+    /// and the POV-Ray sets are unchanged (their balls have r < 8 px, below `ρ = 2`).
+    pub cut_attachments: bool,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
     /// ray ends beyond the cut with probability ≈ 0.13 % (3σ, one-sided), so among ≤ 32
@@ -406,6 +421,7 @@ impl Default for DetectorConfig {
             limb_check: true,
             edge_fit: true,
             split_background: true,
+            cut_attachments: true,
             known_radius_whole: 0.9,
             min_known_radius_px: 3.5,
             grow: true,
@@ -627,6 +643,12 @@ fn outline_offset(l: &Labeller, ci: u32, (cu, cv, r): (f64, f64, f64), d: &mut V
     let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
     m.max(0.0)
 }
+
+/// Smallest opening half-size [`DetectorConfig::cut_attachments`] uses (balls of area
+/// radius ≥ 8 px). A 3×3 opening takes off only one-pixel strands: what it leaves of a
+/// small ball touching an object of its colour keeps part of that object, and on
+/// Kestrel's webcam accuracy table (r 4–6 px) such pieces were centred 0.2–3.7 px off.
+const MIN_CUT_RHO: usize = 2;
 
 /// Last known image of a tracked marker.
 #[derive(Debug, Clone, Copy)]
@@ -902,6 +924,12 @@ pub struct MarkerDetector {
     offsets: Vec<f64>,
     soft: SoftScratch,
     rec: RecoveryScratch,
+    /// The opened blob of [`DetectorConfig::cut_attachments`].
+    opened: Labeller,
+    /// The reason of the last rejection `consider` made.
+    last_reject: Option<RejectReason>,
+    /// `consider` is judging a piece cut off a larger blob.
+    cutting: bool,
 }
 
 impl MarkerDetector {
@@ -1030,6 +1058,9 @@ impl MarkerDetector {
             offsets: Vec::with_capacity(4 * win),
             soft,
             rec: RecoveryScratch::default(),
+            opened: Labeller::new(width as usize, n, 4 * win + 64),
+            last_reject: None,
+            cutting: false,
         })
     }
 
@@ -1440,7 +1471,7 @@ impl MarkerDetector {
             && comp.roundness() >= cfg.min_roundness - cfg.roundness_slack_px / r_bb
             && comp.fill() >= std::f64::consts::FRAC_PI_4 - 0.05;
         if !cfg.grow || r_bb > r_hi || whole_disc {
-            self.consider(src, seeds, ci, comp);
+            self.consider_or_cut(src, seeds, ci, comp);
             return;
         }
         let m = (cfg.grow_margin_factor * r_bb + 2.0).ceil() as usize;
@@ -1467,9 +1498,9 @@ impl MarkerDetector {
             Grown::Blob if grown.comps.len() == 1 => {
                 self.claimed.extend(grown.runs.iter().copied());
                 let gc = grown.comps[0];
-                self.consider(src, &grown, 0, &gc);
+                self.consider_or_cut(src, &grown, 0, &gc);
             }
-            _ => self.consider(src, seeds, ci, comp),
+            _ => self.consider_or_cut(src, seeds, ci, comp),
         }
         self.grown = grown;
     }
@@ -1599,6 +1630,59 @@ impl MarkerDetector {
         })
     }
 
+    /// [`MarkerDetector::consider`], and when the blob is rejected as no circle, again
+    /// with its thin attachments cut off ([`DetectorConfig::cut_attachments`]). When the
+    /// cut blob is not rejected, the first rejection is withdrawn from the list.
+    fn consider_or_cut(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
+        self.last_reject = None;
+        let listed = self.rejected.len();
+        self.consider(src, lab, ci, comp);
+        let cfg = self.config;
+        if !cfg.cut_attachments
+            || !matches!(
+                self.last_reject,
+                Some(RejectReason::NotRound { .. } | RejectReason::NotCircular { .. })
+            )
+        {
+            return;
+        }
+        let area_r = (comp.count as f64 / std::f64::consts::PI).sqrt();
+        let rho = (area_r / 4.0).floor() as usize;
+        if rho < MIN_CUT_RHO || area_r < cfg.min_recovery_radius_px {
+            return;
+        }
+        let mut opened = std::mem::take(&mut self.opened);
+        let attached = circle::open_blob(
+            comp_runs(lab, ci as u32),
+            (comp.x_min, comp.x_max, comp.y_min, comp.y_max),
+            (src.width, src.height),
+            rho,
+            comp.class,
+            &mut self.rec,
+            &mut opened,
+        );
+        // The ball is the largest piece and most of the blob; what came off must reach
+        // beyond a trimmed polygon corner (a polygon's corners would be trimmed into
+        // something rounder).
+        let piece = opened
+            .comps
+            .iter()
+            .copied()
+            .enumerate()
+            .max_by_key(|(_, c)| c.count)
+            .filter(|(_, c)| attached && 2 * c.count >= comp.count);
+        if let Some((oi, oc)) = piece {
+            self.last_reject = None;
+            self.cutting = true;
+            self.consider(src, &opened, oi, &oc);
+            self.cutting = false;
+            if self.last_reject.is_none() && self.rejected.len() > listed {
+                self.rejected.remove(listed);
+            }
+        }
+        self.opened = opened;
+    }
+
     /// Evaluates one component and keeps it if it beats the class's best candidate.
     fn consider(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
         let k = comp.class as usize;
@@ -1609,6 +1693,7 @@ impl MarkerDetector {
         let (mu, mv) = comp.mean();
         let r_rough = 0.5 * comp.width().max(comp.height()) as f64;
         let reject = |me: &mut Self, center: (f64, f64), radius_px: f64, reason: RejectReason| {
+            me.last_reject = Some(reason.clone());
             if me.rejected.len() < 256 {
                 me.rejected.push(Rejected {
                     marker: k,
@@ -1683,7 +1768,10 @@ impl MarkerDetector {
             }
             _ => None,
         };
-        if !round && known.is_none() {
+        // A piece cut off a larger blob is centred on the circle through its outline: a
+        // soft centroid would see what was cut off in its window.
+        let cut = self.cutting;
+        if (!round || cut) && known.is_none() {
             if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
                 reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
                 return;
@@ -1758,6 +1846,13 @@ impl MarkerDetector {
             }
             if visible < cfg.full_visible_fraction {
                 recovered = Some(fitted);
+            } else if cut {
+                // A whole ball whose attachments were cut off: centred on its circle, but
+                // nothing of it is hidden.
+                recovered = Some(Blob2 {
+                    recovered: false,
+                    ..fitted
+                });
             }
             // else: the circle says nothing is hidden (an irregular but whole disc):
             // the soft centroid below is more precise.

@@ -1877,3 +1877,54 @@ fn a_blob_inside_a_larger_ball_of_the_same_size_is_rejected() {
     let (blobs, _) = run(67.0, Some(0.04));
     assert!(blobs.iter().any(|b| b.marker == 1), "outside: {blobs:?}");
 }
+
+/// A ball with a thin streak of its colour attached (its glow on a table under it, as on
+/// the real photo desk.png) is no circle as a whole; with
+/// [`DetectorConfig::cut_attachments`] the streak, 4 px wide (< 2⌊r/4⌋ + 1 = 11), is cut
+/// off and the ball centred on its circle at eight angles of the streak, within 0.1 px:
+/// ≈ 140 edge points (the streak's base less) each placed to ≈ 0.2 px by the sub-pixel
+/// march put the fitted centre within ≈ 0.2 / √70 ≈ 0.025 px (1σ per axis), 4σ ≈ 0.1 px
+/// (measured 0.005–0.02 px). Without the cut it is not found.
+#[test]
+fn a_ball_with_a_thin_streak_of_its_colour_attached_is_found_by_cutting_it_off() {
+    let (w, h) = (128usize, 128usize);
+    let run = |r: f64, angle: f64, cut: bool, seed: u64| {
+        let (cu, cv) = (63.3, 62.6);
+        let mut cv_ = Canvas::new(w, h, BG);
+        cv_.disc(cu, cv, r, RED);
+        // The streak: from 2 px inside the rim to 1.1 r beyond it, 4 px wide.
+        let (s, c) = angle.sin_cos();
+        let (d0, d1) = (r - 2.0, 2.1 * r);
+        let mid = 0.5 * (d0 + d1);
+        cv_.rect(cu + mid * c, cv + mid * s, 0.5 * (d1 - d0), 2.0, angle, RED);
+        let data = cv_.to_rgb8(2.0, &mut Rng::new(seed));
+        let config = DetectorConfig {
+            cut_attachments: cut,
+            ..DetectorConfig::default()
+        };
+        let mut det =
+            MarkerDetector::new(config, vec![class_for(RED, 2.0, 40.0)], w as u32, h as u32)
+                .unwrap();
+        let found = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        found
+            .blobs
+            .iter()
+            .find(|b| b.marker == 0)
+            .map(|b| err((cu, cv), b.center_px))
+    };
+    for i in 0..8 {
+        let angle = 0.3 + i as f64 * std::f64::consts::FRAC_PI_4;
+        let e = run(24.0, angle, true, i);
+        assert!(
+            e.is_some_and(|e| e <= 0.1),
+            "angle {angle:.2}: {e:?} px off with the cut"
+        );
+        assert_eq!(
+            run(24.0, angle, false, i),
+            None,
+            "angle {angle:.2}: found uncut"
+        );
+    }
+}

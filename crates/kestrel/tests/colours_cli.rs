@@ -432,6 +432,7 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
     let mut found = 0;
     let mut total = 0;
     let mut self_found = 0;
+    let mut wrong = 0;
     for img in ["desk.png", "controllers.png", "headset.png"] {
         let o = kestrel(&[
             "detect",
@@ -458,6 +459,7 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
                     .hypot(p[1].as_f64().unwrap() - c[1].as_f64().unwrap())
             });
             let ok = err.is_some_and(|e| e <= r / 3.0);
+            wrong += usize::from(err.is_some() && !ok);
             eprintln!(
                 "{img} {name}: {}",
                 match err {
@@ -477,11 +479,14 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
         }
     }
     eprintln!(
-        "real LEDs: taught on desk.png ({self_found}/3 found there); held out: {found}/{total} found"
+        "real LEDs: taught on desk.png ({self_found}/3 found there); held out: {found}/{total} found; {wrong} wrong"
     );
-    assert!(
-        self_found >= 2,
+    assert_eq!(
+        self_found, 3,
         "only {self_found}/3 balls found in the teaching image"
     );
     assert!(found >= 1, "no held-out ball found");
+    // headset.png's red: a 3-px fragment of its ball's pale side (the learned boxes do
+    // not hold the rest of that ball, lit and white-balanced otherwise).
+    assert!(wrong <= 1, "{wrong} balls detected in the wrong place");
 }
