@@ -296,6 +296,52 @@ impl Camera {
         self.undistort(self.normalized_from_pixel(px))
     }
 
+    /// The projection of a sphere's centre (distorted pixels) from the centre of its
+    /// image, `conic_centre_px`, and the radius of the disc with its image's area,
+    /// `radius_px`: what a detector measures of a ball.
+    ///
+    /// A sphere's perspective image is a conic, off the optical axis an ellipse whose
+    /// centre lies farther from the principal point than the projected sphere centre. In
+    /// the undistorted normalized plane, along the radial direction the image spans
+    /// `[tan(θ − α), tan(θ + α)]` (`θ` the centre's angle off the axis, `α` the sphere's
+    /// angular radius), so its centre lies at `c = sin 2θ / (cos 2θ + cos 2α)`, and
+    /// `tan θ = 2c cos²α / (1 + √(1 + c² sin² 2α))`. The shift is second order in `α`:
+    /// ≈ `r² / f · sin θ` px for an image of radius `r` px at focal length `f`
+    /// (0.02 px for `r` = 5 px 25° off the axis at `f` = 554 px; 0.08 px at `r` = 10 px,
+    /// 1.2 px for a 40-px ball in a photo).
+    /// `α` comes from the image's area `π r_n² = π sin²α cos α / (cos²θ − sin²α)^{3/2}`
+    /// (`r_n` the radius in normalized units), solved with `θ` by fixed-point rounds.
+    /// The distortion's own bending of the
+    /// image (its centre is not the distorted conic centre) is not modelled. A radius that
+    /// is not positive and finite leaves the centre as it is.
+    pub fn sphere_centre_px(
+        &self,
+        conic_centre_px: Point2<f64>,
+        radius_px: f64,
+    ) -> Result<Point2<f64>, GeometryError> {
+        let xy = self.undistort_pixel(conic_centre_px)?;
+        let c = xy.coords.norm();
+        if !(radius_px.is_finite() && radius_px > 0.0) || c == 0.0 {
+            return Ok(conic_centre_px);
+        }
+        let i = &self.intrinsics;
+        let r_n = radius_px / (i.fx * i.fy).sqrt();
+        // α from the area, θ from α, alternately (three rounds from tan θ = c, α = 0:
+        // each gains a factor ≈ α² tan² θ).
+        let mut scale = 1.0;
+        for _ in 0..3 {
+            let cos2_theta = 1.0 / (1.0 + (c * scale).powi(2));
+            let mut alpha = 0.0f64;
+            for _ in 0..3 {
+                let s = r_n * (cos2_theta - alpha.sin().powi(2)).max(0.0).powf(0.75)
+                    / alpha.cos().sqrt();
+                alpha = s.min(std::f64::consts::FRAC_1_SQRT_2).asin();
+            }
+            scale = 2.0 * alpha.cos().powi(2) / (1.0 + (c * (2.0 * alpha).sin()).hypot(1.0));
+        }
+        Ok(self.pixel_from_normalized(self.distort(Point2::from(xy.coords * scale))))
+    }
+
     /// A distorted pixel → the unit ray through it, camera frame (z > 0).
     pub fn unproject(&self, px: Point2<f64>) -> Result<Vector3<f64>, GeometryError> {
         let xy = self.undistort_pixel(px)?;
@@ -503,6 +549,57 @@ mod tests {
             cy: 240.0,
             distortion,
         }
+    }
+
+    /// The centre of a sphere's image, built from its radial extremes (the tangent rays
+    /// at `θ ± α`, an independent form of the conic's centre) and its exact area, is
+    /// taken back to the sphere centre's projection (to 1e-6 px), for spheres up to 35° off the axis and 30 px in radius, with
+    /// and without distortion; the shift itself matches `r² / f · sin θ` to 10 %.
+    #[test]
+    fn sphere_centre_from_its_conic_image() {
+        let mut rng = Rng::new(23);
+        for distortion in [[0.0; 5], [-0.12, 0.05, 0.001, -0.0005, 0.0]] {
+            let cam = Camera::from_parts(simple_intrinsics(distortion), Isometry3::identity());
+            for _ in 0..500 {
+                let theta = rng.range(0.0, 35f64.to_radians());
+                let phi = rng.range(0.0, std::f64::consts::TAU);
+                let d = rng.range(0.5, 6.0);
+                let radius_m = d * rng.range(0.002, 0.06);
+                let alpha = (radius_m / d).asin();
+                let dir = Vector3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                );
+                let centre = Point3::from(dir * d);
+                let c = 0.5 * ((theta + alpha).tan() + (theta - alpha).tan());
+                let area_n = std::f64::consts::PI * alpha.sin().powi(2) * alpha.cos()
+                    / (theta.cos().powi(2) - alpha.sin().powi(2)).powf(1.5);
+                let r_px = (area_n / std::f64::consts::PI).sqrt() * (500.0f64 * 400.0).sqrt();
+                let conic = cam
+                    .pixel_from_normalized(cam.distort(Point2::new(c * phi.cos(), c * phi.sin())));
+                let truth = cam.project_cam(&centre).unwrap();
+                let got = cam.sphere_centre_px(conic, r_px).unwrap();
+                assert!(
+                    (got - truth).norm() < 1e-6,
+                    "theta {theta} alpha {alpha}: {got} vs {truth}"
+                );
+                if distortion == [0.0; 5] && theta > 0.05 {
+                    let f = (500.0f64 * 400.0).sqrt();
+                    let predicted = r_px * r_px / f * theta.sin();
+                    let shift_n = c - theta.tan();
+                    let shift_px = shift_n * f;
+                    assert!(
+                        (shift_px / predicted - 1.0).abs() < 0.1 || predicted < 1e-4,
+                        "shift {shift_px} vs {predicted}"
+                    );
+                }
+            }
+        }
+        // No radius, no shift.
+        let cam = Camera::from_parts(simple_intrinsics([0.0; 5]), Isometry3::identity());
+        let p = Point2::new(500.0, 100.0);
+        assert_eq!(cam.sphere_centre_px(p, 0.0).unwrap(), p);
     }
 
     #[test]

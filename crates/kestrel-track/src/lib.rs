@@ -30,7 +30,7 @@ pub use station::{GroundStation, NoClock, StageClock, StageTimes, StationConfig,
 use kestrel_geometry::{Camera, GeometryError, PixelObservation, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};
 use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search, VisionError};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point2, Point3};
 
 /// Everything that can stop the tracker from being built or a camera from being read.
 #[derive(Debug, thiserror::Error)]
@@ -744,6 +744,18 @@ impl Tracker {
         tri
     }
 
+    /// Where the centre of the ball seen as blob `b` by camera `cam` projects: the
+    /// detector measures the centre of the ball's image, a conic whose centre lies
+    /// farther from the principal point ([`Camera::sphere_centre_px`]; ≈ `r² / f · sin θ`,
+    /// 0.02 px for a 5-px ball 25° off the axis). Triangulation and the pixel fit use
+    /// this; an undistortion that fails leaves the blob's centre (and fails there).
+    fn sphere_px(&self, cam: usize, b: &Blob2) -> Point2<f64> {
+        self.cameras
+            .get(cam)
+            .and_then(|c| c.sphere_centre_px(b.center_px, b.radius_px).ok())
+            .unwrap_or(b.center_px)
+    }
+
     fn hypothesis(
         &self,
         marker: usize,
@@ -754,7 +766,7 @@ impl Tracker {
             .iter()
             .map(|(cam, b)| View {
                 camera: &self.cameras[*cam],
-                center_px: b.center_px,
+                center_px: self.sphere_px(*cam, b),
             })
             .collect();
         let t = kestrel_geometry::triangulate(&v, config)?;
@@ -1399,7 +1411,7 @@ impl Tracker {
                         view: PixelObservation {
                             camera: &self.cameras[*cam],
                             point_in_body_m: self.body_points[mk.marker],
-                            center_px: b.center_px,
+                            center_px: self.sphere_px(*cam, b),
                         },
                     });
                 }
@@ -1414,7 +1426,7 @@ impl Tracker {
                     view: PixelObservation {
                         camera: &self.cameras[*cam],
                         point_in_body_m: self.body_points[*m],
-                        center_px: b.center_px,
+                        center_px: self.sphere_px(*cam, b),
                     },
                 });
             }

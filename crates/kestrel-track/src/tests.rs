@@ -5,7 +5,7 @@
 use super::*;
 use kestrel_geometry::rigs::paper_rig;
 use kestrel_types::{MarkerSpec, YuvBox};
-use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Point2, Translation3, UnitQuaternion, Vector3};
 
 fn quad() -> Body {
     let m = |name: &str, x: f64, y: f64| MarkerSpec {
@@ -38,6 +38,33 @@ fn true_pose() -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(0.5, 0.2, 3.0), level * tilt)
 }
 
+/// What an exact detector measures of one of [`quad`]'s balls (diameter 0.04 m)
+/// centred at `p` (reference frame): the centre of its perspective image, a conic that
+/// along the radial direction spans the tangent rays at `θ ± α` (`θ` the centre's angle
+/// off the axis, `α = asin(R / d)`), and the radius of the disc of its area
+/// `π sin²α cos α / (cos²θ − sin²α)^{3/2}` (normalized), in distorted pixels.
+fn ball_image(cam: &Camera, p: &Point3<f64>) -> Option<(Point2<f64>, f64)> {
+    let pc = cam.cam_from_ref * p;
+    if pc.z <= 0.0 {
+        return None;
+    }
+    let alpha = (0.02 / pc.coords.norm()).asin();
+    let rho = pc.x.hypot(pc.y);
+    let theta = rho.atan2(pc.z);
+    let c = 0.5 * ((theta + alpha).tan() + (theta - alpha).tan());
+    let (ux, uy) = if rho > 0.0 {
+        (pc.x / rho, pc.y / rho)
+    } else {
+        (1.0, 0.0)
+    };
+    let area_n =
+        alpha.sin().powi(2) * alpha.cos() / (theta.cos().powi(2) - alpha.sin().powi(2)).powf(1.5);
+    let i = &cam.intrinsics;
+    let r_px = area_n.sqrt() * (i.fx * i.fy).sqrt();
+    let px = cam.pixel_from_normalized(cam.distort(Point2::new(c * ux, c * uy)));
+    Some((px, r_px))
+}
+
 fn exact_detections(
     rig: &Rig,
     body: &Body,
@@ -54,10 +81,10 @@ fn exact_detections(
                 .enumerate()
                 .filter_map(|(k, m)| {
                     let p = pose * Point3::from(m.position_in_body_m);
-                    cam.project(&p).map(|px| Blob2 {
+                    ball_image(&cam, &p).map(|(px, r)| Blob2 {
                         marker: k,
                         center_px: px,
-                        radius_px: 5.0,
+                        radius_px: r,
                         pixel_count: 78,
                         roundness: 1.0,
                         recovered: false,
@@ -109,7 +136,9 @@ fn exact_detections_give_the_exact_pose() {
     assert!(tri.rejected.is_empty(), "{:?}", tri.rejected);
     let got = t.solve_pose(7, &mut tri).unwrap();
     let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose);
-    // Exact projections: only floating-point error remains (≈1e-12 m at 3 m).
+    // Exact images (conic centres, taken back to the sphere centres by the tracker):
+    // only floating-point error remains (≈1e-12 m at 3 m; the conic centres alone lie
+    // ≈ 0.01 px outwards: 3.3e-5 m, 1.4e-5 rad).
     assert!(dt < 1e-9 && dr < 1e-9, "dt {dt} dr {dr}");
     assert_eq!(got.t_ns, 7);
     assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
@@ -229,7 +258,7 @@ fn three_markers_one_from_a_wrong_blob_give_the_pose_from_the_other_two() {
     // Camera 0 is the reference frame: its centre is the origin.
     let deeper = Point3::from(back.coords * (1.0 + 0.2 / back.coords.norm()));
     assert!((cam0.project(&deeper).unwrap() - cam0.project(&back).unwrap()).norm() < 1e-9);
-    dets[1].as_mut().unwrap().blobs[2].center_px = cam1.project(&deeper).unwrap();
+    dets[1].as_mut().unwrap().blobs[2].center_px = ball_image(&cam1, &deeper).unwrap().0;
     let mut tri = t.triangulate(&dets);
     assert_eq!(tri.markers.len(), 3, "{:?}", tri.rejected);
     let got = t.solve_pose(0, &mut tri).unwrap();
@@ -288,9 +317,13 @@ fn two_markers_and_two_single_views_that_each_fit_alone_but_apart_are_ambiguous(
     let turned =
         |deg: f64| pose * nalgebra::UnitQuaternion::from_axis_angle(&axis, deg.to_radians());
     let put = |p: Isometry3<f64>, cam: usize, m: usize| {
-        Camera::new(&rig.cameras[cam])
-            .project(&(p * Point3::from(body.markers[m].position_in_body_m)))
-            .unwrap()
+        let cam = Camera::new(&rig.cameras[cam]);
+        ball_image(
+            &cam,
+            &(p * Point3::from(body.markers[m].position_in_body_m)),
+        )
+        .unwrap()
+        .0
     };
     for b in &mut dets[0].as_mut().unwrap().blobs {
         if b.marker == 1 {
@@ -668,10 +701,11 @@ fn distances_to_both_fits(cam1_markers: &[usize]) -> (f64, f64) {
         .iter()
         .zip(&cams)
         .flat_map(|(d, camera)| {
+            // The tracker fits the sphere centres' projections, not the images' centres.
             d.as_ref().unwrap().blobs.iter().map(|b| PixelObservation {
                 camera,
                 point_in_body_m: Point3::from(body.markers[b.marker].position_in_body_m),
-                center_px: b.center_px,
+                center_px: camera.sphere_centre_px(b.center_px, b.radius_px).unwrap(),
             })
         })
         .collect();
