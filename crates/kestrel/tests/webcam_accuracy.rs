@@ -16,7 +16,8 @@
 //! Per configuration: frames eligible (≥ 3 markers ≥ 60 % visible in both cameras, from
 //! the renderer's truth), the share of those posed, wrong poses (> 5 cm or > 5°, over
 //! every pose given), position error median / max (every pose given), rotation error
-//! median, and the centre error (blob centre vs. the projected sphere centre) of fully
+//! median, and the centre error (blob centre, taken from its image's centre to the sphere centre's
+//! projection as the tracker does, vs. the projected sphere centre) of fully
 //! visible markers (visible fraction ≥ 0.99 in that camera) and of 50–99 % visible ones.
 //!
 //! Asserted here (holds today): never a wrong pose, in any configuration. The issue's own
@@ -34,6 +35,7 @@
 mod circle_flight;
 
 use circle_flight::circle_pose;
+use kestrel_geometry::Camera as CameraModel;
 use kestrel_geometry::rigs::paper_rig;
 use kestrel_geometry::se3::pose_error;
 use kestrel_sim::render::{
@@ -469,6 +471,7 @@ fn measure(camera: Camera, flight: Flight, n: usize) -> Row {
     let mut pose_rng = Rng::derive(SEED, 1);
     let mut noise_rng = Rng::derive(SEED, 2);
     let mut tracker = Tracker::new(&rig, &body, TrackerConfig::default()).unwrap();
+    let cams: Vec<CameraModel> = rig.cameras.iter().map(CameraModel::new).collect();
     let mut row = Row {
         name: match flight {
             Flight::Random => camera.name().to_string(),
@@ -520,7 +523,14 @@ fn measure(camera: Camera, flight: Flight, n: usize) -> Row {
                     .as_ref()
                     .ok()
                     .and_then(|d| blob_of(d, mt.marker));
-                let err = blob.map(|b| (b.center_px - px).norm());
+                // The centre the tracker's geometry uses (the blob's image centre taken
+                // to the sphere centre's projection) against the projected sphere centre.
+                let err = blob.map(|b| {
+                    let c = cams[cam]
+                        .sphere_centre_px(b.center_px, b.radius_px)
+                        .unwrap_or(b.center_px);
+                    (c - px).norm()
+                });
                 if mt.visible_fraction >= WHOLE_VISIBLE {
                     match err {
                         Some(e) => row.whole_err_px.push(e),
