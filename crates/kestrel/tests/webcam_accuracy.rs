@@ -837,7 +837,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.91 mm (circle 1.39 mm)"]
+#[ignore = "issue 8 target, not yet met: median 0.91 mm (circle 1.38 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -860,7 +860,7 @@ fn issue8_target_max_position_error_3_mm() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.086 px (circle 0.095 px)"]
+#[ignore = "issue 8 target, not yet met: median 0.087 px (circle 0.093 px)"]
 fn issue8_target_whole_marker_centres_0_05_px_median() {
     for r in webcam_rows() {
         let m = median(&r.whole_err_px);
