@@ -387,35 +387,26 @@ fn real_leds() -> Option<PathBuf> {
     cli::shared_data("real-leds")
 }
 
-/// Teach on desk.png (pointing at the labelled centres), detect on the other two photos.
-/// A ball counts as found when `detect` reports it within a third of its labelled radius
-/// (the labels are ±3 px and the balls unevenly lit: centres to a fraction of the radius).
-/// The figures are printed; the test pins what works today so regressions show.
-#[test]
-fn real_leds_teach_on_desk_detect_on_the_others() {
-    let Some(dir) = real_leds() else {
-        return;
-    };
-    let labels: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
-    let d = tmp("real");
-    let body = d.join("body.toml");
+/// Teaches the balls of `img` (pointing at their labelled centres) with `kestrel
+/// colours` into `dir/learned-<img>.toml`, returning its path.
+fn teach(dir: &Path, labels: &serde_json::Value, tmp_dir: &Path, img: &str) -> PathBuf {
+    let body = tmp_dir.join("body.toml");
     std::fs::write(
         &body,
         BODY.replace("yuv_max = [1, 1, 1]", "yuv_max = [255, 255, 255]"),
     )
     .unwrap();
-    let out = d.join("learned.toml");
+    let out = tmp_dir.join(format!("learned-{img}.toml"));
     let mut args = vec![
         "colours".to_string(),
         "--body".into(),
         s(&body).into(),
         "--image".into(),
-        s(&dir.join("desk.png")).into(),
+        s(&dir.join(img)).into(),
         "--out".into(),
         s(&out).into(),
     ];
-    for l in labels["images"]["desk.png"].as_array().unwrap() {
+    for l in labels["images"][img].as_array().unwrap() {
         let c = l["center_px"].as_array().unwrap();
         args.push("--at".into());
         args.push(format!(
@@ -429,54 +420,83 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
     let o = kestrel(&a);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     eprintln!("{}", String::from_utf8_lossy(&o.stderr));
-    let mut found = 0;
-    let mut total = 0;
-    let mut self_found = 0;
-    let mut wrong = 0;
-    for img in ["desk.png", "controllers.png", "headset.png"] {
-        let o = kestrel(&[
-            "detect",
-            "--body",
-            s(&out),
-            "--image",
-            s(&dir.join(img)),
-            "--json",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let det: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        for l in labels["images"][img].as_array().unwrap() {
-            let name = l["marker"].as_str().unwrap();
-            let c = l["center_px"].as_array().unwrap();
-            let r = l["radius_px"].as_f64().unwrap();
-            let m = det["markers"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|m| m["name"] == name);
-            let err = m.map(|m| {
-                let p = m["center_px"].as_array().unwrap();
-                (p[0].as_f64().unwrap() - c[0].as_f64().unwrap())
-                    .hypot(p[1].as_f64().unwrap() - c[1].as_f64().unwrap())
-            });
-            let ok = err.is_some_and(|e| e <= r / 3.0);
-            wrong += usize::from(err.is_some() && !ok);
-            eprintln!(
-                "{img} {name}: {}",
-                match err {
-                    Some(e) => format!(
-                        "found {e:.1} px from the label (r {r}){}",
-                        if ok { "" } else { ": WRONG" }
-                    ),
-                    None => "not found".into(),
-                }
-            );
-            if img == "desk.png" {
-                self_found += usize::from(ok);
-            } else {
-                total += 1;
-                found += usize::from(ok);
+    out
+}
+
+/// `kestrel detect` with `learned` on `img`: (balls found, balls reported in the wrong
+/// place, balls labelled). A ball counts as found when `detect` reports it within a
+/// third of its labelled radius (the labels are ±3 px and the balls unevenly lit:
+/// centres to a fraction of the radius).
+fn detect_labelled(
+    dir: &Path,
+    labels: &serde_json::Value,
+    learned: &Path,
+    img: &str,
+) -> (usize, usize, usize) {
+    let o = kestrel(&[
+        "detect",
+        "--body",
+        s(learned),
+        "--image",
+        s(&dir.join(img)),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let det: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (mut found, mut wrong, mut total) = (0, 0, 0);
+    for l in labels["images"][img].as_array().unwrap() {
+        let name = l["marker"].as_str().unwrap();
+        let c = l["center_px"].as_array().unwrap();
+        let r = l["radius_px"].as_f64().unwrap();
+        let m = det["markers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == name);
+        let err = m.map(|m| {
+            let p = m["center_px"].as_array().unwrap();
+            (p[0].as_f64().unwrap() - c[0].as_f64().unwrap())
+                .hypot(p[1].as_f64().unwrap() - c[1].as_f64().unwrap())
+        });
+        let ok = err.is_some_and(|e| e <= r / 3.0);
+        eprintln!(
+            "{img} {name}: {}",
+            match err {
+                Some(e) => format!(
+                    "found {e:.1} px from the label (r {r}){}",
+                    if ok { "" } else { ": WRONG" }
+                ),
+                None => "not found".into(),
             }
-        }
+        );
+        total += 1;
+        found += usize::from(ok);
+        wrong += usize::from(err.is_some() && !ok);
+    }
+    (found, wrong, total)
+}
+
+const PHOTOS: [&str; 3] = ["desk.png", "controllers.png", "headset.png"];
+
+/// Teach on desk.png, detect on the other two photos (taken with other cameras, lit and
+/// white-balanced otherwise). The figures are printed; the test pins what works today so
+/// regressions show.
+#[test]
+fn real_leds_teach_on_desk_detect_on_the_others() {
+    let Some(dir) = real_leds() else {
+        return;
+    };
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let d = tmp("real");
+    let learned = teach(&dir, &labels, &d, "desk.png");
+    let (self_found, mut wrong, _) = detect_labelled(&dir, &labels, &learned, "desk.png");
+    let (mut found, mut total) = (0, 0);
+    for img in &PHOTOS[1..] {
+        let (f, w, t) = detect_labelled(&dir, &labels, &learned, img);
+        found += f;
+        wrong += w;
+        total += t;
     }
     eprintln!(
         "real LEDs: taught on desk.png ({self_found}/3 found there); held out: {found}/{total} found; {wrong} wrong"
@@ -489,4 +509,30 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
     // headset.png's red: a 3-px fragment of its ball's pale side (the learned boxes do
     // not hold the rest of that ball, lit and white-balanced otherwise).
     assert!(wrong <= 1, "{wrong} balls detected in the wrong place");
+}
+
+/// Teach on each photo and detect on that photo: what a user who points at the balls
+/// once in their own camera's image gets there. Printed per photo; pinned to what works
+/// today (desk 3/3, controllers 1/2, headset 0/3) so regressions show.
+#[test]
+fn real_leds_teach_on_each_detect_on_itself() {
+    let Some(dir) = real_leds() else {
+        return;
+    };
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let d = tmp("real-self");
+    let mut found = Vec::new();
+    for img in PHOTOS {
+        let learned = teach(&dir, &labels, &d, img);
+        let (f, w, t) = detect_labelled(&dir, &labels, &learned, img);
+        found.push((img, f, w, t));
+    }
+    let line: Vec<String> = found
+        .iter()
+        .map(|(img, f, w, t)| format!("{img} {f}/{t} ({w} wrong)"))
+        .collect();
+    eprintln!("real LEDs, each taught on itself: {}", line.join(", "));
+    let total: usize = found.iter().map(|x| x.1).sum();
+    assert!(total >= 4, "{line:?}");
 }
