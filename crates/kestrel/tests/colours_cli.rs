@@ -476,6 +476,14 @@ fn detect_labelled(
     (found, wrong, total)
 }
 
+/// The real photos' folder and its `labels.json`, or `None` as for [`real_leds`].
+fn real_leds_labelled() -> Option<(PathBuf, serde_json::Value)> {
+    let dir = real_leds()?;
+    let labels =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    Some((dir, labels))
+}
+
 const PHOTOS: [&str; 3] = ["desk.png", "controllers.png", "headset.png"];
 
 /// Teach on desk.png, detect on the other two photos (taken with other cameras, lit and
@@ -483,11 +491,9 @@ const PHOTOS: [&str; 3] = ["desk.png", "controllers.png", "headset.png"];
 /// regressions show.
 #[test]
 fn real_leds_teach_on_desk_detect_on_the_others() {
-    let Some(dir) = real_leds() else {
+    let Some((dir, labels)) = real_leds_labelled() else {
         return;
     };
-    let labels: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
     let d = tmp("real");
     let learned = teach(&dir, &labels, &d, "desk.png");
     let (self_found, mut wrong, _) = detect_labelled(&dir, &labels, &learned, "desk.png");
@@ -516,11 +522,9 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
 /// today (desk 3/3, controllers 1/2, headset 0/3) so regressions show.
 #[test]
 fn real_leds_teach_on_each_detect_on_itself() {
-    let Some(dir) = real_leds() else {
+    let Some((dir, labels)) = real_leds_labelled() else {
         return;
     };
-    let labels: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
     let d = tmp("real-self");
     let mut found = Vec::new();
     for img in PHOTOS {
