@@ -310,7 +310,7 @@ impl Camera {
     /// (0.02 px for `r` = 5 px 25° off the axis at `f` = 554 px; 0.08 px at `r` = 10 px,
     /// 1.2 px for a 40-px ball in a photo).
     /// `α` comes from the image's area `π r_n² = π sin²α cos α / (cos²θ − sin²α)^{3/2}`
-    /// (`r_n` the radius in normalized units), solved with `θ` by fixed-point rounds.
+    /// (`r_n` the radius in normalized units), solved with `θ` by joint fixed-point rounds.
     /// The distortion's own bending of the
     /// image (its centre is not the distorted conic centre) is not modelled. A radius that
     /// is not positive and finite leaves the centre as it is.
@@ -326,18 +326,20 @@ impl Camera {
         }
         let i = &self.intrinsics;
         let r_n = radius_px / (i.fx * i.fy).sqrt();
-        // α from the area, θ from α, alternately (three rounds from tan θ = c, α = 0:
-        // each gains a factor ≈ α² tan² θ).
-        let mut scale = 1.0;
+        // α from the area and θ from α, together by fixed-point rounds from tan θ = c,
+        // α = 0 (each gains a factor ≈ α² tan² θ: three leave < 1e-6 px at α = 0.06), in
+        // `sin α` and `cos² α = 1 − sin² α` (square roots only: this runs for every view
+        // the geometry uses).
+        let (mut scale, mut sin_a) = (1.0, 0.0f64);
         for _ in 0..3 {
             let cos2_theta = 1.0 / (1.0 + (c * scale).powi(2));
-            let mut alpha = 0.0f64;
-            for _ in 0..3 {
-                let s = r_n * (cos2_theta - alpha.sin().powi(2)).max(0.0).powf(0.75)
-                    / alpha.cos().sqrt();
-                alpha = s.min(std::f64::consts::FRAC_1_SQRT_2).asin();
-            }
-            scale = 2.0 * alpha.cos().powi(2) / (1.0 + (c * (2.0 * alpha).sin()).hypot(1.0));
+            let q = (cos2_theta - sin_a * sin_a).max(0.0).sqrt();
+            let cos2_a = 1.0 - sin_a * sin_a;
+            sin_a =
+                (r_n * q * q.sqrt() / cos2_a.sqrt().sqrt()).min(std::f64::consts::FRAC_1_SQRT_2);
+            let cos2_a = 1.0 - sin_a * sin_a;
+            let c_sin_2a = 2.0 * c * sin_a * cos2_a.sqrt();
+            scale = 2.0 * cos2_a / (1.0 + (1.0 + c_sin_2a * c_sin_2a).sqrt());
         }
         Ok(self.pixel_from_normalized(self.distort(Point2::from(xy.coords * scale))))
     }
