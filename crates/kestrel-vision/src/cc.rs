@@ -169,6 +169,36 @@ impl Labeller {
         std::mem::swap(&mut self.prev, &mut self.cur);
     }
 
+    /// Labels afresh one window of cells, `w` wide, its top-left pixel `(x0, y0)`: the
+    /// cells `is_set` admits are pixels of class bit `bit` (`row_mask` is scratch).
+    pub fn label_window(
+        &mut self,
+        (x0, y0): (usize, usize),
+        w: usize,
+        cells: &[u8],
+        is_set: impl Fn(u8) -> bool,
+        bit: u16,
+        row_mask: &mut Vec<u16>,
+    ) {
+        self.clear();
+        row_mask.clear();
+        row_mask.resize(w, 0);
+        for (j, row) in cells.chunks_exact(w).enumerate() {
+            let mut any = false;
+            for (m, &c) in row_mask.iter_mut().zip(row) {
+                let set = is_set(c);
+                *m = if set { bit } else { 0 };
+                any |= set;
+            }
+            if any {
+                self.push_row((y0 + j) as u32, x0 as u32, row_mask);
+            } else {
+                self.break_rows();
+            }
+        }
+        self.finish();
+    }
+
     /// Marks the end of a gap: the next row pushed is not adjacent to the last one.
     pub fn break_rows(&mut self) {
         for v in self.prev.iter_mut() {

@@ -224,9 +224,8 @@ pub(crate) fn open_blob<'r>(
         (bbox.3 as usize).min(height - 1),
     );
     let (ww, wh) = (x1 + 1 - x0, y1 + 1 - y0);
-    let border = rasterise(runs, (x0, y0, x1, y1), (width, height), &mut s.mask);
-    s.blob.clear();
-    s.blob.extend_from_slice(&s.mask);
+    let border = rasterise(runs, (x0, y0, x1, y1), (width, height), &mut s.blob);
+    s.mask.resize(s.blob.len(), 0);
     // Erosion: the pixels farther than rho from every unset pixel (beyond a window side
     // inside the image: unset; beyond the image border: set). Then dilation: the pixels
     // within rho of an eroded one.
@@ -258,25 +257,14 @@ pub(crate) fn open_blob<'r>(
         .iter()
         .zip(&s.dist)
         .any(|(&b, &d)| b != 0 && d > 2 * rho16);
-    out.clear();
-    let bit = 1u16 << class;
-    let mut row_mask = std::mem::take(&mut s.row_mask);
-    row_mask.clear();
-    row_mask.resize(ww, 0);
-    for j in 0..wh {
-        let mut any = false;
-        for (m, &c) in row_mask.iter_mut().zip(&s.mask[j * ww..(j + 1) * ww]) {
-            *m = if c != 0 { bit } else { 0 };
-            any |= c != 0;
-        }
-        if any {
-            out.push_row((y0 + j) as u32, x0 as u32, &row_mask);
-        } else {
-            out.break_rows();
-        }
-    }
-    out.finish();
-    s.row_mask = row_mask;
+    out.label_window(
+        (x0, y0),
+        ww,
+        &s.mask,
+        |c| c != 0,
+        1u16 << class,
+        &mut s.row_mask,
+    );
     attached
 }
 

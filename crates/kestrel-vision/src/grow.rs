@@ -189,24 +189,15 @@ pub(crate) fn grow<'r>(
             }
         }
     }
-    out.clear();
-    let bit = 1u16 << class;
-    for y in 0..h {
-        let cells = &scratch.cells[y * w..(y + 1) * w];
-        let mask = &mut scratch.row_mask[..w];
-        let mut any = false;
-        for (m, &c) in mask.iter_mut().zip(cells) {
-            // Everything not reached from the border is the blob (grown or a hole).
-            *m = if c == BORDER { 0 } else { bit };
-            any |= c != BORDER;
-        }
-        if any {
-            out.push_row((win.v0 + y) as u32, win.u0 as u32, mask);
-        } else {
-            out.break_rows();
-        }
-    }
-    out.finish();
+    // Everything not reached from the border is the blob (grown or a hole).
+    out.label_window(
+        (win.u0, win.v0),
+        w,
+        &scratch.cells,
+        |c| c != BORDER,
+        1u16 << class,
+        &mut scratch.row_mask,
+    );
     Grown::Blob
 }
 

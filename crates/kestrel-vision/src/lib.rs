@@ -926,10 +926,8 @@ pub struct MarkerDetector {
     rec: RecoveryScratch,
     /// The opened blob of [`DetectorConfig::cut_attachments`].
     opened: Labeller,
-    /// The reason of the last rejection `consider` made.
+    /// The reason of the rejection the last `consider` call made, if any.
     last_reject: Option<RejectReason>,
-    /// `consider` is judging a piece cut off a larger blob.
-    cutting: bool,
 }
 
 impl MarkerDetector {
@@ -1060,7 +1058,6 @@ impl MarkerDetector {
             rec: RecoveryScratch::default(),
             opened: Labeller::new(width as usize, n, 4 * win + 64),
             last_reject: None,
-            cutting: false,
         })
     }
 
@@ -1634,9 +1631,8 @@ impl MarkerDetector {
     /// with its thin attachments cut off ([`DetectorConfig::cut_attachments`]). When the
     /// cut blob is not rejected, the first rejection is withdrawn from the list.
     fn consider_or_cut(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
-        self.last_reject = None;
         let listed = self.rejected.len();
-        self.consider(src, lab, ci, comp);
+        self.consider(src, lab, ci, comp, false);
         let cfg = self.config;
         if !cfg.cut_attachments
             || !matches!(
@@ -1672,10 +1668,7 @@ impl MarkerDetector {
             .max_by_key(|(_, c)| c.count)
             .filter(|(_, c)| attached && 2 * c.count >= comp.count);
         if let Some((oi, oc)) = piece {
-            self.last_reject = None;
-            self.cutting = true;
-            self.consider(src, &opened, oi, &oc);
-            self.cutting = false;
+            self.consider(src, &opened, oi, &oc, true);
             if self.last_reject.is_none() && self.rejected.len() > listed {
                 self.rejected.remove(listed);
             }
@@ -1683,8 +1676,11 @@ impl MarkerDetector {
         self.opened = opened;
     }
 
-    /// Evaluates one component and keeps it if it beats the class's best candidate.
-    fn consider(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
+    /// Evaluates one component and keeps it if it beats the class's best candidate;
+    /// `cut`: the component is a piece cut off a larger blob
+    /// ([`DetectorConfig::cut_attachments`]).
+    fn consider(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component, cut: bool) {
+        self.last_reject = None;
         let k = comp.class as usize;
         let Some(class) = self.classes.get(k).copied() else {
             return;
@@ -1770,7 +1766,6 @@ impl MarkerDetector {
         };
         // A piece cut off a larger blob is centred on the circle through its outline: a
         // soft centroid would see what was cut off in its window.
-        let cut = self.cutting;
         if (!round || cut) && known.is_none() {
             if !cfg.occlusion_recovery || r_bb < cfg.min_recovery_radius_px {
                 reject(self, (mu, mv), r_bb, RejectReason::NotRound { roundness });
