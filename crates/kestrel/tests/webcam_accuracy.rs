@@ -16,9 +16,10 @@
 //! Per configuration: frames eligible (≥ 3 markers ≥ 60 % visible in both cameras, from
 //! the renderer's truth), the share of those posed, wrong poses (> 5 cm or > 5°, over
 //! every pose given), position error median / max (every pose given), rotation error
-//! median, and the centre error (blob centre, taken from its image's centre to the sphere centre's
-//! projection as the tracker does, vs. the projected sphere centre) of fully
-//! visible markers (visible fraction ≥ 0.99 in that camera) and of 50–99 % visible ones.
+//! median, and the centre error (blob centre, taken from its image's centre to the
+//! sphere centre's projection as the tracker does, vs. the projected sphere centre) of
+//! fully visible markers (visible fraction ≥ 0.99 in that camera) and of 50–99 % visible
+//! ones.
 //!
 //! Asserted here (holds today): never a wrong pose, in any configuration. The issue's own
 //! thresholds on the webcam preset are separate tests; those not met yet are `#[ignore]`d
