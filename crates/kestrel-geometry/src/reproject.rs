@@ -28,6 +28,10 @@ pub struct PixelObservation<'a> {
     pub point_in_body_m: Point3<f64>,
     /// Its detected (distorted) image centre, pixels.
     pub center_px: Point2<f64>,
+    /// Its weight in the fit relative to the other views (> 0; 1 when all are alike):
+    /// the inverse of its centre's variance on a common scale, so the fit is the
+    /// maximum-likelihood pose for independent Gaussian centre errors of those variances.
+    pub weight: f64,
 }
 
 /// The result of [`refine_body_pose`].
@@ -55,10 +59,10 @@ impl ReprojectionFit {
     }
 }
 
-/// Sum of squared residuals of `obs` under `pose`; `None` when a marker lands behind a
-/// camera.
+/// Sum of the views' weights × their squared residuals under `pose`; `None` when a
+/// marker lands behind a camera.
 fn cost(obs: &[PixelObservation<'_>], pose: &Isometry3<f64>) -> Option<f64> {
-    weighted_cost(obs, pose, std::iter::repeat(1.0))
+    weighted_cost(obs, pose, obs.iter().map(|o| o.weight))
 }
 
 /// The sum of `weights[i]` × the squared residual of view `i` at `pose`.
@@ -75,13 +79,14 @@ fn weighted_cost(
     Some(s)
 }
 
-/// Refines `initial` (ref_from_body) to minimise the squared reprojection error of `obs`
-/// (Levenberg–Marquardt on a left-multiplied rotation increment and the translation,
-/// analytic Jacobians). Needs at least 3 observations of at least 2 distinct body points
-/// (6 unknowns); the normal matrix must be invertible.
+/// Refines `initial` (ref_from_body) to minimise the weighted squared reprojection error
+/// of `obs` (`Σ weight · |residual|²`; Levenberg–Marquardt on a left-multiplied rotation
+/// increment and the translation, analytic Jacobians). Needs at least 3 observations of
+/// at least 2 distinct body points (6 unknowns); the normal matrix must be invertible.
 ///
 /// # Errors
-/// [`GeometryError::TooFewMarkers`] with fewer than 3 observations;
+/// [`GeometryError::NonFinite`] for a centre or a weight that is not finite, or a weight
+/// that is not positive; [`GeometryError::TooFewMarkers`] with fewer than 3 observations;
 /// [`GeometryError::PointBehindCamera`] when the initial pose puts a marker behind its
 /// camera; [`GeometryError::Degenerate`] when the observations do not fix the pose.
 pub fn refine_body_pose(
@@ -126,6 +131,11 @@ fn refine_body_pose_with(
                 what: "observed marker centre",
             });
         }
+        if !(o.weight.is_finite() && o.weight > 0.0) {
+            return Err(GeometryError::NonFinite {
+                what: "view weight (must be finite and positive)",
+            });
+        }
         let depth = o.camera.depth_of(&(initial * o.point_in_body_m));
         if o.camera.project(&(initial * o.point_in_body_m)).is_none() {
             return Err(GeometryError::PointBehindCamera {
@@ -159,10 +169,13 @@ fn refine_body_pose_with(
                 });
             };
             let r = px - o.center_px;
-            let w = match huber_px {
-                Some(k) if r.norm() > k => k / r.norm(),
-                _ => 1.0,
-            };
+            // The Huber loss on the residual in the views' common scale, √w·|r|.
+            let z = o.weight.sqrt() * r.norm();
+            let w = o.weight
+                * match huber_px {
+                    Some(k) if z > k => k / z,
+                    _ => 1.0,
+                };
             weights.push(w);
             weighted += w * r.norm_squared();
             // p(ω, τ) = exp(ω)·R·b + t + τ: ∂p/∂ω = −[R·b]×, ∂p/∂τ = I.
@@ -368,6 +381,7 @@ mod tests {
                     camera: c,
                     point_in_body_m: *p,
                     center_px: c.project(&(pose * p)).unwrap(),
+                    weight: 1.0,
                 });
             }
         }
@@ -428,6 +442,53 @@ mod tests {
             .unwrap();
             let (dt, da) = pose_gap(&fits[0].ref_from_body, &t);
             prop_assert!(dt < 1e-7 && da < 1e-7, "{dt} m {da} rad");
+        }
+    }
+
+    /// Weights are relative: all views' weights scaled by one factor give the same least-
+    /// squares pose (the cost is only scaled); a biased view given weight `w` pulls the
+    /// pose by `w / (w + Σ others' leverage)` of its full pull, so at weight 10⁻⁴ it
+    /// moves it by less than 10⁻³ of what it does at weight 1 (the other seven views'
+    /// leverage on the pose is of the same order as its own at weight 1; measured ratio
+    /// 1.6·10⁻⁴). A weight that is not positive or not finite is refused.
+    #[test]
+    fn views_weigh_as_their_weights_say() {
+        let cams = cameras_from_rig(&paper_rig());
+        let body = quad_markers_in_body(0.17);
+        let t = truth(0.1, -0.05, 0.7, Vector3::new(0.1, 0.0, 0.2));
+        let mut obs = observe(&cams, &body, &t, &[]);
+        obs[3].center_px.x += 1.0;
+        obs[3].center_px.y -= 0.5;
+        let equal = refine_body_pose(&obs, &t, 30).unwrap();
+        let mut scaled = obs.clone();
+        scaled.iter_mut().for_each(|o| o.weight = 7.5);
+        let scaled = refine_body_pose(&scaled, &t, 30).unwrap();
+        let (dt, da) = pose_gap(&equal.ref_from_body, &scaled.ref_from_body);
+        assert!(
+            dt < 1e-9 && da < 1e-9,
+            "scaled weights moved the pose {dt} m {da} rad"
+        );
+        let (full, _) = pose_gap(&equal.ref_from_body, &t);
+        assert!(
+            full > 1e-4,
+            "the biased view should move the pose: {full} m"
+        );
+        obs[3].weight = 1e-4;
+        let light = refine_body_pose(&obs, &t, 30).unwrap();
+        let (moved, _) = pose_gap(&light.ref_from_body, &t);
+        assert!(
+            moved < 1e-3 * full,
+            "{moved} m against {full} m at weight 1"
+        );
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            obs[3].weight = bad;
+            assert!(
+                matches!(
+                    refine_body_pose(&obs, &t, 30),
+                    Err(GeometryError::NonFinite { .. })
+                ),
+                "weight {bad} accepted"
+            );
         }
     }
 

@@ -142,6 +142,7 @@ impl Bench {
                     pixel_count: 280,
                     roundness: 0.97,
                     recovered: false,
+                    center_sigma_px: None,
                 })
                 .collect(),
         }

@@ -77,6 +77,11 @@ pub struct BlobRecord {
     pub roundness: f64,
     /// Whether the centre came from occlusion recovery.
     pub recovered: bool,
+    /// The centre's standard uncertainty per axis, pixels, when its fit estimated one
+    /// (absent in recordings made before it was recorded: unknown, as for a centre
+    /// whose fit gives none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center_sigma_px: Option<f64>,
 }
 
 impl From<&Blob2> for BlobRecord {
@@ -88,6 +93,7 @@ impl From<&Blob2> for BlobRecord {
             pixel_count: b.pixel_count,
             roundness: b.roundness,
             recovered: b.recovered,
+            center_sigma_px: b.center_sigma_px,
         }
     }
 }
@@ -101,6 +107,7 @@ impl From<&BlobRecord> for Blob2 {
             pixel_count: b.pixel_count,
             roundness: b.roundness,
             recovered: b.recovered,
+            center_sigma_px: b.center_sigma_px,
         }
     }
 }

@@ -279,7 +279,68 @@ struct Obs<'a> {
     camera: usize,
     /// Not (or no longer) part of a triangulated marker.
     single: bool,
+    /// The blob's centre uncertainty, when its fit gave one.
+    sigma_px: Option<f64>,
     view: PixelObservation<'a>,
+}
+
+/// How far (px) a view may lie from where the pose puts its marker before the pixel fit
+/// drops it: the limit for a view of the common weight or more, and `limit / √weight`
+/// for one the fit weighs less ([`weigh_views`]: a centre its own fit calls less
+/// certain). The gate is in units of the view's uncertainty, as the fit is; a view
+/// weighing ¼ is allowed twice as far. Never tighter than the limit: the weights come
+/// from residuals that miss the errors common to every view (calibration, the frame
+/// set's timing), which the limit is set for.
+fn view_gate_px(limit_px: f64, weight: f64) -> f64 {
+    if weight < 1.0 && weight > 0.0 {
+        limit_px / weight.sqrt()
+    } else {
+        limit_px
+    }
+}
+
+/// Smallest centre uncertainty [`weigh_views`] takes from a blob, px: a thousandth of a
+/// pixel, below any centre error the detector reaches (0.017 px median on ideal renders),
+/// so that a fit with next to no residual cannot take all the weight.
+const MIN_SIGMA_PX: f64 = 1e-3;
+
+/// The views' relative weights in the pixel fit: inverse variances `(σ_med / σ)²` of
+/// their centres' own uncertainties ([`Blob2::center_sigma_px`], the edge fit's
+/// least-squares σ), `σ_med` the median over the views that have one. A centre whose
+/// method gives no σ (a circle fit through a partly hidden limb, a centroid) weighs as
+/// the least certain view that has one: on the webcam accuracy table those centres err
+/// like the worst fifth of the edge-fitted ones (median 0.21 px for whole balls taken
+/// by a circle fit, against 0.05 → 0.40 px from the lowest fifth of σ to the highest).
+/// All views weigh 1 when none has a σ.
+///
+/// Why: the errors of the centres differ by an order of magnitude within one frame (a
+/// ball in the clear against one beside a boom, half hidden or on a bright poster), and
+/// the fit's residuals see much of that; weighing every view alike let the worst view
+/// move the pose as much as the best. Measured on that table (150 frames a row),
+/// position error median / max, equal weights → these: webcam preset 0.91 / 8.3 →
+/// 0.76 / 5.0 mm, in flight 1.38 / 6.8 → 1.10 / 5.3 mm, ideal camera 0.50 / 5.2 → 0.31 /
+/// 1.9 mm. Weighting the σ-less centres as the median view instead (0.84 / 9.5 mm on the
+/// webcam preset) does worse, which is what says they are the uncertain ones.
+fn weigh_views(obs: &mut [Obs<'_>]) {
+    let mut known: Vec<f64> = obs
+        .iter()
+        .filter_map(|o| o.sigma_px)
+        .filter(|s| s.is_finite())
+        .map(|s| s.max(MIN_SIGMA_PX))
+        .collect();
+    if known.is_empty() {
+        return;
+    }
+    known.sort_by(f64::total_cmp);
+    let median = known[(known.len() - 1) / 2];
+    let least_certain = known[known.len() - 1];
+    for o in obs.iter_mut() {
+        let sigma = o
+            .sigma_px
+            .filter(|s| s.is_finite())
+            .map_or(least_certain, |s| s.max(MIN_SIGMA_PX));
+        o.view.weight = (median / sigma).powi(2);
+    }
 }
 
 /// What stage 2 produced for one rig frame.
@@ -1408,10 +1469,12 @@ impl Tracker {
                         marker: mk.marker,
                         camera: *cam,
                         single: false,
+                        sigma_px: b.center_sigma_px,
                         view: PixelObservation {
                             camera: &self.cameras[*cam],
                             point_in_body_m: self.body_points[mk.marker],
                             center_px: self.sphere_px(*cam, b),
+                            weight: 1.0,
                         },
                     });
                 }
@@ -1423,14 +1486,17 @@ impl Tracker {
                     marker: *m,
                     camera: *cam,
                     single: true,
+                    sigma_px: b.center_sigma_px,
                     view: PixelObservation {
                         camera: &self.cameras[*cam],
                         point_in_body_m: self.body_points[*m],
                         center_px: self.sphere_px(*cam, b),
+                        weight: 1.0,
                     },
                 });
             }
         }
+        weigh_views(&mut obs);
         obs
     }
 
@@ -1467,11 +1533,20 @@ impl Tracker {
                 kestrel_geometry::refine_body_pose(&views, &init, POSE_ITERATIONS)
             }
             .map_err(|e| InvalidPose::Solver(e.to_string()))?;
-            let (i, worst) = fit.worst();
+            // The view farthest over its gate (see `view_gate_px`).
+            let (i, worst, gate) = fit
+                .residuals_px
+                .iter()
+                .zip(&obs)
+                .map(|(&r, o)| (r, view_gate_px(limit, o.view.weight)))
+                .enumerate()
+                .fold((0, 0.0, limit), |a, (k, (r, g))| {
+                    if r / g > a.1 / a.2 { (k, r, g) } else { a }
+                });
             let mut markers: Vec<usize> = obs.iter().map(|o| o.marker).collect();
             markers.sort_unstable();
             markers.dedup();
-            if worst <= limit {
+            if worst <= gate {
                 let pose = fit.ref_from_body;
                 for d in &dropped_views {
                     let off = d
@@ -1479,11 +1554,12 @@ impl Tracker {
                         .camera
                         .project(&(pose * d.view.point_in_body_m))
                         .map_or(f64::INFINITY, |px| (px - d.view.center_px).norm());
+                    let gate = view_gate_px(limit, d.view.weight);
                     tri.rejected.push(MarkerRejection {
                         marker: d.marker,
                         reason: format!(
                             "camera {:?}: {off:.1} px from where the pose puts it (limit \
-                             {limit} px); view dropped",
+                             {gate:.1} px); view dropped",
                             self.camera_names.get(d.camera).map_or("?", String::as_str)
                         ),
                     });
@@ -1541,7 +1617,7 @@ impl Tracker {
                 return Err(InvalidPose::BadReprojection {
                     what: format!(
                         "marker {:?} in camera {cam_name:?} is {worst:.1} px from where the \
-                         pose puts it (limit {limit} px) and no view can be spared",
+                         pose puts it (limit {gate:.1} px) and no view can be spared",
                         name(bad.marker)
                     ),
                 });

@@ -88,6 +88,7 @@ fn exact_detections(
                         pixel_count: 78,
                         roundness: 1.0,
                         recovered: false,
+                        center_sigma_px: None,
                     })
                 })
                 .collect();
@@ -142,6 +143,45 @@ fn exact_detections_give_the_exact_pose() {
     assert!(dt < 1e-9 && dr < 1e-9, "dt {dt} dr {dr}");
     assert_eq!(got.t_ns, 7);
     assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
+}
+
+/// Given exact images, every view reporting a centre σ of 0.02 px except one that is
+/// 0.4 px off and reports 0.2 px (a ball beside a boom: its fit's residuals say so),
+/// when the pose is solved, then the pose is within a tenth of the error the same views
+/// give without σ (equal weights). That view weighs (0.02 / 0.2)² = 1 % of the others:
+/// to first order its pull on the pose shrinks by ≈ its weight against the seven
+/// others' combined (≈ 1/100 : 7), far below the tenth asserted (measured: 1.07 mm →
+/// 0.021 mm).
+#[test]
+fn a_view_with_a_large_sigma_weighs_less_in_the_pose() {
+    let (rig, body, pose) = (paper_rig(), quad(), true_pose());
+    let solve = |sigmas: bool| {
+        let mut t = tracker();
+        let mut dets = exact_detections(&rig, &body, &pose);
+        for d in dets.iter_mut() {
+            let d = d.as_mut().unwrap();
+            for b in d.blobs.iter_mut() {
+                b.center_sigma_px = sigmas.then_some(0.02);
+                if d.camera == 0 && b.marker == 1 {
+                    b.center_px.x += 0.4;
+                    b.center_sigma_px = sigmas.then_some(0.2);
+                }
+            }
+        }
+        let mut tri = t.triangulate(&dets);
+        let got = t.solve_pose(0, &mut tri).unwrap();
+        assert_eq!(got.markers_used, vec![0, 1, 2, 3]);
+        kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose).0
+    };
+    let (equal, weighted) = (solve(false), solve(true));
+    assert!(
+        equal > 1e-4,
+        "the biased view should move the pose: {equal} m"
+    );
+    assert!(
+        weighted < 0.1 * equal,
+        "{weighted} m weighted, {equal} m equal"
+    );
 }
 
 #[test]
@@ -706,6 +746,7 @@ fn distances_to_both_fits(cam1_markers: &[usize]) -> (f64, f64) {
                 camera,
                 point_in_body_m: Point3::from(body.markers[b.marker].position_in_body_m),
                 center_px: camera.sphere_centre_px(b.center_px, b.radius_px).unwrap(),
+                weight: 1.0,
             })
         })
         .collect();

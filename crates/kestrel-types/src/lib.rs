@@ -256,6 +256,12 @@ pub struct Blob2 {
     pub roundness: f64,
     /// Whether the centre came from occlusion recovery (circle fit) rather than the COG.
     pub recovered: bool,
+    /// Standard uncertainty of `center_px` per axis, pixels, as the centre's fit
+    /// estimates it from its own residuals (least-squares covariance); `None` when the
+    /// centre came from a method that gives none (circle fits, centroids). A lower bound
+    /// on the error: a model misfit the residuals cannot see (a hidden slice, a
+    /// neighbour's rim) adds to it, which is why it is used for *relative* weights.
+    pub center_sigma_px: Option<f64>,
 }
 
 /// All blobs found in one frame of one camera.

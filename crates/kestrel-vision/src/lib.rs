@@ -1623,6 +1623,7 @@ impl MarkerDetector {
             radius_px: fit.r,
             roundness: visible.min(whole.roundness),
             recovered: true,
+            center_sigma_px: None,
             ..whole.clone()
         })
     }
@@ -1804,6 +1805,7 @@ impl MarkerDetector {
                 pixel_count: comp.count,
                 roundness: visible.min(1.0),
                 recovered: true,
+                center_sigma_px: None,
             };
             // An occluder only removes pixels: hits well outside the circle mean the blob
             // is no circle at all (a diamond, a rectangle whose sides were fitted).
@@ -1876,15 +1878,16 @@ impl MarkerDetector {
                     reject(self, (mu, mv), r_bb, RejectReason::ForeignCore { other });
                     return;
                 }
-                let (u, v, radius, soft) = match soft {
+                let (u, v, sigma, radius, soft) = match soft {
                     Some(s) if (s.u - gu).abs() <= 1.0 && (s.v - gv).abs() <= 1.0 => {
                         let fitted = if cfg.edge_fit {
                             refine::edge_fit(src, &s, &mut self.soft)
                         } else {
                             None
                         };
-                        let (u, v) = fitted.unwrap_or((s.u, s.v));
-                        (u, v, s.radius, Some(s))
+                        let (u, v, sigma) =
+                            fitted.map_or((s.u, s.v, None), |f| (f.u, f.v, f.sigma_px));
+                        (u, v, sigma, s.radius, Some(s))
                     }
                     // The soft centroid strayed (a bright neighbour in the window): keep
                     // the robust COG of a round blob (with a known radius, one that is not
@@ -1894,7 +1897,7 @@ impl MarkerDetector {
                     // the small-blob slack or whole by a circle fit; of the 6 within ½ px,
                     // 5 were round ≥ 0.9.
                     _ if roundness >= cfg.min_roundness || (!round && known.is_some()) => {
-                        (gu, gv, area_r, None)
+                        (gu, gv, None, area_r, None)
                     }
                     _ => {
                         reject(
@@ -1913,6 +1916,7 @@ impl MarkerDetector {
                     pixel_count: comp.count,
                     roundness,
                     recovered: false,
+                    center_sigma_px: sigma,
                 };
                 // With a known radius the known-radius fit below decides instead.
                 let limb = match soft {
@@ -1965,6 +1969,7 @@ impl MarkerDetector {
                                     radius_px: re,
                                     roundness: visible,
                                     recovered: true,
+                                    center_sigma_px: None,
                                     ..whole.clone()
                                 })
                             }

@@ -910,7 +910,7 @@ const EDGE_FIT_MAX_SHIFT_PX: f64 = 1.0;
 /// `None` (keep the soft centre) when too few pixels, a singular system, or a result
 /// off the soft centre by more than [`EDGE_FIT_MAX_SHIFT_PX`] or with a radius outside
 /// `[½, 1½]` of the soft one.
-pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<(f64, f64)> {
+pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<EdgeFit> {
     let r0 = s0.radius;
     if !(r0.is_finite() && r0 > 1.0) {
         return None;
@@ -951,6 +951,7 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     e.pad();
     // Parameters relative to the soft centre: (du, dv, R, h).
     let (mut du, mut dv, mut r, mut h) = (0.0f64, 0.0f64, r0, EDGE_FIT_HALF_WIDTH_PX);
+    let mut sigma_px = f64::NAN;
     for _ in 0..EDGE_FIT_STEPS {
         let a = e.normal_equations(du as f32, dv as f32, r as f32, (1.0 / h) as f32);
         let jtj = nalgebra::Matrix4::new(
@@ -958,7 +959,18 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
             a[8], a[9],
         );
         let jtr = nalgebra::Vector4::new(a[10], a[11], a[12], a[13]);
-        let step = jtj.cholesky()?.solve(&(-jtr));
+        let chol = jtj.cholesky()?;
+        let step = chol.solve(&(-jtr));
+        // The centre's covariance `s² (JᵀJ)⁻¹` (its u and v diagonal), `s²` the residual
+        // variance on the profile with 4 parameters fitted; from the last step's
+        // equations (the parameters of the last step's start: converged to ≪ σ).
+        let dof = a[15] - 4.0;
+        if dof > 0.0 {
+            let s2 = a[14] / dof;
+            let cu = chol.solve(&nalgebra::Vector4::new(1.0, 0.0, 0.0, 0.0))[0];
+            let cv = chol.solve(&nalgebra::Vector4::new(0.0, 1.0, 0.0, 0.0))[1];
+            sigma_px = (0.5 * s2 * (cu + cv)).sqrt();
+        }
         du += step[0];
         dv += step[1];
         r += step[2];
@@ -970,7 +982,21 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
         && dist(du, dv) <= EDGE_FIT_MAX_SHIFT_PX
         && r >= 0.5 * r0
         && r <= 1.5 * r0;
-    ok.then_some((s0.u + du, s0.v + dv))
+    ok.then_some(EdgeFit {
+        u: s0.u + du,
+        v: s0.v + dv,
+        sigma_px: sigma_px.is_finite().then_some(sigma_px),
+    })
+}
+
+/// The result of [`edge_fit`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct EdgeFit {
+    pub u: f64,
+    pub v: f64,
+    /// Standard uncertainty of `u` and `v` (the RMS of the two), px, from the fit's
+    /// residuals: `None` when there were no more pixels on the profile than parameters.
+    pub sigma_px: Option<f64>,
 }
 
 /// Lanes of [`EdgeSamples::normal_equations`]: its sums are kept per lane, so the
@@ -1078,11 +1104,12 @@ impl EdgeSamples {
     }
 
     /// The Gauss–Newton normal equations of [`edge_fit`] at `(du, dv, R, 1/h)`: the upper
-    /// triangle of `JᵀJ` row by row (10) and `Jᵀr` (4), `r` = model − coverage. Sums in
-    /// `f32` per lane (a few hundred terms of O(1): rounding far below the fit's noise),
-    /// the lanes added in `f64`.
-    fn normal_equations(&self, du: f32, dv: f32, r: f32, inv_h: f32) -> [f64; 14] {
-        let mut acc = [[0.0f32; EDGE_LANES]; 14];
+    /// triangle of `JᵀJ` row by row (10) and `Jᵀr` (4), `r` = model − coverage; then the
+    /// sum of `r²` over the pixels on the edge's profile (`|ρ − R| < h`, weight 1) and
+    /// their count (for the residual variance). Sums in `f32` per lane (a few hundred
+    /// terms of O(1): rounding far below the fit's noise), the lanes added in `f64`.
+    fn normal_equations(&self, du: f32, dv: f32, r: f32, inv_h: f32) -> [f64; 16] {
+        let mut acc = [[0.0f32; EDGE_LANES]; 16];
         let chunks = self
             .x
             .chunks_exact(EDGE_LANES)
@@ -1138,6 +1165,10 @@ impl EdgeSamples {
                 acc[11][l] += j[1] * res;
                 acc[12][l] += j[2] * res;
                 acc[13][l] += j[3] * res;
+                // On the profile (the pixels that constrain the fit): |t| < 1.
+                let on = if t.abs() < 1.0 { ws[l] } else { 0.0 };
+                acc[14][l] += on * res * res;
+                acc[15][l] += on;
             }
         }
         acc.map(|lanes| lanes.iter().map(|&v| f64::from(v)).sum())

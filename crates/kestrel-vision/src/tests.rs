@@ -1928,3 +1928,62 @@ fn a_ball_with_a_thin_streak_of_its_colour_attached_is_found_by_cutting_it_off()
         );
     }
 }
+
+/// The centre uncertainty a blob reports (`Blob2::center_sigma_px`, the edge fit's
+/// least-squares σ) is the scatter its centres have. One red ball (r = 6 px) at one
+/// sub-pixel position under 400 realisations of Gaussian pixel noise σ_n = 12 DN (5 % of
+/// its contrast per channel, so the noise dominates the fit's residuals); the centres'
+/// empirical per-axis standard deviation against the reported σ with the noise-free
+/// image's σ₀ (the smoothstep model's misfit to the box-filtered disc, which enters the
+/// residuals but does not scatter the centre) taken out in quadrature. Tolerance ±15 %:
+/// the empirical standard deviation of 2 × 400 samples has a relative standard error of
+/// 1/√(2·800) = 2.5 %, the mean of the reported σ less, so 15 % is > 5 of those and
+/// leaves ≈ 10 % for the first-order covariance of a fit that is not quite linear
+/// (measured: reported 0.0127 px, σ₀ 0.0045, scatter 0.0125 px, ratio 1.01).
+#[test]
+fn edge_fit_sigma_matches_the_scatter_of_the_centres() {
+    let (w, h) = (48usize, 48usize);
+    let (cu, cv, r) = (23.37, 24.71, 6.0);
+    let class = class_for(RED, 2.0, 16.0);
+    let mut det =
+        MarkerDetector::new(DetectorConfig::default(), vec![class], w as u32, h as u32).unwrap();
+    let mut canvas = Canvas::new(w, h, BG);
+    canvas.disc(cu, cv, r, RED);
+    let mut rng = Rng::new(20_261_225);
+    let mut detect = |sigma_n: f64, rng: &mut Rng| {
+        let data = canvas.to_rgb8(sigma_n, rng);
+        det.reset();
+        let d = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+            .unwrap();
+        assert_eq!(d.blobs.len(), 1);
+        let b = d.blobs[0].clone();
+        (
+            b.center_px,
+            b.center_sigma_px
+                .expect("an edge-fitted blob reports its σ"),
+        )
+    };
+    let (_, sigma0) = detect(0.0, &mut rng);
+    let (mut su, mut sv, mut suu, mut svv, mut s2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let n = 400;
+    for _ in 0..n {
+        let (c, s) = detect(12.0, &mut rng);
+        su += c.x;
+        sv += c.y;
+        suu += c.x * c.x;
+        svv += c.y * c.y;
+        s2 += s * s;
+    }
+    let nf = n as f64;
+    let var_u = suu / nf - (su / nf).powi(2);
+    let var_v = svv / nf - (sv / nf).powi(2);
+    let empirical = (0.5 * (var_u + var_v) * nf / (nf - 1.0)).sqrt();
+    let reported = (s2 / nf - sigma0 * sigma0).max(0.0).sqrt();
+    let ratio = reported / empirical;
+    assert!(
+        (0.85..=1.15).contains(&ratio),
+        "reported σ {reported:.4} px (σ₀ {sigma0:.4}) against the centres' scatter \
+         {empirical:.4} px: ratio {ratio:.3}"
+    );
+}

@@ -667,6 +667,7 @@ mod tests {
             pixel_count: 80,
             roundness: 1.0,
             recovered: false,
+            center_sigma_px: None,
         }
     }
 

@@ -838,7 +838,7 @@ fn issue8_target_99_percent_of_eligible_frames_posed_in_flight() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: median 0.91 mm (circle 1.38 mm)"]
+#[ignore = "issue 8 target, not yet met: median 0.76 mm (circle 1.11 mm)"]
 fn issue8_target_median_position_error_half_a_millimetre() {
     for r in webcam_rows() {
         let m = median(&r.pos_err_mm);
@@ -847,7 +847,7 @@ fn issue8_target_median_position_error_half_a_millimetre() {
 }
 
 #[test]
-#[ignore = "issue 8 target, not yet met: max 8.3 mm (circle 6.8 mm)"]
+#[ignore = "issue 8 target, not yet met: max 5.0 mm (circle 5.3 mm)"]
 fn issue8_target_max_position_error_3_mm() {
     for r in webcam_rows() {
         let m = max(&r.pos_err_mm);

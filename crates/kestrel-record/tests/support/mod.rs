@@ -165,6 +165,7 @@ pub fn detections(rng: &mut Rng, set: &FrameSet) -> Vec<DetectionRecord> {
                     pixel_count: (rng.next_u64() % 200) as u32,
                     roundness: rng.uniform(),
                     recovered: m == 2,
+                    center_sigma_px: (m != 2).then_some(0.05 * (m + 1) as f64),
                 })
                 .collect();
             DetectionRecord::new(
