@@ -322,12 +322,13 @@ const MIN_SIGMA_PX: f64 = 1e-3;
 /// 1.9 mm. Weighting the σ-less centres as the median view instead (0.84 / 9.5 mm on the
 /// webcam preset) does worse, which is what says they are the uncertain ones.
 fn weigh_views(obs: &mut [Obs<'_>]) {
-    let mut known: Vec<f64> = obs
-        .iter()
-        .filter_map(|o| o.sigma_px)
-        .filter(|s| s.is_finite())
-        .map(|s| s.max(MIN_SIGMA_PX))
-        .collect();
+    // A view's σ as the weights use it: finite, at least `MIN_SIGMA_PX`.
+    let usable = |o: &Obs<'_>| {
+        o.sigma_px
+            .filter(|s| s.is_finite())
+            .map(|s| s.max(MIN_SIGMA_PX))
+    };
+    let mut known: Vec<f64> = obs.iter().filter_map(usable).collect();
     if known.is_empty() {
         return;
     }
@@ -335,10 +336,7 @@ fn weigh_views(obs: &mut [Obs<'_>]) {
     let median = known[(known.len() - 1) / 2];
     let least_certain = known[known.len() - 1];
     for o in obs.iter_mut() {
-        let sigma = o
-            .sigma_px
-            .filter(|s| s.is_finite())
-            .map_or(least_certain, |s| s.max(MIN_SIGMA_PX));
+        let sigma = usable(o).unwrap_or(least_certain);
         o.view.weight = (median / sigma).powi(2);
     }
 }

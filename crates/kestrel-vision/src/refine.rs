@@ -951,7 +951,7 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     e.pad();
     // Parameters relative to the soft centre: (du, dv, R, h).
     let (mut du, mut dv, mut r, mut h) = (0.0f64, 0.0f64, r0, EDGE_FIT_HALF_WIDTH_PX);
-    let mut sigma_px = f64::NAN;
+    let mut last = None;
     for _ in 0..EDGE_FIT_STEPS {
         let a = e.normal_equations(du as f32, dv as f32, r as f32, (1.0 / h) as f32);
         let jtj = nalgebra::Matrix4::new(
@@ -961,22 +961,26 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
         let jtr = nalgebra::Vector4::new(a[10], a[11], a[12], a[13]);
         let chol = jtj.cholesky()?;
         let step = chol.solve(&(-jtr));
-        // The centre's covariance `s² (JᵀJ)⁻¹` (its u and v diagonal), `s²` the residual
-        // variance on the profile with 4 parameters fitted; from the last step's
-        // equations (the parameters of the last step's start: converged to ≪ σ).
-        let dof = a[15] - 4.0;
-        if dof > 0.0 {
-            let s2 = a[14] / dof;
-            let cu = chol.solve(&nalgebra::Vector4::new(1.0, 0.0, 0.0, 0.0))[0];
-            let cv = chol.solve(&nalgebra::Vector4::new(0.0, 1.0, 0.0, 0.0))[1];
-            sigma_px = (0.5 * s2 * (cu + cv)).sqrt();
-        }
         du += step[0];
         dv += step[1];
         r += step[2];
         let (h_lo, h_hi) = EDGE_FIT_HALF_WIDTH_RANGE_PX;
         h = (h + step[3]).clamp(h_lo, h_hi);
+        last = Some((chol, a[14], a[15]));
     }
+    // The centre's covariance `s² (JᵀJ)⁻¹` (its u and v diagonal), `s²` the residual
+    // variance on the profile with 4 parameters fitted; from the last step's equations
+    // (the parameters of the last step's start: converged to ≪ σ).
+    let sigma_px = last.and_then(|(chol, ss, n)| {
+        let dof = n - 4.0;
+        if dof <= 0.0 {
+            return None;
+        }
+        let cu = chol.solve(&nalgebra::Vector4::new(1.0, 0.0, 0.0, 0.0))[0];
+        let cv = chol.solve(&nalgebra::Vector4::new(0.0, 1.0, 0.0, 0.0))[1];
+        let sigma = (0.5 * ss / dof * (cu + cv)).sqrt();
+        sigma.is_finite().then_some(sigma)
+    });
     let ok = du.is_finite()
         && dv.is_finite()
         && dist(du, dv) <= EDGE_FIT_MAX_SHIFT_PX
@@ -985,7 +989,7 @@ pub(crate) fn edge_fit(src: &Src<'_>, s0: &Soft, s: &mut SoftScratch) -> Option<
     ok.then_some(EdgeFit {
         u: s0.u + du,
         v: s0.v + dv,
-        sigma_px: sigma_px.is_finite().then_some(sigma_px),
+        sigma_px,
     })
 }
 
