@@ -229,6 +229,15 @@ pub struct DetectorConfig {
     /// (+ noise); the corners of a diamond, an octagon or a rectangle stick out by more
     /// (a diamond: ≈ 6 % of its pixels beyond its area radius + 1 px).
     pub outside_margin_px: f64,
+    /// Share of the radius added to both outside margins ([`DetectorConfig::outside_margin_px`],
+    /// [`DetectorConfig::fit_outside_margin_px`]). Default 0.077 = (1/cos 30° − 1)/2: a
+    /// sphere θ off the optical axis images as an ellipse 1/cos θ longer radially (30°,
+    /// as for [`DetectorConfig::radius_tolerance`]), and a circle fitted between its
+    /// axes leaves up to half the difference, ≈ 7.7 % of r, of its hits outside. On the
+    /// small balls of a tracking rig that is a fraction of a pixel (0.3 px at r = 4); on
+    /// a 40-px ball near a photo's corner 3 px, which the fixed margins alone call a
+    /// polygon. A square's corners stick out of its area radius by ≈ 25 % of it.
+    pub outside_margin_rel: f64,
     /// See [`DetectorConfig::outside_margin_px`].
     pub max_outside_fraction: f64,
     /// The margin of the same test against a *fitted* circle (occlusion recovery, limb
@@ -406,6 +415,7 @@ impl Default for DetectorConfig {
             soft_pad_px: 2.5,
             outside_margin_px: 0.5,
             fit_outside_margin_px: 1.0,
+            outside_margin_rel: 0.077,
             max_fit_outside_fraction: 0.04,
             max_outside_fraction: 0.02,
             min_visible_fraction: 0.5,
@@ -474,6 +484,7 @@ impl DetectorConfig {
         pos("disc_fill_slack_px", self.disc_fill_slack_px, true)?;
         pos("outside_margin_px", self.outside_margin_px, true)?;
         pos("fit_outside_margin_px", self.fit_outside_margin_px, true)?;
+        unit("outside_margin_rel", self.outside_margin_rel)?;
         unit("max_fit_outside_fraction", self.max_fit_outside_fraction)?;
         unit("max_outside_fraction", self.max_outside_fraction)?;
         unit("min_visible_fraction", self.min_visible_fraction)?;
@@ -1221,6 +1232,7 @@ impl MarkerDetector {
                 }
             }
         }
+        self.prefer_wholes_to_parts();
         self.reject_behind_others();
         let mut out = Detections {
             camera: self.camera,
@@ -1268,6 +1280,45 @@ impl MarkerDetector {
             });
         }
         Ok(out)
+    }
+
+    /// For each untracked marker, replaces the chosen blob by a larger plausible
+    /// candidate of the same marker whose disc overlaps it, until none does. A marker
+    /// class has one ball, so two of its candidates that overlap in the image are at
+    /// most one ball: the larger, with the smaller a piece of it (an over-exposed
+    /// highlight's rim, a lit patch of the glow beside it, the part of a ball on one
+    /// side of a wire) — round on its own and whole, so the shape score alone prefers
+    /// it to the ball that explains it, when that ball is partly hidden and recovered
+    /// by a circle fit. A tracked marker keeps its choice by distance (see
+    /// `MarkerDetector::score`).
+    fn prefer_wholes_to_parts(&mut self) {
+        for k in 0..self.best.len() {
+            if self.tracks.get(k).copied().flatten().is_some() {
+                continue;
+            }
+            while let Some(best) = &self.best[k] {
+                let (p, r) = (best.blob.center_px, best.blob.radius_px);
+                let larger = self
+                    .alt_scratch
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| {
+                        c.blob.marker == k
+                            && !c.suspect
+                            && c.blob.radius_px > r
+                            && (c.blob.center_px - p).norm() < c.blob.radius_px + r
+                    })
+                    .max_by(|a, b| a.1.blob.radius_px.total_cmp(&b.1.blob.radius_px))
+                    .map(|(i, _)| i);
+                let Some(i) = larger else {
+                    break;
+                };
+                let whole = self.alt_scratch.swap_remove(i);
+                if let Some(part) = self.best[k].replace(whole) {
+                    self.alt_scratch.push(part);
+                }
+            }
+        }
     }
 
     /// Drops each chosen blob that lies mostly inside another chosen blob's disc and
@@ -1815,7 +1866,11 @@ impl MarkerDetector {
                 ci32,
                 fit.cu,
                 fit.cv,
-                fit.r + glow + cfg.fit_outside_margin_px,
+                fit.r
+                    + glow
+                    + cfg
+                        .fit_outside_margin_px
+                        .max(cfg.outside_margin_rel * fit.r),
             );
             if outside as f64 > (cfg.max_fit_outside_fraction * count).max(4.0) {
                 reject(
@@ -2041,6 +2096,7 @@ impl MarkerDetector {
                         b.center_px.y,
                         b.radius_px,
                         cfg.fit_outside_margin_px
+                            .max(cfg.outside_margin_rel * b.radius_px)
                             + outline_offset(
                                 lab,
                                 ci32,
@@ -2048,7 +2104,12 @@ impl MarkerDetector {
                                 &mut self.offsets,
                             ),
                     ),
-                    None => (u, v, area_r, cfg.outside_margin_px),
+                    None => (
+                        u,
+                        v,
+                        area_r,
+                        cfg.outside_margin_px.max(cfg.outside_margin_rel * area_r),
+                    ),
                 };
                 let max_out = (cfg.max_outside_fraction * count).max(2.0);
                 let max_fit_out = (cfg.max_fit_outside_fraction * count).max(4.0);
@@ -2059,7 +2120,13 @@ impl MarkerDetector {
                     // an outline a neighbour's colour or glow had eaten into, not to a cut:
                     // the blob may still be a whole ball, judged against its own area.
                     let whole_out = if limb.is_some() && round {
-                        hits_outside(lab, ci32, u, v, area_r + cfg.outside_margin_px)
+                        hits_outside(
+                            lab,
+                            ci32,
+                            u,
+                            v,
+                            area_r + cfg.outside_margin_px.max(cfg.outside_margin_rel * area_r),
+                        )
                     } else {
                         u32::MAX
                     };

@@ -1987,3 +1987,125 @@ fn edge_fit_sigma_matches_the_scatter_of_the_centres() {
          {empirical:.4} px: ratio {ratio:.3}"
     );
 }
+
+/// A ball near the corner of a wide-angle photo images as an ellipse: a sphere θ off
+/// the optical axis is 1/cos θ longer radially (`DetectorConfig::outside_margin_rel`,
+/// derived at 30°). Given big balls (r 20–50 px) stretched by 1/cos 30° in a random
+/// direction and squares of the same area at random angles, noise σ 2: every ellipse
+/// is found within 2 % of its radius of its centre and no square is taken for a ball;
+/// with only the fixed margins (`outside_margin_rel = 0`) the same ellipses are
+/// called no circle (so the relative margin is what finds them).
+#[test]
+fn a_big_ball_stretched_by_perspective_is_a_ball_and_a_square_is_not() {
+    let mut rng = Rng::new(41);
+    let (w, h) = (160usize, 160usize);
+    let stretch = 1.0 / 30f64.to_radians().cos();
+    let detector = |rel: f64| {
+        let cfg = DetectorConfig {
+            outside_margin_rel: rel,
+            ..DetectorConfig::default()
+        };
+        MarkerDetector::new(cfg, vec![class_for(GREEN, 10.0, 70.0)], w as u32, h as u32).unwrap()
+    };
+    let (mut with, mut without) = (detector(0.077), detector(0.0));
+    let mut found_without = 0;
+    for trial in 0..12 {
+        let r = rng.range(20.0, 50.0);
+        let (cu, cv) = (80.0 + rng.range(-0.5, 0.5), 80.0 + rng.range(-0.5, 0.5));
+        let angle = rng.range(0.0, std::f64::consts::PI);
+        let (s, c) = angle.sin_cos();
+        // Radial semi-axis r·stretch along `angle`, r across: the area of a circle of
+        // radius r·√stretch.
+        let a = r * stretch;
+        let mut canvas = Canvas::new(w, h, BG);
+        canvas.paint((cu - a, cv - a, cu + a, cv + a), GREEN, |u, v| {
+            let (du, dv) = (u - cu, v - cv);
+            let (x, y) = (c * du + s * dv, -s * du + c * dv);
+            (x / a).powi(2) + (y / r).powi(2) <= 1.0
+        });
+        let data = canvas.to_rgb8(2.0, &mut rng);
+        let img = view(&data, w, h, PixelFormat::Rgb8);
+        with.reset();
+        let out = with.process(&img, trial).unwrap();
+        let b = out.blobs.first();
+        assert!(
+            b.is_some_and(|b| err((cu, cv), b.center_px) <= 0.02 * r),
+            "trial {trial}: r {r:.1}, axis {angle:.2} rad: {b:?}, rejected {:?}",
+            with.rejected()
+        );
+        without.reset();
+        found_without += without.process(&img, trial).unwrap().blobs.len();
+
+        // A square of the ellipse's area, any angle.
+        let half = 0.5 * (std::f64::consts::PI * a * r).sqrt();
+        let mut canvas = Canvas::new(w, h, BG);
+        canvas.rect(cu, cv, half, half, rng.range(0.0, 1.6), GREEN);
+        let data = canvas.to_rgb8(2.0, &mut rng);
+        with.reset();
+        let out = with
+            .process(&view(&data, w, h, PixelFormat::Rgb8), trial)
+            .unwrap();
+        assert!(
+            out.blobs.is_empty(),
+            "trial {trial}: square taken: {:?}",
+            out.blobs
+        );
+    }
+    assert_eq!(
+        found_without, 0,
+        "the fixed margins alone found some ellipses"
+    );
+}
+
+/// A marker has one ball, so two of its candidates that overlap are one ball and a
+/// piece of it. Given a big ball (r 18) a third hidden behind a dark edge (recovered by
+/// a circle fit) and a small round patch of its colour inside the hidden part (a
+/// highlight seen through a gap), separate from it: the detector reports the ball, not
+/// the patch — which, whole and round, would win on shape alone — and keeps the patch
+/// as an alternate.
+#[test]
+fn a_piece_of_a_ball_loses_to_the_ball_it_belongs_to() {
+    let mut rng = Rng::new(43);
+    let (w, h) = (120usize, 120usize);
+    let mut det = MarkerDetector::new(
+        DetectorConfig::default(),
+        vec![class_for(RED, 3.0, 30.0)],
+        w as u32,
+        h as u32,
+    )
+    .unwrap();
+    for trial in 0..6 {
+        let (cu, cv, r) = (
+            60.0 + rng.range(-1.0, 1.0),
+            60.0 + rng.range(-1.0, 1.0),
+            18.0,
+        );
+        let angle = rng.range(0.0, std::f64::consts::TAU);
+        let (s, c) = angle.sin_cos();
+        let mut canvas = Canvas::new(w, h, BG);
+        // Hidden beyond the chord at 0.35 r (a third of the disc), the patch of radius
+        // 3.5 at 0.75 r: 3.4 px beyond the chord and inside the ball's circle.
+        canvas.disc_behind_edge((cu, cv, r), RED, angle, 0.35);
+        let (pu, pv) = (cu + 0.75 * r * c, cv + 0.75 * r * s);
+        canvas.disc(pu, pv, 3.5, RED);
+        let data = canvas.to_rgb8(2.0, &mut rng);
+        det.reset();
+        let out = det
+            .process(&view(&data, w, h, PixelFormat::Rgb8), trial)
+            .unwrap();
+        let b = out.blobs.first();
+        assert!(
+            b.is_some_and(|b| b.recovered && err((cu, cv), b.center_px) <= 1.0),
+            "trial {trial}: {b:?}; alternates {:?}; rejected {:?}",
+            det.alternates(),
+            det.rejected()
+        );
+        assert!(
+            det.alternates()
+                .iter()
+                .any(|a| err((pu, pv), a.center_px) <= 1.0),
+            "trial {trial}: the patch is no alternate: {:?}",
+            det.alternates()
+        );
+    }
+}

@@ -512,14 +512,19 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
         "only {self_found}/3 balls found in the teaching image"
     );
     assert!(found >= 1, "no held-out ball found");
-    // headset.png's red: a 3-px fragment of its ball's pale side (the learned boxes do
-    // not hold the rest of that ball, lit and white-balanced otherwise).
+    // Today: held out, headset.png's green (the ball, 37 px, preferred to a 5-px piece
+    // of its glow that overlaps it); headset.png's red is wrong: only the ball's pale
+    // upper part (r 33 px, 17 px from the label) is in the desk's boxes, its lower half
+    // and the table it lights are one colour in that camera.
     assert!(wrong <= 1, "{wrong} balls detected in the wrong place");
 }
 
 /// Teach on each photo and detect on that photo: what a user who points at the balls
 /// once in their own camera's image gets there. Printed per photo; pinned to what works
-/// today (desk 3/3, controllers 1/2, headset 0/3) so regressions show.
+/// today (desk 3/3, controllers 1/2, headset 2/3 with 1 wrong) so regressions show.
+/// controllers.png's red and headset.png's red fail for one reason: the lower half of
+/// each ball and the table it lights read as one colour, so no box holds the ball
+/// without the table.
 #[test]
 fn real_leds_teach_on_each_detect_on_itself() {
     let Some((dir, labels)) = real_leds_labelled() else {
@@ -538,5 +543,7 @@ fn real_leds_teach_on_each_detect_on_itself() {
         .collect();
     eprintln!("real LEDs, each taught on itself: {}", line.join(", "));
     let total: usize = found.iter().map(|x| x.1).sum();
-    assert!(total >= 4, "{line:?}");
+    let wrong: usize = found.iter().map(|x| x.2).sum();
+    assert!(total >= 6, "{line:?}");
+    assert!(wrong <= 1, "{line:?}");
 }
