@@ -25,10 +25,16 @@ fn rig_body() -> (Rig, Body) {
 
 /// A pose 2.7 m in front of camera 0, tilted so that no marker hides another.
 fn pose(i: usize) -> Isometry3<f64> {
+    pose_at(i as f64)
+}
+
+/// [`pose`] between the sets: `x` in set intervals (the vehicle moves on while a later
+/// camera captures).
+fn pose_at(x: f64) -> Isometry3<f64> {
     Isometry3::from_parts(
-        Translation3::new(0.02 * i as f64, 0.3, 2.7),
+        Translation3::new(0.02 * x, 0.3, 2.7),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -1.4)
-            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 + 0.05 * i as f64),
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3 + 0.05 * x),
     )
 }
 
@@ -356,7 +362,9 @@ fn fake_cameras(
         let mut cam = FakeCamera::new(name, mode, clock.clone());
         for i in 0..n {
             let t = t0 + i as u64 * period + offset;
-            let bytes: std::sync::Arc<[u8]> = encode(&draw(&rig, &body, c, &pose(i), t)).into();
+            // Drawn where the vehicle is at this camera's own capture time.
+            let at = pose_at(i as f64 + offset as f64 / period as f64);
+            let bytes: std::sync::Arc<[u8]> = encode(&draw(&rig, &body, c, &at, t)).into();
             cam.push_frame(t, 8_000_000, bytes);
         }
         cams.push(cam);
@@ -381,7 +389,8 @@ fn yuyv_of(f: &Frame) -> Vec<u8> {
 #[test]
 fn live_cameras_drive_the_same_loop_with_drops_and_an_unplug() {
     // Given two fake V4L2 cameras (YUYV 640x480 at 30 fps, the right one 4 ms behind)
-    // sending frames drawn from known poses, the right one dropping frame 3 and unplugged
+    // sending frames drawn from known poses (each where the vehicle is at that camera's
+    // capture: 0.6 m/s, 1.5 rad/s), the right one dropping frame 3 and unplugged
     // at frame 7; when the live source runs through the loop; then sets 0..7 give lines,
     // set 3 is invalid naming the right camera, the others are within 5 mm of the drawn
     // poses, the drop is counted, and the unplug ends the run with an error naming the

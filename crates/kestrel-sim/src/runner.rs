@@ -100,11 +100,35 @@ pub trait Vision {
         ref_from_body_over_exposure: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError>;
 
+    /// One frame set whose cameras captured at different times (unsynchronised
+    /// cameras): per camera, its capture time (mid-exposure) and the true pose sampled
+    /// over its exposure; `seq` as for [`Vision::capture`]. The default treats the set as
+    /// captured at camera 0's time, as a vision without per-camera rendering must.
+    fn capture_skewed(
+        &mut self,
+        seq: u64,
+        per_camera: &[CameraExposure<'_>],
+    ) -> Result<VisionOutput, SimError> {
+        match per_camera.first() {
+            Some(c) => self.capture(c.t_ns, seq, c.ref_from_body_over_exposure),
+            None => Err(SimError::Vision("a frame set of no cameras".into())),
+        }
+    }
+
     /// The frame set the last [`Vision::capture`] rendered, for sinks that record frames
     /// (`None`: this vision renders none).
     fn frames_mut(&mut self) -> Option<&mut FrameSet> {
         None
     }
+}
+
+/// One camera's capture in [`Vision::capture_skewed`].
+#[derive(Debug, Clone, Copy)]
+pub struct CameraExposure<'a> {
+    /// Capture time (mid-exposure), ns.
+    pub t_ns: TimeNs,
+    /// The true pose sampled evenly over this camera's exposure (one entry: no blur).
+    pub ref_from_body_over_exposure: &'a [Isometry3<f64>],
 }
 
 impl<F> Vision for F
@@ -249,6 +273,20 @@ impl RenderTrackVision {
         })
     }
 
+    /// Rebuilds the ground station with `config` (tracking on `calibrated` for `body`,
+    /// as in [`RenderTrackVision::new`]): e.g. a tracker setting switched off to measure
+    /// what it does.
+    pub fn set_station_config(
+        &mut self,
+        calibrated: &Rig,
+        body: &Body,
+        config: StationConfig,
+    ) -> Result<(), SimError> {
+        self.station = TrackStation::new(calibrated, body, config)
+            .map_err(|e| SimError::Vision(e.to_string()))?;
+        Ok(())
+    }
+
     /// The render configuration a scenario's `[camera]` section asks for, for camera 0
     /// of its rig ([`RenderTrackVision::render_config_for`]).
     pub fn render_config(s: &Scenario) -> RenderConfig {
@@ -311,16 +349,54 @@ impl Vision for RenderTrackVision {
         seq: u64,
         ref_from_body_over_exposure: &[Isometry3<f64>],
     ) -> Result<VisionOutput, SimError> {
+        self.render_and_track(seq, |_| (t_ns, ref_from_body_over_exposure))
+    }
+
+    fn capture_skewed(
+        &mut self,
+        seq: u64,
+        per_camera: &[CameraExposure<'_>],
+    ) -> Result<VisionOutput, SimError> {
+        if per_camera.len() != self.renderers.len() {
+            return Err(SimError::Vision(format!(
+                "{} camera exposures for {} cameras",
+                per_camera.len(),
+                self.renderers.len()
+            )));
+        }
+        self.render_and_track(seq, |c| {
+            (
+                per_camera[c].t_ns,
+                per_camera[c].ref_from_body_over_exposure,
+            )
+        })
+    }
+}
+
+impl RenderTrackVision {
+    /// Renders camera `c` at the capture time and poses `exposure(c)` gives, then runs
+    /// the ground station on the set.
+    fn render_and_track<'p>(
+        &mut self,
+        seq: u64,
+        exposure: impl Fn(usize) -> (TimeNs, &'p [Isometry3<f64>]),
+    ) -> Result<VisionOutput, SimError> {
         self.set.index = seq;
         let mut truth = Vec::with_capacity(self.renderers.len());
-        for (r, slot) in self.renderers.iter_mut().zip(self.set.slots.iter_mut()) {
+        for (c, (r, slot)) in self
+            .renderers
+            .iter_mut()
+            .zip(self.set.slots.iter_mut())
+            .enumerate()
+        {
             let Some(f) = slot.frame.as_mut() else {
                 continue;
             };
+            let (t_ns, poses) = exposure(c);
             f.t_ns = t_ns;
             f.seq = seq;
             truth.push(
-                r.render_into(ref_from_body_over_exposure, &mut self.rng, t_ns, seq, f)
+                r.render_into(poses, &mut self.rng, t_ns, seq, f)
                     .map_err(|e| SimError::Vision(e.to_string()))?,
             );
         }
@@ -706,6 +782,23 @@ pub fn run_into(
     let exposure_ns = (s.camera.exposure_ms * 1e6).round() as TimeNs;
     let half_exp = exposure_ns / 2;
     let exposure_offsets_s = s.camera.sub_exposure_offsets_s();
+    // Camera k captures k·skew after camera 0; the set is complete when the last has.
+    let skew_ns = (s.camera.capture_skew_ms * 1e6).round() as TimeNs;
+    let last_skew_ns = skew_ns * rig.cameras.len().saturating_sub(1) as u64;
+    if 2 * last_skew_ns > frame_ns {
+        return Err(SimError::InvalidField {
+            field: "camera.capture_skew_ms".into(),
+            message: format!(
+                "{} ms puts the last of {} cameras {:.1} ms after the first, expected at \
+                 most half the frame interval ({:.1} ms): a live source pairs no frames \
+                 farther apart",
+                s.camera.capture_skew_ms,
+                rig.cameras.len(),
+                last_skew_ns as f64 * 1e-6,
+                frame_ns as f64 * 0.5e-6
+            ),
+        });
+    }
 
     let table = s.table.map(|t| (t, table_waypoints(&t)));
     let start_state = VehicleState::at_rest(s.vehicle.hover_rotor_rad_s());
@@ -892,21 +985,43 @@ pub fn run_into(
 
         // 4. Cameras: a frame set whose exposure has ended by t + 1 ms.
         let now_ns = t_ns + TICK_NS;
-        while next_capture_ns + half_exp <= now_ns && next_capture_ns < n_ticks * TICK_NS {
+        while next_capture_ns + last_skew_ns + half_exp <= now_ns
+            && next_capture_ns < n_ticks * TICK_NS
+        {
             let tc = next_capture_ns;
-            let poses: Vec<Isometry3<f64>> = exposure_offsets_s
-                .iter()
-                .filter_map(|off| {
-                    let t = (tc as f64 + off * 1e9).max(0.0).round() as TimeNs;
-                    history.at(t).map(|wb| true_ref_from_world * wb)
-                })
-                .collect();
-            let poses = if poses.len() > 1 && blur_px(&rig, &body, &poses) < s.camera.blur_min_px {
-                vec![poses[poses.len() / 2]]
-            } else {
-                poses
+            let mut exposure_at = |tc: TimeNs| {
+                let poses: Vec<Isometry3<f64>> = exposure_offsets_s
+                    .iter()
+                    .filter_map(|off| {
+                        let t = (tc as f64 + off * 1e9).max(0.0).round() as TimeNs;
+                        history.at(t).map(|wb| true_ref_from_world * wb)
+                    })
+                    .collect();
+                if poses.len() > 1 && blur_px(&rig, &body, &poses) < s.camera.blur_min_px {
+                    vec![poses[poses.len() / 2]]
+                } else {
+                    poses
+                }
             };
-            let out = vision.capture(tc, frame_seq, &poses)?;
+            let out = if skew_ns == 0 {
+                let poses = exposure_at(tc);
+                vision.capture(tc, frame_seq, &poses)?
+            } else {
+                let times: Vec<TimeNs> = (0..rig.cameras.len() as u64)
+                    .map(|k| tc + k * skew_ns)
+                    .collect();
+                let poses: Vec<Vec<Isometry3<f64>>> =
+                    times.iter().map(|&t| exposure_at(t)).collect();
+                let per_camera: Vec<CameraExposure<'_>> = times
+                    .iter()
+                    .zip(&poses)
+                    .map(|(&t_ns, p)| CameraExposure {
+                        t_ns,
+                        ref_from_body_over_exposure: p,
+                    })
+                    .collect();
+                vision.capture_skewed(frame_seq, &per_camera)?
+            };
             summary.frames_rendered += out.frames_rendered as u64;
             summary.frame_sets += 1;
             let mut delivered = tc;

@@ -32,6 +32,7 @@
 //! blur_sigma_px = 0.0              # defocus
 //! supersample = 2                  # edge rays per pixel side
 //! blur_min_px = 0.25               # render sub-exposures only above this smear
+//! capture_skew_ms = 0.0            # camera k captures k × this after camera 0
 //!
 //! [start]                          # where the start pose (= world origin) sits
 //! distance_m = 2.6                 # in front of the baseline centre
@@ -215,6 +216,12 @@ pub struct CameraSection {
     /// symmetric smear this short moves a blob's centroid by ≪ 0.01 px, and rendering
     /// one pose instead of `exposure_samples` is that many times cheaper). 0 = always.
     pub blur_min_px: f64,
+    /// Camera k captures `k × capture_skew_ms` after camera 0, ms (0: all at once, as
+    /// hardware-triggered cameras). Free-running USB webcams are not synchronised: each
+    /// runs on its own clock, and a live source pairs frames captured up to half a frame
+    /// interval apart (`kestrel_capture::PairingConfig`), so that is the range: at most
+    /// half the frame interval between the first and the last camera.
+    pub capture_skew_ms: f64,
 }
 
 impl Default for CameraSection {
@@ -230,6 +237,7 @@ impl Default for CameraSection {
             blur_sigma_px: 0.0,
             supersample: 2,
             blur_min_px: 0.25,
+            capture_skew_ms: 0.0,
         }
     }
 }
@@ -655,6 +663,15 @@ impl Scenario {
             return Err(bad(
                 "camera.exposure_ms",
                 format!("expected 0 ≤ exposure_ms ≤ the frame interval {frame_ms:.1} ms"),
+            ));
+        }
+        if !(self.camera.capture_skew_ms >= 0.0 && self.camera.capture_skew_ms <= 0.5 * frame_ms) {
+            return Err(bad(
+                "camera.capture_skew_ms",
+                format!(
+                    "expected 0 ≤ capture_skew_ms ≤ half the frame interval, {:.1} ms",
+                    0.5 * frame_ms
+                ),
             ));
         }
         if self.camera.blur_min_px.is_nan() || self.camera.blur_min_px < 0.0 {

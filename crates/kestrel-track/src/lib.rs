@@ -30,7 +30,7 @@ pub use station::{GroundStation, NoClock, StageClock, StageTimes, StationConfig,
 use kestrel_geometry::{Camera, GeometryError, PixelObservation, TriangulationConfig, View};
 use kestrel_types::{Blob2, Body, BodyPose, Detections, ImageView, Marker3, Rig, TimeNs};
 use kestrel_vision::{DetectorConfig, MarkerClass, MarkerDetector, Search, VisionError};
-use nalgebra::{Isometry3, Point2, Point3};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, Vector3};
 
 /// Everything that can stop the tracker from being built or a camera from being read.
 #[derive(Debug, thiserror::Error)]
@@ -176,6 +176,12 @@ pub struct TrackerConfig {
     /// per-view limit is [`TriangulationConfig::max_residual_px`]: the same detector
     /// noise, calibration error and camera skew as a two-view correspondence.
     pub pixel_fit: bool,
+    /// Fit each camera's views at that camera's own capture time (see
+    /// [`Tracker::with_capture_times`]). Default true. Free-running webcams are not
+    /// synchronised: a frame set pairs frames up to half a frame interval apart (33 ms at
+    /// 15 FPS), and a vehicle at 1 m/s moves 33 mm in that time — in one camera's view
+    /// only, which triangulation turns into an error of that order along the baseline.
+    pub compensate_skew: bool,
 }
 
 impl Default for TrackerConfig {
@@ -188,6 +194,7 @@ impl Default for TrackerConfig {
             max_fit_residual_m: 0.015,
             min_radius_ratio: 0.75,
             pixel_fit: true,
+            compensate_skew: true,
         }
     }
 }
@@ -217,6 +224,18 @@ pub struct TrackOutput {
 /// threshold instead of its whole residual. Used only while every camera that gives
 /// views gives at least three (see `Tracker::pixel_pose`).
 const HUBER_PX: f64 = 0.2;
+
+/// Valid poses the skew compensation's velocity is fitted to
+/// ([`Tracker::with_capture_times`]). Its views are shifted by that velocity, and the
+/// poses it is fitted to were themselves fitted with shifted views: an error in one
+/// pose feeds back into the next through the velocity. From the last two poses (a
+/// slope over one interval) the loop's gain is `α·s/Δt` (skew `s`, frame interval `Δt`,
+/// `α` ≈ 1–2 how much a shifted view moves the triangulated depth), up to 1 at half a
+/// frame of skew: measured on the table at 0.6 m/s with 30 ms at 15 FPS, errors of
+/// ±3 mm alternating from frame to frame for 10 frames after each corner. The
+/// least-squares slope of 4 weighs the newest pose by 0.3 instead of 1 (and its noise
+/// falls 3×), at the cost of lagging an acceleration by 1.5 intervals instead of ½.
+pub const SKEW_VELOCITY_POSES: usize = 4;
 
 /// Most alternate 3-D hypotheses kept per marker.
 pub const MAX_HYPOTHESES: usize = 4;
@@ -400,6 +419,9 @@ pub struct Tracker {
     config: TrackerConfig,
     /// The last two valid poses `(t_ns, ref_from_body)`, newest last: the prediction.
     history: Vec<(TimeNs, Isometry3<f64>)>,
+    /// The positions of the last [`SKEW_VELOCITY_POSES`] valid poses, newest last (cleared
+    /// with `history`): the velocity of the skew compensation.
+    motion: Vec<(TimeNs, Vector3<f64>)>,
     /// This frame's first pose when the radius check then dropped views from it.
     provisional: Option<Isometry3<f64>>,
     /// The disagreeing candidates of this frame's [`Tracker::pose_from_pairs`], with the
@@ -468,6 +490,7 @@ impl Tracker {
             marker_names: body.markers.iter().map(|m| m.name.clone()).collect(),
             config,
             history: Vec::with_capacity(2),
+            motion: Vec::with_capacity(SKEW_VELOCITY_POSES),
             provisional: None,
             ambiguous: Vec::new(),
             from_prediction: false,
@@ -493,6 +516,7 @@ impl Tracker {
             d.reset();
         }
         self.history.clear();
+        self.motion.clear();
     }
 
     /// Whether the last [`Tracker::detect`] searched only where the pose predicted the
@@ -507,15 +531,90 @@ impl Tracker {
     pub fn predict(&self, t_ns: TimeNs) -> Option<Isometry3<f64>> {
         let &(t1, p1) = self.history.last()?;
         let mut pose = p1;
-        if let [(t0, p0), _] = self.history[..] {
-            let dt01 = t1.saturating_sub(t0) as f64;
-            let dt12 = t_ns.saturating_sub(t1) as f64;
-            if dt01 > 0.0 && dt12 <= 4.0 * dt01 {
-                let v = (p1.translation.vector - p0.translation.vector) / dt01;
-                pose.translation.vector += v * dt12;
-            }
+        if let Some(v) = self.velocity_m_per_ns(t_ns) {
+            pose.translation.vector += v * t_ns.saturating_sub(t1) as f64;
         }
         Some(pose)
+    }
+
+    /// The translation velocity of the last two valid poses, m/ns, when the newer is
+    /// recent enough at `t_ns` to extrapolate from (no more than 4 of their intervals
+    /// before it).
+    fn velocity_m_per_ns(&self, t_ns: TimeNs) -> Option<Vector3<f64>> {
+        let [(t0, p0), (t1, p1)] = self.history[..] else {
+            return None;
+        };
+        let dt01 = t1.saturating_sub(t0) as f64;
+        let dt12 = t_ns.saturating_sub(t1) as f64;
+        (dt01 > 0.0 && dt12 <= 4.0 * dt01)
+            .then(|| (p1.translation.vector - p0.translation.vector) / dt01)
+    }
+
+    /// The velocity of the skew compensation, m/ns: the least-squares slope of the last
+    /// [`SKEW_VELOCITY_POSES`] valid positions (at least two), when the newest is recent
+    /// enough at `t_ns` (no more than 4 of their mean intervals before it).
+    fn skew_velocity_m_per_ns(&self, t_ns: TimeNs) -> Option<Vector3<f64>> {
+        let (&(t_first, _), &(t_last, _)) = (self.motion.first()?, self.motion.last()?);
+        let n = self.motion.len();
+        let span = t_last.saturating_sub(t_first) as f64;
+        if n < 2 || span <= 0.0 || t_ns.saturating_sub(t_last) as f64 > 4.0 * span / (n - 1) as f64
+        {
+            return None;
+        }
+        let t_mean = self.motion.iter().map(|(t, _)| *t as f64).sum::<f64>() / n as f64;
+        let p_mean = self.motion.iter().map(|(_, p)| p).sum::<Vector3<f64>>() / n as f64;
+        let (mut stp, mut stt) = (Vector3::zeros(), 0.0);
+        for (t, p) in &self.motion {
+            let dt = *t as f64 - t_mean;
+            stp += (p - p_mean) * dt;
+            stt += dt * dt;
+        }
+        (stt > 0.0).then(|| stp / stt)
+    }
+
+    /// Runs `f` (any of the stages, or [`Tracker::process_timed`]) with each camera's
+    /// views taken at that camera's capture time `capture_ns[k]` while the pose is the
+    /// one at `t_ns` (the set's reference time). Unsynchronised cameras see the vehicle
+    /// at different times; at the velocity of the last few poses
+    /// ([`SKEW_VELOCITY_POSES`]) the vehicle moves by `v·(t_k − t_ns)` between the reference time and camera
+    /// k's capture, which is the same image as camera k moved by the opposite: so camera
+    /// k's model is shifted by that while `f` runs (its ROIs, triangulation and pixel fit
+    /// all see the vehicle where it was when camera k captured it), and restored after.
+    /// The vehicle's rotation in that time is not modelled (the prediction keeps the last
+    /// rotation): at 1 rad/s and 17 ms skew a marker 0.17 m from the centre moves 3 mm.
+    ///
+    /// Without a recent velocity (no two recent poses), with
+    /// [`TrackerConfig::compensate_skew`] off, with all times equal to `t_ns` (`None`: the
+    /// camera gave no frame) or with `capture_ns` not one time per camera, `f` runs on
+    /// the rig's cameras as they are.
+    pub fn with_capture_times<R>(
+        &mut self,
+        t_ns: TimeNs,
+        capture_ns: &[Option<TimeNs>],
+        f: impl FnOnce(&mut Self) -> R,
+    ) -> R {
+        let skewed = capture_ns.len() == self.cameras.len()
+            && capture_ns.iter().flatten().any(|&t| t != t_ns);
+        let v = if self.config.compensate_skew && skewed {
+            self.skew_velocity_m_per_ns(t_ns)
+        } else {
+            None
+        };
+        let Some(v) = v else {
+            return f(self);
+        };
+        let mut shifted = self.cameras.clone();
+        for (cam, t) in shifted.iter_mut().zip(capture_ns) {
+            if let Some(t) = *t {
+                let dt = t as f64 - t_ns as f64;
+                // cam'(x) = cam(x + v·dt): the point where the vehicle has moved it to.
+                cam.cam_from_ref *= Translation3::from(v * dt);
+            }
+        }
+        std::mem::swap(&mut self.cameras, &mut shifted);
+        let out = f(self);
+        std::mem::swap(&mut self.cameras, &mut shifted);
+        out
     }
 
     /// The search plan for camera `cam` from a predicted pose: each marker's projected
@@ -883,8 +982,18 @@ impl Tracker {
                     self.history.remove(0);
                 }
                 self.history.push((t_ns, p.ref_from_body));
+                if self.motion.last().is_some_and(|(t, _)| *t == t_ns) {
+                    self.motion.pop();
+                }
+                if self.motion.len() == SKEW_VELOCITY_POSES {
+                    self.motion.remove(0);
+                }
+                self.motion.push((t_ns, p.ref_from_body.translation.vector));
             }
-            Err(_) => self.history.clear(),
+            Err(_) => {
+                self.history.clear();
+                self.motion.clear();
+            }
         }
     }
 
@@ -1975,6 +2084,19 @@ impl Tracker {
     ) -> Result<TrackOutput, TrackError> {
         self.process_timed(t_ns, images, &mut NoClock)
             .map(|(out, _)| out)
+    }
+
+    /// [`Tracker::process_timed`] for a frame set whose cameras captured at
+    /// `capture_ns` (one per camera, `None` for a camera without a frame) with the pose
+    /// at `t_ns`: see [`Tracker::with_capture_times`].
+    pub fn process_timed_at(
+        &mut self,
+        t_ns: TimeNs,
+        capture_ns: &[Option<TimeNs>],
+        images: &[Option<ImageView<'_>>],
+        clock: &mut dyn StageClock,
+    ) -> Result<(TrackOutput, TimedPass), TrackError> {
+        self.with_capture_times(t_ns, capture_ns, |t| t.process_timed(t_ns, images, clock))
     }
 
     /// [`Tracker::process`] with stage times from `clock`: the predicted search; a full

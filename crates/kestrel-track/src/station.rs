@@ -164,7 +164,15 @@ impl GroundStation {
             .collect();
         let t_capture_ns = set.t_capture_ns();
         let t_ns = t_capture_ns.unwrap_or(0);
-        let (out, pass) = self.tracker.process_timed(t_ns, &views, clock)?;
+        // Each camera's views at its own capture time, the pose at the set's earliest.
+        let capture_ns: Vec<Option<TimeNs>> = set
+            .slots
+            .iter()
+            .map(|s| s.frame.as_ref().map(|f| f.t_ns))
+            .collect();
+        let (out, pass) = self
+            .tracker
+            .process_timed_at(t_ns, &capture_ns, &views, clock)?;
         let pose = out.pose;
         let detections = out.detections;
         let triangulation = Triangulation {

@@ -783,3 +783,60 @@ fn the_pixel_fit_keeps_least_squares_when_a_camera_has_two_views() {
         "LS {to_ls} m, Huber {to_huber} m"
     );
 }
+
+/// Given a vehicle moving at a constant 0.8 m/s (tracked at 0 and 66.7 ms, so the
+/// tracker knows its velocity) and a frame set at 133.3 ms whose camera 1 captured
+/// 25 ms after camera 0 (free-running webcams), with exact images of the vehicle where
+/// it was at each capture: when the set is solved at camera 0's time with the capture
+/// times, the pose is exact (the motion is a pure translation, which the shift models
+/// exactly); without them it is off by millimetres (the 20 mm camera 1 saw the vehicle
+/// move, spread over the pose), and with the compensation switched off likewise.
+#[test]
+fn views_captured_at_different_times_are_fitted_at_their_own_times() {
+    let (rig, body) = (paper_rig(), quad());
+    let v = Vector3::new(0.6, 0.1, -0.5).normalize() * 0.8;
+    let pose_at = |t_ns: TimeNs| {
+        let mut p = true_pose();
+        p.translation.vector += v * (t_ns as f64 * 1e-9);
+        p
+    };
+    let frame_ns: TimeNs = 66_666_667;
+    let skew_ns: TimeNs = 25_000_000;
+    let solve = |config: TrackerConfig, with_times: bool| {
+        let mut t = Tracker::new(&rig, &body, config).unwrap();
+        for k in 0..2 {
+            let mut tri = t.triangulate(&exact_detections(&rig, &body, &pose_at(k * frame_ns)));
+            t.solve_pose(k * frame_ns, &mut tri).unwrap();
+        }
+        let t2 = 2 * frame_ns;
+        let mut dets = exact_detections(&rig, &body, &pose_at(t2));
+        dets[1] = exact_detections(&rig, &body, &pose_at(t2 + skew_ns)).remove(1);
+        let times = if with_times {
+            vec![Some(t2), Some(t2 + skew_ns)]
+        } else {
+            vec![Some(t2), Some(t2)]
+        };
+        let got = t.with_capture_times(t2, &times, |t| {
+            let mut tri = t.triangulate(&dets);
+            t.solve_pose(t2, &mut tri)
+        });
+        let got = got.unwrap();
+        kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose_at(t2)).0
+    };
+    let with = solve(TrackerConfig::default(), true);
+    let without = solve(TrackerConfig::default(), false);
+    let off = solve(
+        TrackerConfig {
+            compensate_skew: false,
+            ..TrackerConfig::default()
+        },
+        true,
+    );
+    eprintln!("pose error: with the capture times {with:.2e} m, without {without:.2e} m");
+    assert!(with < 1e-6, "with the capture times: {with} m");
+    assert!(without > 2e-3, "without: {without} m");
+    assert!(
+        (off - without).abs() < 1e-9,
+        "switched off: {off} m, without: {without} m"
+    );
+}
