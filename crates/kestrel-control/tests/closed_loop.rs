@@ -183,7 +183,10 @@ fn estimated_delay_flies_without_timestamps() {
     // - The motion-matched estimate: the best single shift of jittered data, from the
     //   hover's gust-driven motion only; bounded by the per-frame jitter std, 11.2 ms,
     //   rounded up to its 5 ms grid: 15 ms.
-    let s = hover(30.0, 2);
+    let mut s = hover(30.0, 2);
+    // Synchronised cameras: the configured delay below is the later of the cameras'
+    // delays from one capture (with a skew, the later camera's starts later).
+    s.camera.capture_skew_ms = Some(0.0);
     let d = &s.delays;
     let cameras = s.rig().cameras.len() as i32;
     let configured_ms = mean_of_largest_ms(&d.camera, cameras)

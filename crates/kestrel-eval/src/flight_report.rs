@@ -452,8 +452,11 @@ pub fn flight_markdown(runs: &[FlightRun], settings: &FlightSettings) -> String 
         "The closed loop on the simulator, as `kestrel demo` flies it (the same code and, \
          for the same seed, the same numbers): the vehicle (6-DOF dynamics, motor lag, \
          drag, sagging battery, gusts of 0.08 N), its IMU and low-level attitude loop with \
-         the drifting attitude bias, two webcams rendered (`webcam` model) and tracked by \
-         the real tracker at 15 FPS, the pose sent to the vehicle with Table I's delays. \
+         the drifting attitude bias, two free-running webcams rendered (`webcam` model; \
+         the second capturing a quarter frame, 16.7 ms, after the first) and tracked by \
+         the real tracker at 15 FPS (each camera's views at its own capture time), the \
+         pose sent to the vehicle with Table I's delays once the later camera's frame \
+         is in. \
          Each scenario is flown with each on-board estimator: `vision-only` (§V-A, the \
          paper's PID gains), `complementary` (§V-B, Fig. 8) and `ekf` (ours, a \
          delayed-fusion EKF) — the IMU-fused two with tuned gains{}. Every figure is \

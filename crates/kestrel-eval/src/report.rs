@@ -769,7 +769,9 @@ pub fn markdown_report(
            process's peak resident set, which includes the renderer's.\n\
          - Why ours are smaller than the paper's: the simulated table is exact and \
            perfectly mounted, the lenses have no distortion the calibration could miss, \
-           the LEDs are ideal diffuse spheres and the cameras are synchronised; the \
+           the LEDs are ideal diffuse spheres and the cameras' capture times are known \
+           exactly (the table moves slowly: against synchronised cameras, its cameras' \
+           compensated 16.7 ms skew moves Tables II–III by ≤ 0.2 mm); the \
            paper's Table II is dominated by such systematic errors (its δ, the relative \
            accuracy, is within a few × of ours).\n",
     );

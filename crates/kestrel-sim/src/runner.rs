@@ -783,7 +783,7 @@ pub fn run_into(
     let half_exp = exposure_ns / 2;
     let exposure_offsets_s = s.camera.sub_exposure_offsets_s();
     // Camera k captures k·skew after camera 0; the set is complete when the last has.
-    let skew_ns = (s.camera.capture_skew_ms * 1e6).round() as TimeNs;
+    let skew_ns = s.capture_skew_ns(rig.cameras.len());
     let last_skew_ns = skew_ns * rig.cameras.len().saturating_sub(1) as u64;
     if 2 * last_skew_ns > frame_ns {
         return Err(SimError::InvalidField {
@@ -792,7 +792,7 @@ pub fn run_into(
                 "{} ms puts the last of {} cameras {:.1} ms after the first, expected at \
                  most half the frame interval ({:.1} ms): a live source pairs no frames \
                  farther apart",
-                s.camera.capture_skew_ms,
+                skew_ns as f64 * 1e-6,
                 rig.cameras.len(),
                 last_skew_ns as f64 * 1e-6,
                 frame_ns as f64 * 0.5e-6
@@ -1026,7 +1026,9 @@ pub fn run_into(
             summary.frame_sets += 1;
             let mut delivered = tc;
             for (c, last) in last_cam_delivery.iter_mut().enumerate() {
-                let d = (tc + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
+                // Each camera's frame travels from its own capture (k·skew after tc).
+                let captured = tc + c as TimeNs * skew_ns;
+                let d = (captured + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
                 *last = d;
                 delivered = delivered.max(d);
                 if let Some(slot) = vision.frames_mut().and_then(|set| set.slots.get_mut(c)) {
@@ -1038,7 +1040,7 @@ pub fn run_into(
                         Err(_) => Vec::new(),
                     };
                     sink.record(RunRecord::Detection(DetectionRecord {
-                        t_ns: tc,
+                        t_ns: captured,
                         camera: c,
                         seq: frame_seq,
                         t_delivered_ns: d,

@@ -32,7 +32,8 @@
 //! blur_sigma_px = 0.0              # defocus
 //! supersample = 2                  # edge rays per pixel side
 //! blur_min_px = 0.25               # render sub-exposures only above this smear
-//! capture_skew_ms = 0.0            # camera k captures k × this after camera 0
+//! capture_skew_ms = 16.7           # camera k captures k × this after camera 0
+//!                                  # (default: frame interval / (2 × cameras); 0 = in sync)
 //!
 //! [start]                          # where the start pose (= world origin) sits
 //! distance_m = 2.6                 # in front of the baseline centre
@@ -216,12 +217,15 @@ pub struct CameraSection {
     /// symmetric smear this short moves a blob's centroid by ≪ 0.01 px, and rendering
     /// one pose instead of `exposure_samples` is that many times cheaper). 0 = always.
     pub blur_min_px: f64,
-    /// Camera k captures `k × capture_skew_ms` after camera 0, ms (0: all at once, as
-    /// hardware-triggered cameras). Free-running USB webcams are not synchronised: each
+    /// Camera k captures `k × capture_skew_ms` after camera 0, ms; `0`: all at once, as
+    /// hardware-triggered cameras. Free-running USB webcams are not synchronised: each
     /// runs on its own clock, and a live source pairs frames captured up to half a frame
     /// interval apart (`kestrel_capture::PairingConfig`), so that is the range: at most
-    /// half the frame interval between the first and the last camera.
-    pub capture_skew_ms: f64,
+    /// half the frame interval between the first and the last camera. Default (absent):
+    /// the frame interval / (2 × cameras) — for two cameras a quarter of the interval
+    /// (16.7 ms at 15 FPS), the mean skew of two free-running webcams, whose phase
+    /// difference is uniform and which pairing keeps within half an interval.
+    pub capture_skew_ms: Option<f64>,
 }
 
 impl Default for CameraSection {
@@ -237,7 +241,7 @@ impl Default for CameraSection {
             blur_sigma_px: 0.0,
             supersample: 2,
             blur_min_px: 0.25,
-            capture_skew_ms: 0.0,
+            capture_skew_ms: None,
         }
     }
 }
@@ -665,7 +669,9 @@ impl Scenario {
                 format!("expected 0 ≤ exposure_ms ≤ the frame interval {frame_ms:.1} ms"),
             ));
         }
-        if !(self.camera.capture_skew_ms >= 0.0 && self.camera.capture_skew_ms <= 0.5 * frame_ms) {
+        if let Some(skew) = self.camera.capture_skew_ms
+            && !(skew >= 0.0 && skew <= 0.5 * frame_ms)
+        {
             return Err(bad(
                 "camera.capture_skew_ms",
                 format!(
@@ -924,6 +930,16 @@ impl Scenario {
             .filter(|p| t_s >= p.t_s && t_s < p.t_s + p.duration_s)
             .map(|p| Vector3::from(p.force_n))
             .sum()
+    }
+
+    /// The capture skew between consecutive cameras of a rig of `cameras`, ns (see
+    /// [`CameraSection::capture_skew_ms`]).
+    pub fn capture_skew_ns(&self, cameras: usize) -> kestrel_types::TimeNs {
+        let ms = self
+            .camera
+            .capture_skew_ms
+            .unwrap_or_else(|| 1000.0 / self.rig.fps / (2.0 * cameras.max(1) as f64));
+        (ms * 1e6).round() as kestrel_types::TimeNs
     }
 
     /// Whether this is a positioning-table run.

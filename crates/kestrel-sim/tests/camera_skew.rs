@@ -19,7 +19,7 @@ fn table_errors(skew_ms: f64, compensate: bool) -> (f64, f64, usize) {
     s.rig.calib_center_std_px = 0.0;
     s.rig.calib_rotation_std_deg = 0.0;
     s.rig.calib_translation_std_mm = 0.0;
-    s.camera.capture_skew_ms = skew_ms;
+    s.camera.capture_skew_ms = Some(skew_ms);
     let table = s.table.as_mut().unwrap();
     table.speed_m_s = 0.6;
     table.dwell_s = 0.0;

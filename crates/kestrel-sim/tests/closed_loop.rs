@@ -184,7 +184,10 @@ fn delays_follow_the_configured_distributions() {
     // clamped to [5, 48]), when 30 s are flown (449 frame sets), then every delay lies
     // inside its configured range and their means (and the link's spread) match the
     // configuration, each bounded on both sides.
-    let s = short("hover", 30.0);
+    let mut s = short("hover", 30.0);
+    // Synchronised cameras: the derivation below is for two delays from one capture (with
+    // a skew, the later camera's delay starts `capture_skew_ms` later).
+    s.camera.capture_skew_ms = Some(0.0);
     let mut c = LinkPdController::new(s.vehicle.mass_kg);
     let mut v = NoisyTruthVision {
         sigma_m: 0.001,
