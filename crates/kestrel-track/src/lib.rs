@@ -419,9 +419,9 @@ pub struct Tracker {
     config: TrackerConfig,
     /// The last two valid poses `(t_ns, ref_from_body)`, newest last: the prediction.
     history: Vec<(TimeNs, Isometry3<f64>)>,
-    /// The positions of the last [`SKEW_VELOCITY_POSES`] valid poses, newest last (cleared
-    /// with `history`): the velocity of the skew compensation.
-    motion: Vec<(TimeNs, Vector3<f64>)>,
+    /// The last [`SKEW_VELOCITY_POSES`] valid poses, newest last (cleared with
+    /// `history`): the velocities of the skew compensation.
+    motion: Vec<(TimeNs, Isometry3<f64>)>,
     /// This frame's first pose when the radius check then dropped views from it.
     provisional: Option<Isometry3<f64>>,
     /// The disagreeing candidates of this frame's [`Tracker::pose_from_pairs`], with the
@@ -550,11 +550,14 @@ impl Tracker {
             .then(|| (p1.translation.vector - p0.translation.vector) / dt01)
     }
 
-    /// The velocity of the skew compensation, m/ns: the least-squares slope of the last
-    /// [`SKEW_VELOCITY_POSES`] valid positions (at least two), when the newest is recent
-    /// enough at `t_ns` (no more than 4 of their mean intervals before it).
-    fn skew_velocity_m_per_ns(&self, t_ns: TimeNs) -> Option<Vector3<f64>> {
-        let (&(t_first, _), &(t_last, _)) = (self.motion.first()?, self.motion.last()?);
+    /// The velocities of the skew compensation, `(v, ω)` in m/ns and rad/ns (the body's
+    /// origin and its rotation, both in the reference frame): the least-squares slopes of
+    /// the last [`SKEW_VELOCITY_POSES`] valid poses (at least two) — of their positions,
+    /// and of their rotations as rotation vectors relative to the newest — when the
+    /// newest is recent enough at `t_ns` (no more than 4 of their mean intervals before
+    /// it).
+    fn skew_velocity(&self, t_ns: TimeNs) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let (&(t_first, _), &(t_last, last)) = (self.motion.first()?, self.motion.last()?);
         let n = self.motion.len();
         let span = t_last.saturating_sub(t_first) as f64;
         if n < 2 || span <= 0.0 || t_ns.saturating_sub(t_last) as f64 > 4.0 * span / (n - 1) as f64
@@ -562,26 +565,37 @@ impl Tracker {
             return None;
         }
         let t_mean = self.motion.iter().map(|(t, _)| *t as f64).sum::<f64>() / n as f64;
-        let p_mean = self.motion.iter().map(|(_, p)| p).sum::<Vector3<f64>>() / n as f64;
-        let (mut stp, mut stt) = (Vector3::zeros(), 0.0);
-        for (t, p) in &self.motion {
-            let dt = *t as f64 - t_mean;
-            stp += (p - p_mean) * dt;
+        // Positions, and rotations relative to the newest: R_i = exp(r_i) · R_last.
+        let samples: Vec<(f64, Vector3<f64>, Vector3<f64>)> = self
+            .motion
+            .iter()
+            .map(|(t, p)| {
+                let r = kestrel_geometry::se3::so3_log(&(p.rotation * last.rotation.inverse()));
+                (*t as f64 - t_mean, p.translation.vector, r)
+            })
+            .collect();
+        let p_mean = samples.iter().map(|s| s.1).sum::<Vector3<f64>>() / n as f64;
+        let r_mean = samples.iter().map(|s| s.2).sum::<Vector3<f64>>() / n as f64;
+        let (mut stp, mut str_, mut stt) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+        for (dt, p, r) in &samples {
+            stp += (p - p_mean) * *dt;
+            str_ += (r - r_mean) * *dt;
             stt += dt * dt;
         }
-        (stt > 0.0).then(|| stp / stt)
+        (stt > 0.0).then(|| (stp / stt, str_ / stt))
     }
 
     /// Runs `f` (any of the stages, or [`Tracker::process_timed`]) with each camera's
     /// views taken at that camera's capture time `capture_ns[k]` while the pose is the
     /// one at `t_ns` (the set's reference time). Unsynchronised cameras see the vehicle
     /// at different times; at the velocity of the last few poses
-    /// ([`SKEW_VELOCITY_POSES`]) the vehicle moves by `v·(t_k − t_ns)` between the reference time and camera
-    /// k's capture, which is the same image as camera k moved by the opposite: so camera
+    /// ([`SKEW_VELOCITY_POSES`]) the vehicle moves by `v·(t_k − t_ns)` between the
+    /// reference time and camera k's capture, which is the same image as camera k moved by the opposite: so camera
     /// k's model is shifted by that while `f` runs (its ROIs, triangulation and pixel fit
     /// all see the vehicle where it was when camera k captured it), and restored after.
-    /// The vehicle's rotation in that time is not modelled (the prediction keeps the last
-    /// rotation): at 1 rad/s and 17 ms skew a marker 0.17 m from the centre moves 3 mm.
+    /// The vehicle's rotation in that time is modelled the same way, about the body's
+    /// origin at the reference time, at the angular velocity of the same poses (at
+    /// 1.5 rad/s and 17 ms a marker 0.17 m from the centre moves 4 mm).
     ///
     /// Without a recent velocity (no two recent poses), with
     /// [`TrackerConfig::compensate_skew`] off, with all times equal to `t_ns` (`None`: the
@@ -595,20 +609,28 @@ impl Tracker {
     ) -> R {
         let skewed = capture_ns.len() == self.cameras.len()
             && capture_ns.iter().flatten().any(|&t| t != t_ns);
-        let v = if self.config.compensate_skew && skewed {
-            self.skew_velocity_m_per_ns(t_ns)
+        let motion = if self.config.compensate_skew && skewed {
+            self.skew_velocity(t_ns)
         } else {
             None
         };
-        let Some(v) = v else {
+        let (Some((v, w)), Some(&(t_last, last))) = (motion, self.motion.last()) else {
             return f(self);
         };
+        // The body's origin at the reference time (predicted), which the rotation turns
+        // about.
+        let c = last.translation.vector + v * t_ns.saturating_sub(t_last) as f64;
         let mut shifted = self.cameras.clone();
         for (cam, t) in shifted.iter_mut().zip(capture_ns) {
             if let Some(t) = *t {
                 let dt = t as f64 - t_ns as f64;
-                // cam'(x) = cam(x + v·dt): the point where the vehicle has moved it to.
-                cam.cam_from_ref *= Translation3::from(v * dt);
+                // The vehicle's motion from the reference time to this capture, in the
+                // reference frame: x ↦ c + v·dt + exp(ω·dt)·(x − c). cam'(x) = cam(that):
+                // the point where the vehicle has moved it to.
+                let moved = Translation3::from(c + v * dt)
+                    * kestrel_geometry::se3::so3_exp(&(w * dt))
+                    * Translation3::from(-c);
+                cam.cam_from_ref *= moved;
             }
         }
         std::mem::swap(&mut self.cameras, &mut shifted);
@@ -988,7 +1010,7 @@ impl Tracker {
                 if self.motion.len() == SKEW_VELOCITY_POSES {
                     self.motion.remove(0);
                 }
-                self.motion.push((t_ns, p.ref_from_body.translation.vector));
+                self.motion.push((t_ns, p.ref_from_body));
             }
             Err(_) => {
                 self.history.clear();

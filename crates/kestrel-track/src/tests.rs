@@ -784,20 +784,24 @@ fn the_pixel_fit_keeps_least_squares_when_a_camera_has_two_views() {
     );
 }
 
-/// Given a vehicle moving at a constant 0.8 m/s (tracked at 0 and 66.7 ms, so the
-/// tracker knows its velocity) and a frame set at 133.3 ms whose camera 1 captured
-/// 25 ms after camera 0 (free-running webcams), with exact images of the vehicle where
-/// it was at each capture: when the set is solved at camera 0's time with the capture
-/// times, the pose is exact (the motion is a pure translation, which the shift models
-/// exactly); without them it is off by millimetres (the 20 mm camera 1 saw the vehicle
-/// move, spread over the pose), and with the compensation switched off likewise.
+/// Given a vehicle moving at a constant 0.8 m/s and turning at 1.5 rad/s (tracked at 0
+/// and 66.7 ms, so the tracker knows both velocities) and a frame set at 133.3 ms whose
+/// camera 1 captured 25 ms after camera 0 (free-running webcams), with exact images of
+/// the vehicle where it was at each capture: when the set is solved at camera 0's time
+/// with the capture times, the pose is exact (constant velocities, which the shift
+/// models exactly: the slopes of the poses are exact); without them it is off by
+/// millimetres (the 20 mm and 2.1° camera 1 saw the vehicle move, spread over the pose),
+/// and with the compensation switched off likewise.
 #[test]
 fn views_captured_at_different_times_are_fitted_at_their_own_times() {
     let (rig, body) = (paper_rig(), quad());
     let v = Vector3::new(0.6, 0.1, -0.5).normalize() * 0.8;
+    let w = Vector3::new(0.2, -1.0, 0.3).normalize() * 1.5;
     let pose_at = |t_ns: TimeNs| {
         let mut p = true_pose();
-        p.translation.vector += v * (t_ns as f64 * 1e-9);
+        let t = t_ns as f64 * 1e-9;
+        p.translation.vector += v * t;
+        p.rotation = kestrel_geometry::se3::so3_exp(&(w * t)) * p.rotation;
         p
     };
     let frame_ns: TimeNs = 66_666_667;
@@ -821,7 +825,8 @@ fn views_captured_at_different_times_are_fitted_at_their_own_times() {
             t.solve_pose(t2, &mut tri)
         });
         let got = got.unwrap();
-        kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose_at(t2)).0
+        let (dt, dr) = kestrel_geometry::se3::pose_error(&got.ref_from_body, &pose_at(t2));
+        dt + 0.17 * dr
     };
     let with = solve(TrackerConfig::default(), true);
     let without = solve(TrackerConfig::default(), false);
@@ -832,7 +837,10 @@ fn views_captured_at_different_times_are_fitted_at_their_own_times() {
         },
         true,
     );
-    eprintln!("pose error: with the capture times {with:.2e} m, without {without:.2e} m");
+    eprintln!(
+        "pose error (translation + 0.17 m × rotation): with the capture times {with:.2e} m, \
+         without {without:.2e} m"
+    );
     assert!(with < 1e-6, "with the capture times: {with} m");
     assert!(without > 2e-3, "without: {without} m");
     assert!(
