@@ -547,3 +547,33 @@ fn real_leds_teach_on_each_detect_on_itself() {
     assert!(total >= 6, "{line:?}");
     assert!(wrong <= 1, "{line:?}");
 }
+
+/// The whole teach × detect matrix: teach on each photo, detect on each (a user's own
+/// camera on the diagonal; another camera, light and white balance off it). Printed as a
+/// table; pinned to what works today (9 of 24 balls found, 5 wrong) so regressions show.
+#[test]
+fn real_leds_teach_on_each_detect_on_each() {
+    let Some((dir, labels)) = real_leds_labelled() else {
+        return;
+    };
+    let d = tmp("real-matrix");
+    let (mut found, mut wrong, mut total) = (0, 0, 0);
+    let mut table =
+        String::from("real LEDs, taught on (row) × detected on (column), found/balls (wrong):\n");
+    for teach_on in PHOTOS {
+        let learned = teach(&dir, &labels, &d, teach_on);
+        table.push_str(&format!("  {teach_on:16}"));
+        for img in PHOTOS {
+            let (f, w, t) = detect_labelled(&dir, &labels, &learned, img);
+            table.push_str(&format!(" {f}/{t} ({w})"));
+            found += f;
+            wrong += w;
+            total += t;
+        }
+        table.push('\n');
+    }
+    eprintln!("{table}  total: {found}/{total} found, {wrong} wrong");
+    assert_eq!(total, 24);
+    assert!(found >= 9, "{found}/{total} found");
+    assert!(wrong <= 5, "{wrong} wrong");
+}
