@@ -236,10 +236,7 @@ pub fn table_scenario(
         TablePath::Turn => 3,
     });
     s.rig.converge_deg = case.alignment.converge_deg();
-    s.rig.calib_focal_std_pct = 0.0;
-    s.rig.calib_center_std_px = 0.0;
-    s.rig.calib_rotation_std_deg = 0.0;
-    s.rig.calib_translation_std_mm = 0.0;
+    s.rig.exact_calibration();
     s.camera.blur_sigma_px = if sources.blur {
         RenderConfig::webcam().blur_sigma_px
     } else {

@@ -782,23 +782,10 @@ pub fn run_into(
     let exposure_ns = (s.camera.exposure_ms * 1e6).round() as TimeNs;
     let half_exp = exposure_ns / 2;
     let exposure_offsets_s = s.camera.sub_exposure_offsets_s();
-    // Camera k captures k·skew after camera 0; the set is complete when the last has.
-    let skew_ns = s.capture_skew_ns(rig.cameras.len());
+    // Camera k captures k·skew after camera 0 (checked by `validate`: the last within
+    // half a frame interval); the set is complete when the last has.
+    let skew_ns = s.capture_skew_ns();
     let last_skew_ns = skew_ns * rig.cameras.len().saturating_sub(1) as u64;
-    if 2 * last_skew_ns > frame_ns {
-        return Err(SimError::InvalidField {
-            field: "camera.capture_skew_ms".into(),
-            message: format!(
-                "{} ms puts the last of {} cameras {:.1} ms after the first, expected at \
-                 most half the frame interval ({:.1} ms): a live source pairs no frames \
-                 farther apart",
-                skew_ns as f64 * 1e-6,
-                rig.cameras.len(),
-                last_skew_ns as f64 * 1e-6,
-                frame_ns as f64 * 0.5e-6
-            ),
-        });
-    }
 
     let table = s.table.map(|t| (t, table_waypoints(&t)));
     let start_state = VehicleState::at_rest(s.vehicle.hover_rotor_rad_s());
@@ -1003,16 +990,16 @@ pub fn run_into(
                     poses
                 }
             };
+            let captured: Vec<TimeNs> = (0..rig.cameras.len() as u64)
+                .map(|k| tc + k * skew_ns)
+                .collect();
             let out = if skew_ns == 0 {
                 let poses = exposure_at(tc);
                 vision.capture(tc, frame_seq, &poses)?
             } else {
-                let times: Vec<TimeNs> = (0..rig.cameras.len() as u64)
-                    .map(|k| tc + k * skew_ns)
-                    .collect();
                 let poses: Vec<Vec<Isometry3<f64>>> =
-                    times.iter().map(|&t| exposure_at(t)).collect();
-                let per_camera: Vec<CameraExposure<'_>> = times
+                    captured.iter().map(|&t| exposure_at(t)).collect();
+                let per_camera: Vec<CameraExposure<'_>> = captured
                     .iter()
                     .zip(&poses)
                     .map(|(&t_ns, p)| CameraExposure {
@@ -1026,9 +1013,8 @@ pub fn run_into(
             summary.frame_sets += 1;
             let mut delivered = tc;
             for (c, last) in last_cam_delivery.iter_mut().enumerate() {
-                // Each camera's frame travels from its own capture (k·skew after tc).
-                let captured = tc + c as TimeNs * skew_ns;
-                let d = (captured + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
+                // Each camera's frame travels from its own capture.
+                let d = (captured[c] + s.delays.camera.sample_ns(&mut cam_delay_rng)).max(*last);
                 *last = d;
                 delivered = delivered.max(d);
                 if let Some(slot) = vision.frames_mut().and_then(|set| set.slots.get_mut(c)) {
@@ -1040,7 +1026,7 @@ pub fn run_into(
                         Err(_) => Vec::new(),
                     };
                     sink.record(RunRecord::Detection(DetectionRecord {
-                        t_ns: captured,
+                        t_ns: captured[c],
                         camera: c,
                         seq: frame_seq,
                         t_delivered_ns: d,

@@ -168,6 +168,16 @@ pub struct RigSection {
     pub calib_translation_std_mm: f64,
 }
 
+impl RigSection {
+    /// No calibration error: the tracker works on the true rig (all four `calib_*` 0).
+    pub fn exact_calibration(&mut self) {
+        self.calib_focal_std_pct = 0.0;
+        self.calib_center_std_px = 0.0;
+        self.calib_rotation_std_deg = 0.0;
+        self.calib_translation_std_mm = 0.0;
+    }
+}
+
 impl Default for RigSection {
     fn default() -> Self {
         RigSection {
@@ -669,16 +679,21 @@ impl Scenario {
                 format!("expected 0 ≤ exposure_ms ≤ the frame interval {frame_ms:.1} ms"),
             ));
         }
-        if let Some(skew) = self.camera.capture_skew_ms
-            && !(skew >= 0.0 && skew <= 0.5 * frame_ms)
-        {
-            return Err(bad(
-                "camera.capture_skew_ms",
-                format!(
-                    "expected 0 ≤ capture_skew_ms ≤ half the frame interval, {:.1} ms",
-                    0.5 * frame_ms
-                ),
-            ));
+        if let Some(skew) = self.camera.capture_skew_ms {
+            // Camera k captures k·skew after camera 0: the last at (n − 1)·skew.
+            let last_ms = skew * self.camera_count().saturating_sub(1) as f64;
+            if !(skew >= 0.0 && last_ms <= 0.5 * frame_ms) {
+                return Err(bad(
+                    "camera.capture_skew_ms",
+                    format!(
+                        "{skew} ms puts the last of {} cameras {last_ms:.1} ms after the \
+                         first, expected 0 ≤ that ≤ half the frame interval ({:.1} ms): a \
+                         live source pairs no frames farther apart",
+                        self.camera_count(),
+                        0.5 * frame_ms
+                    ),
+                ));
+            }
         }
         if self.camera.blur_min_px.is_nan() || self.camera.blur_min_px < 0.0 {
             return Err(bad("camera.blur_min_px", "expected a number ≥ 0"));
@@ -932,14 +947,19 @@ impl Scenario {
             .sum()
     }
 
-    /// The capture skew between consecutive cameras of a rig of `cameras`, ns (see
+    /// The capture skew between consecutive cameras of the scenario's rig, ns (see
     /// [`CameraSection::capture_skew_ms`]).
-    pub fn capture_skew_ns(&self, cameras: usize) -> kestrel_types::TimeNs {
+    pub fn capture_skew_ns(&self) -> kestrel_types::TimeNs {
         let ms = self
             .camera
             .capture_skew_ms
-            .unwrap_or_else(|| 1000.0 / self.rig.fps / (2.0 * cameras.max(1) as f64));
+            .unwrap_or_else(|| 1000.0 / self.rig.fps / (2.0 * self.camera_count().max(1) as f64));
         (ms * 1e6).round() as kestrel_types::TimeNs
+    }
+
+    /// Cameras of [`Scenario::rig`]: the override's, else the `[rig]` section's two.
+    fn camera_count(&self) -> usize {
+        self.rig_override.as_ref().map_or(2, |r| r.cameras.len())
     }
 
     /// Whether this is a positioning-table run.

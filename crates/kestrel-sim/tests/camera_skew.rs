@@ -15,10 +15,7 @@ use kestrel_types::rng::Rng;
 fn table_errors(skew_ms: f64, compensate: bool) -> (f64, f64, usize) {
     let mut s = Scenario::builtin("table").unwrap();
     s.duration_s = 6.0;
-    s.rig.calib_focal_std_pct = 0.0;
-    s.rig.calib_center_std_px = 0.0;
-    s.rig.calib_rotation_std_deg = 0.0;
-    s.rig.calib_translation_std_mm = 0.0;
+    s.rig.exact_calibration();
     s.camera.capture_skew_ms = Some(skew_ms);
     let table = s.table.as_mut().unwrap();
     table.speed_m_s = 0.6;

@@ -282,10 +282,7 @@ fn table_rectangle_is_tracked_to_millimetres() {
     // range the depth error is ≲ 5 mm.
     let mut s = Scenario::builtin("table").unwrap();
     s.duration_s = 12.0;
-    s.rig.calib_focal_std_pct = 0.0;
-    s.rig.calib_center_std_px = 0.0;
-    s.rig.calib_rotation_std_deg = 0.0;
-    s.rig.calib_translation_std_mm = 0.0;
+    s.rig.exact_calibration();
     let mut c = LinkPdController::new(0.5);
     let rec = run(&s, &mut c, &mut |_| {}).unwrap();
     assert!(rec.imu.is_empty() && rec.link.is_empty());
@@ -359,10 +356,7 @@ fn calibration_error_reaches_the_tracker_not_the_renderer() {
     // 0.3 % std: a draw beyond 5σ = 1.5 % would be a bug, one of exactly 0 too.
     assert!(k != 1.0 && (k - 1.0).abs() < 0.015, "{k}");
     let mut clean = s.clone();
-    clean.rig.calib_focal_std_pct = 0.0;
-    clean.rig.calib_center_std_px = 0.0;
-    clean.rig.calib_rotation_std_deg = 0.0;
-    clean.rig.calib_translation_std_mm = 0.0;
+    clean.rig.exact_calibration();
     assert_eq!(clean.calibrated_rig(), clean.rig());
 }
 

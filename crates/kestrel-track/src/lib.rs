@@ -417,11 +417,10 @@ pub struct Tracker {
     marker_radii_m: Vec<f64>,
     marker_names: Vec<String>,
     config: TrackerConfig,
-    /// The last two valid poses `(t_ns, ref_from_body)`, newest last: the prediction.
+    /// The last [`SKEW_VELOCITY_POSES`] valid poses `(t_ns, ref_from_body)`, newest
+    /// last, cleared by a frame without a pose: the velocities of the skew compensation
+    /// over all of them, the prediction over the last two ([`Tracker::last_two`]).
     history: Vec<(TimeNs, Isometry3<f64>)>,
-    /// The last [`SKEW_VELOCITY_POSES`] valid poses, newest last (cleared with
-    /// `history`): the velocities of the skew compensation.
-    motion: Vec<(TimeNs, Isometry3<f64>)>,
     /// This frame's first pose when the radius check then dropped views from it.
     provisional: Option<Isometry3<f64>>,
     /// The disagreeing candidates of this frame's [`Tracker::pose_from_pairs`], with the
@@ -489,8 +488,7 @@ impl Tracker {
             marker_radii_m: body.markers.iter().map(|m| 0.5 * m.diameter_m).collect(),
             marker_names: body.markers.iter().map(|m| m.name.clone()).collect(),
             config,
-            history: Vec::with_capacity(2),
-            motion: Vec::with_capacity(SKEW_VELOCITY_POSES),
+            history: Vec::with_capacity(SKEW_VELOCITY_POSES),
             provisional: None,
             ambiguous: Vec::new(),
             from_prediction: false,
@@ -516,7 +514,6 @@ impl Tracker {
             d.reset();
         }
         self.history.clear();
-        self.motion.clear();
     }
 
     /// Whether the last [`Tracker::detect`] searched only where the pose predicted the
@@ -537,11 +534,16 @@ impl Tracker {
         Some(pose)
     }
 
+    /// The last two valid poses (fewer after a frame without a pose), newest last.
+    fn last_two(&self) -> &[(TimeNs, Isometry3<f64>)] {
+        &self.history[self.history.len().saturating_sub(2)..]
+    }
+
     /// The translation velocity of the last two valid poses, m/ns, when the newer is
     /// recent enough at `t_ns` to extrapolate from (no more than 4 of their intervals
     /// before it).
     fn velocity_m_per_ns(&self, t_ns: TimeNs) -> Option<Vector3<f64>> {
-        let [(t0, p0), (t1, p1)] = self.history[..] else {
+        let [(t0, p0), (t1, p1)] = *self.last_two() else {
             return None;
         };
         let dt01 = t1.saturating_sub(t0) as f64;
@@ -557,27 +559,26 @@ impl Tracker {
     /// newest is recent enough at `t_ns` (no more than 4 of their mean intervals before
     /// it).
     fn skew_velocity(&self, t_ns: TimeNs) -> Option<(Vector3<f64>, Vector3<f64>)> {
-        let (&(t_first, _), &(t_last, last)) = (self.motion.first()?, self.motion.last()?);
-        let n = self.motion.len();
+        let (&(t_first, _), &(t_last, last)) = (self.history.first()?, self.history.last()?);
+        let n = self.history.len();
         let span = t_last.saturating_sub(t_first) as f64;
         if n < 2 || span <= 0.0 || t_ns.saturating_sub(t_last) as f64 > 4.0 * span / (n - 1) as f64
         {
             return None;
         }
-        let t_mean = self.motion.iter().map(|(t, _)| *t as f64).sum::<f64>() / n as f64;
-        // Positions, and rotations relative to the newest: R_i = exp(r_i) · R_last.
-        let samples: Vec<(f64, Vector3<f64>, Vector3<f64>)> = self
-            .motion
-            .iter()
-            .map(|(t, p)| {
-                let r = kestrel_geometry::se3::so3_log(&(p.rotation * last.rotation.inverse()));
-                (*t as f64 - t_mean, p.translation.vector, r)
-            })
-            .collect();
+        let t_mean = self.history.iter().map(|(t, _)| *t as f64).sum::<f64>() / n as f64;
+        // Positions, and rotations relative to the newest: R_i = exp(r_i) · R_last (the
+        // history holds at most SKEW_VELOCITY_POSES: no allocation per frame set).
+        let mut samples = [(0.0, Vector3::zeros(), Vector3::zeros()); SKEW_VELOCITY_POSES];
+        for (sample, (t, p)) in samples.iter_mut().zip(&self.history) {
+            let r = kestrel_geometry::se3::so3_log(&(p.rotation * last.rotation.inverse()));
+            *sample = (*t as f64 - t_mean, p.translation.vector, r);
+        }
+        let samples = &samples[..n];
         let p_mean = samples.iter().map(|s| s.1).sum::<Vector3<f64>>() / n as f64;
         let r_mean = samples.iter().map(|s| s.2).sum::<Vector3<f64>>() / n as f64;
         let (mut stp, mut str_, mut stt) = (Vector3::zeros(), Vector3::zeros(), 0.0);
-        for (dt, p, r) in &samples {
+        for (dt, p, r) in samples {
             stp += (p - p_mean) * *dt;
             str_ += (r - r_mean) * *dt;
             stt += dt * dt;
@@ -590,9 +591,10 @@ impl Tracker {
     /// one at `t_ns` (the set's reference time). Unsynchronised cameras see the vehicle
     /// at different times; at the velocity of the last few poses
     /// ([`SKEW_VELOCITY_POSES`]) the vehicle moves by `v·(t_k − t_ns)` between the
-    /// reference time and camera k's capture, which is the same image as camera k moved by the opposite: so camera
-    /// k's model is shifted by that while `f` runs (its ROIs, triangulation and pixel fit
-    /// all see the vehicle where it was when camera k captured it), and restored after.
+    /// reference time and camera k's capture, which is the same image as camera k moved
+    /// by the opposite: so camera k's model is shifted by that while `f` runs (its ROIs,
+    /// triangulation and pixel fit all see the vehicle where it was when camera k
+    /// captured it), and restored after.
     /// The vehicle's rotation in that time is modelled the same way, about the body's
     /// origin at the reference time, at the angular velocity of the same poses (at
     /// 1.5 rad/s and 17 ms a marker 0.17 m from the centre moves 4 mm).
@@ -614,7 +616,7 @@ impl Tracker {
         } else {
             None
         };
-        let (Some((v, w)), Some(&(t_last, last))) = (motion, self.motion.last()) else {
+        let (Some((v, w)), Some(&(t_last, last))) = (motion, self.history.last()) else {
             return f(self);
         };
         // The body's origin at the reference time (predicted), which the rotation turns
@@ -1000,22 +1002,12 @@ impl Tracker {
                 if self.history.last().is_some_and(|(t, _)| *t == t_ns) {
                     self.history.pop();
                 }
-                if self.history.len() == 2 {
+                if self.history.len() == SKEW_VELOCITY_POSES {
                     self.history.remove(0);
                 }
                 self.history.push((t_ns, p.ref_from_body));
-                if self.motion.last().is_some_and(|(t, _)| *t == t_ns) {
-                    self.motion.pop();
-                }
-                if self.motion.len() == SKEW_VELOCITY_POSES {
-                    self.motion.remove(0);
-                }
-                self.motion.push((t_ns, p.ref_from_body));
             }
-            Err(_) => {
-                self.history.clear();
-                self.motion.clear();
-            }
+            Err(_) => self.history.clear(),
         }
     }
 
@@ -1433,7 +1425,7 @@ impl Tracker {
     /// only: this frame's own first pose (before the refine pass) is no independent
     /// witness.
     fn recent_pose(&self, t_ns: TimeNs) -> Option<(Isometry3<f64>, Isometry3<f64>)> {
-        let &(t_last, last) = self.history.iter().rev().find(|(t, _)| *t < t_ns)?;
+        let &(t_last, last) = self.last_two().iter().rev().find(|(t, _)| *t < t_ns)?;
         if t_ns - t_last > PREDICTION_MAX_AGE_NS {
             return None;
         }

@@ -442,6 +442,20 @@ impl Default for DetectorConfig {
 }
 
 impl DetectorConfig {
+    /// The outside test's margin for a blob judged against its own area radius `r`:
+    /// [`DetectorConfig::outside_margin_px`], or [`DetectorConfig::outside_margin_rel`]
+    /// of `r` when that is larger.
+    fn area_outside_margin(&self, r: f64) -> f64 {
+        self.outside_margin_px.max(self.outside_margin_rel * r)
+    }
+
+    /// The outside test's margin against a fitted circle of radius `r`:
+    /// [`DetectorConfig::fit_outside_margin_px`], or
+    /// [`DetectorConfig::outside_margin_rel`] of `r` when that is larger.
+    fn fit_outside_margin(&self, r: f64) -> f64 {
+        self.fit_outside_margin_px.max(self.outside_margin_rel * r)
+    }
+
     fn validate(&self) -> Result<(), VisionError> {
         let pos = |field: &'static str, v: f64, allow_zero: bool| {
             if v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) {
@@ -1866,11 +1880,7 @@ impl MarkerDetector {
                 ci32,
                 fit.cu,
                 fit.cv,
-                fit.r
-                    + glow
-                    + cfg
-                        .fit_outside_margin_px
-                        .max(cfg.outside_margin_rel * fit.r),
+                fit.r + glow + cfg.fit_outside_margin(fit.r),
             );
             if outside as f64 > (cfg.max_fit_outside_fraction * count).max(4.0) {
                 reject(
@@ -2095,8 +2105,7 @@ impl MarkerDetector {
                         b.center_px.x,
                         b.center_px.y,
                         b.radius_px,
-                        cfg.fit_outside_margin_px
-                            .max(cfg.outside_margin_rel * b.radius_px)
+                        cfg.fit_outside_margin(b.radius_px)
                             + outline_offset(
                                 lab,
                                 ci32,
@@ -2104,12 +2113,7 @@ impl MarkerDetector {
                                 &mut self.offsets,
                             ),
                     ),
-                    None => (
-                        u,
-                        v,
-                        area_r,
-                        cfg.outside_margin_px.max(cfg.outside_margin_rel * area_r),
-                    ),
+                    None => (u, v, area_r, cfg.area_outside_margin(area_r)),
                 };
                 let max_out = (cfg.max_outside_fraction * count).max(2.0);
                 let max_fit_out = (cfg.max_fit_outside_fraction * count).max(4.0);
@@ -2120,13 +2124,7 @@ impl MarkerDetector {
                     // an outline a neighbour's colour or glow had eaten into, not to a cut:
                     // the blob may still be a whole ball, judged against its own area.
                     let whole_out = if limb.is_some() && round {
-                        hits_outside(
-                            lab,
-                            ci32,
-                            u,
-                            v,
-                            area_r + cfg.outside_margin_px.max(cfg.outside_margin_rel * area_r),
-                        )
+                        hits_outside(lab, ci32, u, v, area_r + cfg.area_outside_margin(area_r))
                     } else {
                         u32::MAX
                     };
