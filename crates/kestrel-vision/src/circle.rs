@@ -552,7 +552,7 @@ const CUT_BAND_PX: f64 = 0.75;
 const INLIER_BAND_PX: f64 = 1.0;
 
 /// The circle through three points (`None` when they are (nearly) collinear).
-fn circumcircle(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> Option<CircleFit> {
+pub(crate) fn circumcircle(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> Option<CircleFit> {
     let (bx, by) = (b.0 - a.0, b.1 - a.1);
     let (cx, cy) = (c.0 - a.0, c.1 - a.1);
     let d = 2.0 * (bx * cy - by * cx);
@@ -574,7 +574,7 @@ fn circumcircle(a: (f64, f64), b: (f64, f64), c: (f64, f64)) -> Option<CircleFit
 }
 
 /// Kåsa's algebraic fit: minimises Σ (x² + y² + D x + E y + F)² (centred coordinates).
-fn kasa(pts: &[(f64, f64)], use_pt: &[bool]) -> Option<CircleFit> {
+pub(crate) fn kasa(pts: &[(f64, f64)], use_pt: &[bool]) -> Option<CircleFit> {
     let (mut n, mut mx, mut my) = (0.0, 0.0, 0.0);
     for (&(x, y), _) in pts.iter().zip(use_pt).filter(|p| *p.1) {
         n += 1.0;
@@ -609,7 +609,7 @@ fn kasa(pts: &[(f64, f64)], use_pt: &[bool]) -> Option<CircleFit> {
 }
 
 /// Gauss–Newton on the geometric distances `|p − c| − r`.
-fn geometric(pts: &[(f64, f64)], use_pt: &[bool], init: CircleFit) -> Option<CircleFit> {
+pub(crate) fn geometric(pts: &[(f64, f64)], use_pt: &[bool], init: CircleFit) -> Option<CircleFit> {
     let mut c = init;
     for _ in 0..20 {
         let mut jtj = Matrix3::<f64>::zeros();

@@ -70,6 +70,7 @@ mod circle;
 mod classify;
 mod grow;
 pub mod learn;
+mod ray_limb;
 mod rect;
 mod refine;
 
@@ -366,6 +367,39 @@ pub struct DetectorConfig {
     /// it) is found, 2.8 px from its hand label (r 31); Kestrel's webcam accuracy table
     /// and the POV-Ray sets are unchanged (their balls have r < 8 px, below `ρ = 2`).
     pub cut_attachments: bool,
+    /// Find big balls by their limb's *edge* where their colour outline fails (see the
+    /// `ray_limb` module: rays, the strongest colour edges along each, the circle on
+    /// which the most of them lie). A real LED ball is not one colour — a near-white
+    /// highlight on top, a lower half of the colour of the table it lights — so its
+    /// colour box may hold only a band or a part of it, but its limb is an edge all
+    /// round. Two uses, both for blobs of radius at least
+    /// [`DetectorConfig::min_ray_limb_radius_px`]:
+    /// - a blob still rejected as no circle after [`DetectorConfig::cut_attachments`],
+    ///   as too little of its circle, or as elongated, is tried once more by its limb;
+    /// - an untracked marker's chosen blob whose own outline is no edge (a box cut
+    ///   through the shading) is replaced by the limb that contains it
+    ///   (`MarkerDetector::extend_to_limbs`).
+    ///
+    /// A limb is taken when the edges lie on the circle on at least
+    /// [`DetectorConfig::min_visible_fraction`] of the rays in one run of at least
+    /// [`DetectorConfig::min_arc_deg`], at most an eighth of the rays end in a corner
+    /// just beyond it (a square's corners take a third), the blob's centre of gravity
+    /// lies inside it and its hits cover at least a quarter of its disc; flagged
+    /// `recovered` when less than [`DetectorConfig::full_visible_fraction`] of the limb
+    /// is seen. Default true. Real photos (`colours_cli real_leds`, each photo taught on
+    /// itself): controllers.png's red ball (a band of it in the box, its glow on the
+    /// table the colour of its lower half) found 1.1 px from its hand label, headset.png's
+    /// red (spilled onto the table and the headset's plate) 1.2 px; taught on desk.png,
+    /// headset.png's red (its pale upper part in the box) 1.2 px instead of 17 px. The
+    /// whole teach × detect matrix: 9 → 15 of 24 balls found, 5 → 4 wrong. Kestrel's
+    /// webcam accuracy table and the POV-Ray sets are unchanged (r < 8 px).
+    pub ray_limb: bool,
+    /// Smallest area radius a blob must have for [`DetectorConfig::ray_limb`], px.
+    /// Default 8: below it, ball images are one colour up to the glow and blur of their
+    /// rim (Kestrel's webcam accuracy table and the POV-Ray sets have r < 8 px and are
+    /// unchanged by the fit); shading that a colour box cuts into a band needs a ball
+    /// large enough to show it.
+    pub min_ray_limb_radius_px: f64,
     /// Limb rays ending inside the limb check's fitted circle (by more than
     /// `max(3σ, 0.3 px)`) that mark a blob as partly hidden. Default 2: a whole disc's
     /// ray ends beyond the cut with probability ≈ 0.13 % (3σ, one-sided), so among ≤ 32
@@ -432,6 +466,8 @@ impl Default for DetectorConfig {
             edge_fit: true,
             split_background: true,
             cut_attachments: true,
+            ray_limb: true,
+            min_ray_limb_radius_px: 8.0,
             known_radius_whole: 0.9,
             min_known_radius_px: 3.5,
             grow: true,
@@ -442,6 +478,37 @@ impl Default for DetectorConfig {
 }
 
 impl DetectorConfig {
+    /// The tolerances of [`DetectorConfig::ray_limb`]'s fit for `class`.
+    fn ray_limb_params(&self, class: &MarkerClass) -> ray_limb::RayLimbParams {
+        let (r_lo, r_hi) = self.radius_range(class);
+        ray_limb::RayLimbParams {
+            r_lo: r_lo.max(self.min_ray_limb_radius_px),
+            r_hi,
+            band_px: self.fit_outside_margin_px,
+            band_rel: self.outside_margin_rel,
+        }
+    }
+
+    /// Whether a circle fitted to a limb's edges is a ball's: enough of the rays (at
+    /// least half of them in the image) on it, in one run of at least
+    /// [`DetectorConfig::min_arc_deg`], and no more corners than a ball's surroundings
+    /// make (see `ray_limb::MAX_CORNER_RAYS`).
+    fn ray_limb_passes(&self, fit: &ray_limb::RayLimb) -> bool {
+        2 * fit.rays >= ray_limb::RAYS
+            && fit.seen() >= self.min_visible_fraction
+            && fit.arc_rad >= self.min_arc_deg.to_radians()
+            && fit.corners <= ray_limb::MAX_CORNER_RAYS
+    }
+
+    /// The radii a blob of `class` may have, px: the class's range widened by the
+    /// radius tolerance and slack.
+    fn radius_range(&self, class: &MarkerClass) -> (f64, f64) {
+        (
+            class.min_radius_px * (1.0 - self.radius_tolerance) - self.radius_slack_px,
+            class.max_radius_px * (1.0 + self.radius_tolerance) + self.radius_slack_px,
+        )
+    }
+
     /// The outside test's margin for a blob judged against its own area radius `r`:
     /// [`DetectorConfig::outside_margin_px`], or [`DetectorConfig::outside_margin_rel`]
     /// of `r` when that is larger.
@@ -674,6 +741,14 @@ fn outline_offset(l: &Labeller, ci: u32, (cu, cv, r): (f64, f64, f64), d: &mut V
 /// small ball touching an object of its colour keeps part of that object, and on
 /// Kestrel's webcam accuracy table (r 4–6 px) such pieces were centred 0.2–3.7 px off.
 const MIN_CUT_RHO: usize = 2;
+
+/// Smallest share of its disc a blob's hits must cover for [`DetectorConfig::ray_limb`]
+/// to take the circle as its ball. A colour box holding only a band of a real ball
+/// (controllers.png's red: between the highlight and the lower half) covers 0.6 of it,
+/// the lit part of a shaded one (the vision tests' `shaded_ball`, brightness ≥ 0.8)
+/// 0.4; a quarter leaves room for a narrower band, and a circular edge that merely
+/// passes near a fragment of the marker's colour covers far less.
+const RAY_LIMB_MIN_COVER: f64 = 0.25;
 
 /// Last known image of a tracked marker.
 #[derive(Debug, Clone, Copy)]
@@ -951,6 +1026,8 @@ pub struct MarkerDetector {
     rec: RecoveryScratch,
     /// The opened blob of [`DetectorConfig::cut_attachments`].
     opened: Labeller,
+    /// Buffers of [`DetectorConfig::ray_limb`].
+    ray_limb: ray_limb::RayLimbScratch,
     /// The reason of the rejection the last `consider` call made, if any.
     last_reject: Option<RejectReason>,
 }
@@ -1082,6 +1159,7 @@ impl MarkerDetector {
             soft,
             rec: RecoveryScratch::default(),
             opened: Labeller::new(width as usize, n, 4 * win + 64),
+            ray_limb: ray_limb::RayLimbScratch::default(),
             last_reject: None,
         })
     }
@@ -1247,6 +1325,9 @@ impl MarkerDetector {
             }
         }
         self.prefer_wholes_to_parts();
+        if self.config.ray_limb {
+            self.extend_to_limbs(&src);
+        }
         self.reject_behind_others();
         let mut out = Detections {
             camera: self.camera,
@@ -1331,6 +1412,62 @@ impl MarkerDetector {
                 if let Some(part) = self.best[k].replace(whole) {
                     self.alt_scratch.push(part);
                 }
+            }
+        }
+    }
+
+    /// For each untracked marker whose chosen blob has a radius of at least
+    /// [`DetectorConfig::min_ray_limb_radius_px`] and no limb of its own (fewer than
+    /// [`DetectorConfig::min_visible_fraction`] of the rays from its centre meet an edge
+    /// on its circle: its outline is where a colour box cut through shading, not an
+    /// edge), the ball's limb by its edge ([`DetectorConfig::ray_limb`]): when a circle
+    /// passing the same tests as the retry's contains the blob's and is larger, it is the
+    /// ball, the blob the part of it the colour box holds (headset.png's red ball seen
+    /// with desk.png's boxes: its pale upper part, r 33 px, 17 px from the label; the
+    /// limb: r 46 px, 1.2 px from it). A tracked marker keeps its blob (its ROI follows
+    /// what it tracked; the pose checks the radius).
+    fn extend_to_limbs(&mut self, src: &Src<'_>) {
+        let cfg = self.config;
+        for k in 0..self.best.len() {
+            if self.tracks.get(k).copied().flatten().is_some() {
+                continue;
+            }
+            let (Some(best), Some(class)) = (&self.best[k], self.classes.get(k).copied()) else {
+                continue;
+            };
+            let b = &best.blob;
+            let (bu, bv, br) = (b.center_px.x, b.center_px.y, b.radius_px);
+            let count = b.pixel_count as f64;
+            if br < cfg.min_ray_limb_radius_px {
+                continue;
+            }
+            let params = cfg.ray_limb_params(&class);
+            if ray_limb::seen_on(src, (bu, bv, br), &params, &mut self.ray_limb)
+                >= cfg.min_visible_fraction
+            {
+                continue;
+            }
+            let Some(fit) =
+                ray_limb::fit(src, (bu, bv), 3.0 * br + 2.0, &params, &mut self.ray_limb)
+            else {
+                continue;
+            };
+            let band = params.band(fit.r);
+            let inside = (fit.cu - bu).hypot(fit.cv - bv) + br <= fit.r + band;
+            if !(cfg.ray_limb_passes(&fit)
+                && inside
+                && fit.r > br + band
+                && count >= RAY_LIMB_MIN_COVER * std::f64::consts::PI * fit.r * fit.r)
+            {
+                continue;
+            }
+            let seen = fit.seen();
+            if let Some(c) = self.best[k].as_mut() {
+                c.blob.center_px = Point2::new(fit.cu, fit.cv);
+                c.blob.radius_px = fit.r;
+                c.blob.roundness = seen.min(1.0);
+                c.blob.recovered = seen < cfg.full_visible_fraction;
+                c.blob.center_sigma_px = None;
             }
         }
     }
@@ -1694,24 +1831,43 @@ impl MarkerDetector {
     }
 
     /// [`MarkerDetector::consider`], and when the blob is rejected as no circle, again
-    /// with its thin attachments cut off ([`DetectorConfig::cut_attachments`]). When the
-    /// cut blob is not rejected, the first rejection is withdrawn from the list.
+    /// with its thin attachments cut off ([`DetectorConfig::cut_attachments`]), then by
+    /// its limb's edge ([`DetectorConfig::ray_limb`]). When a retry is taken, the
+    /// rejections before it are withdrawn from the list.
     fn consider_or_cut(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) {
         let listed = self.rejected.len();
         self.consider(src, lab, ci, comp, false);
-        let cfg = self.config;
-        if !cfg.cut_attachments
-            || !matches!(
-                self.last_reject,
-                Some(RejectReason::NotRound { .. } | RejectReason::NotCircular { .. })
-            )
-        {
+        let no_circle = matches!(
+            self.last_reject,
+            Some(RejectReason::NotRound { .. } | RejectReason::NotCircular { .. })
+        );
+        if no_circle && self.consider_cut(src, lab, ci, comp) {
+            self.rejected.truncate(listed);
             return;
+        }
+        // A colour box that holds only a band of a ball also leaves too little of its
+        // disc, or an elongated piece: the limb's edge says how much of it is seen.
+        let retry = no_circle
+            || matches!(
+                self.last_reject,
+                Some(RejectReason::TooHidden { .. } | RejectReason::Elongated { .. })
+            );
+        if retry && self.consider_ray_limb(src, lab, ci, comp) {
+            self.rejected.truncate(listed);
+        }
+    }
+
+    /// The retry of [`DetectorConfig::cut_attachments`]; true when the cut blob was
+    /// taken.
+    fn consider_cut(&mut self, src: &Src<'_>, lab: &Labeller, ci: usize, comp: &Component) -> bool {
+        let cfg = self.config;
+        if !cfg.cut_attachments {
+            return false;
         }
         let area_r = (comp.count as f64 / std::f64::consts::PI).sqrt();
         let rho = (area_r / 4.0).floor() as usize;
         if rho < MIN_CUT_RHO || area_r < cfg.min_recovery_radius_px {
-            return;
+            return false;
         }
         let mut opened = std::mem::take(&mut self.opened);
         let attached = circle::open_blob(
@@ -1733,13 +1889,65 @@ impl MarkerDetector {
             .enumerate()
             .max_by_key(|(_, c)| c.count)
             .filter(|(_, c)| attached && 2 * c.count >= comp.count);
+        let mut taken = false;
         if let Some((oi, oc)) = piece {
             self.consider(src, &opened, oi, &oc, true);
-            if self.last_reject.is_none() && self.rejected.len() > listed {
-                self.rejected.remove(listed);
-            }
+            taken = self.last_reject.is_none();
         }
         self.opened = opened;
+        taken
+    }
+
+    /// The retry of [`DetectorConfig::ray_limb`]; true when the ball was found by its
+    /// limb's edge and offered as a candidate.
+    fn consider_ray_limb(
+        &mut self,
+        src: &Src<'_>,
+        lab: &Labeller,
+        ci: usize,
+        comp: &Component,
+    ) -> bool {
+        let cfg = self.config;
+        let k = comp.class as usize;
+        let Some(class) = self.classes.get(k).copied() else {
+            return false;
+        };
+        let count = comp.count as f64;
+        let area_r = (count / std::f64::consts::PI).sqrt();
+        if !cfg.ray_limb || area_r < cfg.min_ray_limb_radius_px {
+            return false;
+        }
+        let params = cfg.ray_limb_params(&class);
+        let (mu, mv) = comp.mean();
+        let r_bb = 0.5 * comp.width().max(comp.height()) as f64;
+        let Some(fit) = ray_limb::fit(src, (mu, mv), 2.0 * r_bb + 2.0, &params, &mut self.ray_limb)
+        else {
+            return false;
+        };
+        if !cfg.ray_limb_passes(&fit) {
+            return false;
+        }
+        // The circle is this blob's ball: the blob's centre of gravity inside it, and
+        // its hits covering a share of its disc (a circular edge near a fragment of the
+        // marker's colour is not that marker).
+        if (mu - fit.cu).hypot(mv - fit.cv) > fit.r {
+            return false;
+        }
+        let inside = comp.count - hits_outside(lab, ci as u32, fit.cu, fit.cv, fit.r);
+        if (inside as f64) < RAY_LIMB_MIN_COVER * std::f64::consts::PI * fit.r * fit.r {
+            return false;
+        }
+        let blob = Blob2 {
+            marker: k,
+            center_px: Point2::new(fit.cu, fit.cv),
+            radius_px: fit.r,
+            pixel_count: comp.count,
+            roundness: fit.seen().min(1.0),
+            recovered: fit.seen() < cfg.full_visible_fraction,
+            center_sigma_px: None,
+        };
+        self.offer(blob, comp.fill());
+        true
     }
 
     /// Evaluates one component and keeps it if it beats the class's best candidate;
@@ -1784,8 +1992,7 @@ impl MarkerDetector {
         }
         let (bw, bh) = (comp.width(), comp.height());
         let r_bb = 0.5 * bw.max(bh) as f64;
-        let r_lo = class.min_radius_px * (1.0 - cfg.radius_tolerance) - cfg.radius_slack_px;
-        let r_hi = class.max_radius_px * (1.0 + cfg.radius_tolerance) + cfg.radius_slack_px;
+        let (r_lo, r_hi) = cfg.radius_range(&class);
         if r_bb < r_lo || r_bb > r_hi {
             if r_bb > r_lo {
                 reject(
@@ -2140,10 +2347,18 @@ impl MarkerDetector {
                 }
             }
         };
+        self.offer(blob, fill);
+    }
+
+    /// Keeps `blob` as its marker's best candidate when it scores better than the one
+    /// kept, else as an alternate.
+    fn offer(&mut self, blob: Blob2, fill: f64) {
+        let k = blob.marker;
         let score = self.score(&blob, fill);
-        let better = match &self.best[k] {
-            Some(c) => score < c.score,
-            None => true,
+        let better = match self.best.get(k) {
+            Some(Some(c)) => score < c.score,
+            Some(None) => true,
+            None => return,
         };
         let cand = Candidate {
             blob,

@@ -1884,7 +1884,8 @@ fn a_blob_inside_a_larger_ball_of_the_same_size_is_rejected() {
 /// off and the ball centred on its circle at eight angles of the streak, within 0.1 px:
 /// ≈ 140 edge points (the streak's base less) each placed to ≈ 0.2 px by the sub-pixel
 /// march put the fitted centre within ≈ 0.2 / √70 ≈ 0.025 px (1σ per axis), 4σ ≈ 0.1 px
-/// (measured 0.005–0.02 px). Without the cut it is not found.
+/// (measured 0.005–0.02 px). Without the cut (and without [`DetectorConfig::ray_limb`],
+/// which finds it by its edge) it is not found.
 #[test]
 fn a_ball_with_a_thin_streak_of_its_colour_attached_is_found_by_cutting_it_off() {
     let (w, h) = (128usize, 128usize);
@@ -1900,6 +1901,7 @@ fn a_ball_with_a_thin_streak_of_its_colour_attached_is_found_by_cutting_it_off()
         let data = cv_.to_rgb8(2.0, &mut Rng::new(seed));
         let config = DetectorConfig {
             cut_attachments: cut,
+            ray_limb: false,
             ..DetectorConfig::default()
         };
         let mut det =
@@ -2108,4 +2110,169 @@ fn a_piece_of_a_ball_loses_to_the_ball_it_belongs_to() {
             det.alternates()
         );
     }
+}
+
+/// A real LED ball (see `Canvas::lit_ball`): a near-white highlight on top, the LED's
+/// colour in a band across its middle, a lower half of the colour of its glow on the
+/// table, only brighter. Its colour box holds the band alone, which is no circle, and
+/// nothing of the colour outline is round; [`DetectorConfig::ray_limb`] finds the ball by
+/// its limb's edge. Radii 12–45 px, two sub-pixel centres each, RGB and YUYV, noise σ 2
+/// DN. Tolerance: each ray's edge is placed by a parabola through the gradient at ½-px
+/// steps, to ≈ 0.15 px (the anti-aliased step's ½ point, aliased by the pixel grid);
+/// ≈ 50 rays on the limb put the centre within 0.15·√(2/50) ≈ 0.03 px (1σ per axis),
+/// 4σ ≈ 0.12 px; YUYV's chroma at half the horizontal resolution doubles the scatter of
+/// the points' horizontal component: 4σ ≈ 0.24 px. Without the fit the ball is not
+/// found.
+#[test]
+fn a_ball_whose_colour_box_holds_only_a_band_of_it_is_found_by_its_limb() {
+    const TABLE: [f64; 3] = [175.0, 160.0, 135.0];
+    const TOP: [f64; 3] = [245.0, 222.0, 215.0];
+    const BAND: [f64; 3] = [250.0, 120.0, 105.0];
+    const BOTTOM: [f64; 3] = [235.0, 80.0, 66.0];
+    const GLOW: [f64; 3] = [205.0, 95.0, 80.0];
+    let [y, u, v] = yuv_f(BAND);
+    let c = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+    let band_box = YuvBox {
+        min: [c(y - 15.0), c(u - 10.0), c(v - 8.0)],
+        max: [c(y + 15.0), c(u + 10.0), c(v + 8.0)],
+    };
+    for colour in [TOP, BOTTOM, GLOW, TABLE] {
+        let [y, u, v] = yuv_f(colour).map(c);
+        assert!(!band_box.contains(y, u, v), "{colour:?} in the band's box");
+    }
+    let class = MarkerClass {
+        yuv: band_box,
+        grow: band_box,
+        min_radius_px: 8.0,
+        max_radius_px: 60.0,
+        diameter_m: None,
+    };
+    let (w, h) = (200usize, 200usize);
+    let mut rng = Rng::new(23);
+    let mut worst = [0.0f64; 2];
+    for (fi, format) in [PixelFormat::Rgb8, PixelFormat::Yuyv]
+        .into_iter()
+        .enumerate()
+    {
+        for r in [16.0, 24.0, 34.0, 45.0] {
+            for _ in 0..2 {
+                let (cu, cv) = (rng.range(95.0, 105.0), rng.range(75.0, 85.0));
+                let mut cnv = Canvas::new(w, h, TABLE);
+                cnv.lit_ball((cu, cv, r), TOP, BAND, BOTTOM, GLOW);
+                let data = if format == PixelFormat::Yuyv {
+                    cnv.to_yuyv(2.0, &mut rng)
+                } else {
+                    cnv.to_rgb8(2.0, &mut rng)
+                };
+                let found = |ray_limb: bool| {
+                    let config = DetectorConfig {
+                        ray_limb,
+                        ..DetectorConfig::default()
+                    };
+                    let mut det =
+                        MarkerDetector::new(config, vec![class], w as u32, h as u32).unwrap();
+                    let out = det.process(&view(&data, w, h, format), 0).unwrap();
+                    out.blobs
+                        .first()
+                        .map(|b| (err((cu, cv), b.center_px), b.radius_px))
+                };
+                let (e, rf) = found(true)
+                    .unwrap_or_else(|| panic!("{format:?} r {r}: not found by its limb"));
+                eprintln!("{format:?} r {r}: {e:.3} px off, radius {rf:.2}");
+                worst[fi] = worst[fi].max(e);
+                assert!((rf - r).abs() <= 0.5, "{format:?} r {r}: radius {rf}");
+                assert_eq!(
+                    found(false),
+                    None,
+                    "{format:?} r {r}: found without the fit"
+                );
+            }
+        }
+    }
+    eprintln!(
+        "worst centre error: RGB {:.3} px, YUYV {:.3} px",
+        worst[0], worst[1]
+    );
+    assert!(worst[0] <= 0.12 && worst[1] <= 0.24, "{worst:?}");
+}
+
+/// A ball lit from above (`Canvas::shaded_ball`, r 30 px, its brightest point 0.35 r
+/// above its centre) whose colour box holds only its brighter part: a round blob of
+/// r ≈ 19 px 10 px above the centre, with no edge where the box cuts the shading. The
+/// detector takes it whole; [`DetectorConfig::ray_limb`] takes the limb that contains
+/// it instead — centre within the 0.12 px of the band test above (the same edges), radius
+/// within ½ px. A uniform ball whose box holds all of it, in front of a lamp twice its
+/// size, keeps its own circle (its outline is an edge: the lamp's limb does not replace
+/// it).
+#[test]
+fn a_ball_whose_colour_box_holds_only_its_lit_part_is_extended_to_its_limb() {
+    const COL: [f64; 3] = [250.0, 70.0, 55.0];
+    let [y, u, v] = yuv_f(COL);
+    // The colours of brightness 0.8–1 of COL: U and V move towards 128 as it dims.
+    let dim = |x: f64| 128.0 + 0.8 * (x - 128.0);
+    let c = |x: f64| x.round().clamp(0.0, 255.0) as u8;
+    let lit_box = YuvBox {
+        min: [c(0.8 * y), c(u.min(dim(u)) - 4.0), c(v.min(dim(v)) - 4.0)],
+        max: [255, c(u.max(dim(u)) + 4.0), c(v.max(dim(v)) + 4.0)],
+    };
+    let class = |b: YuvBox| MarkerClass {
+        yuv: b,
+        grow: b,
+        min_radius_px: 8.0,
+        max_radius_px: 60.0,
+        diameter_m: None,
+    };
+    let (w, h) = (160usize, 160usize);
+    let mut rng = Rng::new(31);
+    for trial in 0..4 {
+        let (cu, cv, r) = (rng.range(76.0, 84.0), rng.range(76.0, 84.0), 30.0);
+        let mut cnv = Canvas::new(w, h, BG);
+        cnv.shaded_ball((cu, cv, r), COL, (0.0, -0.35), 0.5);
+        let data = cnv.to_rgb8(2.0, &mut rng);
+        let found = |ray_limb: bool| {
+            let config = DetectorConfig {
+                ray_limb,
+                ..DetectorConfig::default()
+            };
+            let mut det =
+                MarkerDetector::new(config, vec![class(lit_box)], w as u32, h as u32).unwrap();
+            let out = det
+                .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+                .unwrap();
+            out.blobs
+                .first()
+                .map(|b| (err((cu, cv), b.center_px), b.radius_px))
+        };
+        let (e_part, r_part) = found(false).expect("the lit part is a ball to the colour test");
+        assert!(
+            e_part > 5.0 && r_part < 22.0,
+            "trial {trial}: {e_part} px, r {r_part}"
+        );
+        let (e, rf) = found(true).expect("found");
+        assert!(
+            e <= 0.12 && (rf - r).abs() <= 0.5,
+            "trial {trial}: {e:.3} px off, r {rf:.2}"
+        );
+    }
+    // A whole uniform ball in front of a larger lamp of another colour.
+    let (cu, cv) = (80.3, 79.6);
+    let mut cnv = Canvas::new(w, h, BG);
+    cnv.disc(cu, cv, 40.0, [200.0, 190.0, 120.0]);
+    cnv.disc(cu + 3.0, cv - 2.0, 18.0, RED);
+    let data = cnv.to_rgb8(2.0, &mut rng);
+    let mut det = MarkerDetector::new(
+        DetectorConfig::default(),
+        vec![class_for(RED, 8.0, 60.0)],
+        w as u32,
+        h as u32,
+    )
+    .unwrap();
+    let out = det
+        .process(&view(&data, w, h, PixelFormat::Rgb8), 0)
+        .unwrap();
+    let b = out.blobs.first().expect("the ball");
+    assert!(
+        err((cu + 3.0, cv - 2.0), b.center_px) < 0.1 && (b.radius_px - 18.0).abs() < 0.5,
+        "{b:?}"
+    );
 }

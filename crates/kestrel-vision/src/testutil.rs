@@ -127,6 +127,80 @@ impl Canvas {
         });
     }
 
+    /// A real LED ball on a table, as in the real photos (`../shared/data/real-leds`):
+    /// its glow on the table first (an ellipse of `glow`, 1.6 r × 0.8 r, centred 0.9 r
+    /// below the ball), then the ball in three zones — a near-white highlight (`top`)
+    /// within 0.9 r of the point r above its centre, the colour of its lower half
+    /// (`bottom`, the glow's hue but brighter) within 0.9 r of the point r below it, and
+    /// the LED's colour (`band`) between them, a band thin in the middle and wide at the
+    /// flanks. Each zone is a piece of the one disc, so its limb is the circle
+    /// `(cu, cv, r)`.
+    pub fn lit_ball(
+        &mut self,
+        (cu, cv, r): (f64, f64, f64),
+        top: [f64; 3],
+        band: [f64; 3],
+        bottom: [f64; 3],
+        glow: [f64; 3],
+    ) {
+        let (gu, gv, ga, gb) = (cu, cv + 0.9 * r, 1.6 * r, 0.8 * r);
+        self.paint((gu - ga, gv - gb, gu + ga, gv + gb), glow, |u, v| {
+            ((u - gu) / ga).powi(2) + ((v - gv) / gb).powi(2) <= 1.0
+        });
+        let in_disc = move |u: f64, v: f64| (u - cu).powi(2) + (v - cv).powi(2) <= r * r;
+        let near = move |u: f64, v: f64, dv: f64| {
+            (u - cu).powi(2) + (v - cv - dv).powi(2) <= (0.9 * r).powi(2)
+        };
+        let bbox = (cu - r, cv - r, cu + r, cv + r);
+        self.paint(bbox, band, in_disc);
+        self.paint(bbox, top, |u, v| in_disc(u, v) && near(u, v, -r));
+        self.paint(bbox, bottom, |u, v| in_disc(u, v) && near(u, v, r));
+    }
+
+    /// A ball lit from one side: `col` scaled by `1 − falloff·(d / r)²` (at least 0.2),
+    /// `d` the distance from the light's point `(cu, cv) + r·light` on it, supersampled
+    /// over its disc. The shading has no edge; the limb `(cu, cv, r)` does.
+    pub fn shaded_ball(
+        &mut self,
+        (cu, cv, r): (f64, f64, f64),
+        col: [f64; 3],
+        light: (f64, f64),
+        falloff: f64,
+    ) {
+        let (lu, lv) = (cu + r * light.0, cv + r * light.1);
+        let x0 = (cu - r - 1.0).floor().max(0.0) as usize;
+        let y0 = (cv - r - 1.0).floor().max(0.0) as usize;
+        let x1 = ((cu + r + 1.0).ceil() as usize).min(self.w - 1);
+        let y1 = ((cv + r + 1.0).ceil() as usize).min(self.h - 1);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (mut n, mut sum) = (0usize, [0.0f64; 3]);
+                for j in 0..SS {
+                    for i in 0..SS {
+                        let su = x as f64 - 0.5 + (i as f64 + 0.5) / SS as f64;
+                        let sv = y as f64 - 0.5 + (j as f64 + 0.5) / SS as f64;
+                        if (su - cu).powi(2) + (sv - cv).powi(2) > r * r {
+                            continue;
+                        }
+                        let d2 = ((su - lu).powi(2) + (sv - lv).powi(2)) / (r * r);
+                        let b = (1.0 - falloff * d2).max(0.2);
+                        n += 1;
+                        for k in 0..3 {
+                            sum[k] += b * col[k];
+                        }
+                    }
+                }
+                if n > 0 {
+                    let c = n as f64 / (SS * SS) as f64;
+                    let p = &mut self.px[y * self.w + x];
+                    for k in 0..3 {
+                        p[k] = p[k] * (1.0 - c) + sum[k] / (SS * SS) as f64;
+                    }
+                }
+            }
+        }
+    }
+
     /// Rectangle of half-sizes `(hw, hh)` centred at `(cu, cv)`, rotated by `angle` rad.
     pub fn rect(&mut self, cu: f64, cv: f64, hw: f64, hh: f64, angle: f64, col: [f64; 3]) {
         let (s, c) = angle.sin_cos();

@@ -185,11 +185,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 struct Check {
     /// The detector's blob of this marker: centre u, v and radius, px.
     detected: Option<(f64, f64, f64)>,
-    /// Distance from the segmented ball's centre to the detected centre, px.
+    /// Distance from the segmented ball's centre (the learned blob's) to the detected
+    /// centre, px.
     offset_px: Option<f64>,
-    /// Whether the detected blob is the pointed ball: within a third of its radius of
-    /// the segmented centre (both measure the same disc; a third of the radius is far
-    /// beyond either's error on a whole ball, and far short of a neighbouring blob).
+    /// Whether the detected blob is the pointed ball: its disc holds the segmented
+    /// ball's disc to within a third of that one's radius (`d + r_seg ≤ r_det + r_seg/3`,
+    /// `d` the distance of the centres). On a whole ball both measure the same disc, and
+    /// a third of the radius is far beyond either's error and far short of a
+    /// neighbouring blob; where the learned boxes hold only a band or a part of a real
+    /// ball, the detector finds the ball by its limb (`DetectorConfig::ray_limb`) around
+    /// the segmented part.
     found_ball: bool,
     /// When not: why the detector turned down the candidate nearest the ball (within its
     /// radius), if any.
@@ -199,7 +204,7 @@ struct Check {
 impl Check {
     fn describe(&self) -> String {
         match (self.found_ball, self.offset_px, self.detected) {
-            (true, Some(d), _) => format!("found, {d:.1} px from the ball's centre"),
+            (true, Some(d), _) => format!("found, {d:.1} px from the learned blob's centre"),
             (_, _, detected) => {
                 let why = self.reason.as_deref().map_or_else(
                     || "no candidate of its colour there".to_string(),
@@ -237,7 +242,8 @@ fn self_check(
             let blob = found.blobs.iter().find(|b| b.marker == l.marker);
             let detected = blob.map(|b| (b.center_px.x, b.center_px.y, b.radius_px));
             let offset_px = detected.map(|(u, v, _)| dist(u, v));
-            let found_ball = offset_px.is_some_and(|d| d <= l.radius_px / 3.0);
+            let found_ball =
+                detected.is_some_and(|(u, v, r)| dist(u, v) + l.radius_px <= r + l.radius_px / 3.0);
             let reason = (!found_ball)
                 .then(|| {
                     det.rejected()

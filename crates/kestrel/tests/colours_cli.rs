@@ -511,20 +511,20 @@ fn real_leds_teach_on_desk_detect_on_the_others() {
         self_found, 3,
         "only {self_found}/3 balls found in the teaching image"
     );
-    assert!(found >= 1, "no held-out ball found");
-    // Today: held out, headset.png's green (the ball, 37 px, preferred to a 5-px piece
-    // of its glow that overlaps it); headset.png's red is wrong: only the ball's pale
-    // upper part (r 33 px, 17 px from the label) is in the desk's boxes, its lower half
-    // and the table it lights are one colour in that camera.
-    assert!(wrong <= 1, "{wrong} balls detected in the wrong place");
+    // Today, held out: headset.png's green (the ball, preferred to a 5-px piece of its
+    // glow that overlaps it), headset.png's red (the desk's boxes hold only its pale
+    // upper part, r 33 px, 17 px from the label; its limb, found by its edge, is the
+    // ball) and controllers.png's red (a band of it in the boxes: found by its limb).
+    assert!(found >= 3, "{found}/{total} held-out balls found");
+    assert_eq!(wrong, 0, "{wrong} balls detected in the wrong place");
 }
 
 /// Teach on each photo and detect on that photo: what a user who points at the balls
 /// once in their own camera's image gets there. Printed per photo; pinned to what works
-/// today (desk 3/3, controllers 1/2, headset 2/3 with 1 wrong) so regressions show.
-/// controllers.png's red and headset.png's red fail for one reason: the lower half of
-/// each ball and the table it lights read as one colour, so no box holds the ball
-/// without the table.
+/// today (every ball found, none wrong) so regressions show. controllers.png's red and
+/// headset.png's red are found by their limbs' edges (`DetectorConfig::ray_limb`): the
+/// lower half of each ball and the table it lights read as one colour, so no box holds
+/// the ball without the table.
 #[test]
 fn real_leds_teach_on_each_detect_on_itself() {
     let Some((dir, labels)) = real_leds_labelled() else {
@@ -544,13 +544,15 @@ fn real_leds_teach_on_each_detect_on_itself() {
     eprintln!("real LEDs, each taught on itself: {}", line.join(", "));
     let total: usize = found.iter().map(|x| x.1).sum();
     let wrong: usize = found.iter().map(|x| x.2).sum();
-    assert!(total >= 6, "{line:?}");
-    assert!(wrong <= 1, "{line:?}");
+    assert_eq!(total, 8, "{line:?}");
+    assert_eq!(wrong, 0, "{line:?}");
 }
 
 /// The whole teach × detect matrix: teach on each photo, detect on each (a user's own
 /// camera on the diagonal; another camera, light and white balance off it). Printed as a
-/// table; pinned to what works today (9 of 24 balls found, 5 wrong) so regressions show.
+/// table; pinned to what works today (15 of 24 balls found, 4 wrong) so regressions
+/// show. The wrong ones are all off the diagonal: boxes learned in one camera's colours
+/// admitting another object (a drawer knob, a button) or another ball in another's.
 #[test]
 fn real_leds_teach_on_each_detect_on_each() {
     let Some((dir, labels)) = real_leds_labelled() else {
@@ -574,6 +576,6 @@ fn real_leds_teach_on_each_detect_on_each() {
     }
     eprintln!("{table}  total: {found}/{total} found, {wrong} wrong");
     assert_eq!(total, 24);
-    assert!(found >= 9, "{found}/{total} found");
-    assert!(wrong <= 5, "{wrong} wrong");
+    assert!(found >= 15, "{found}/{total} found");
+    assert!(wrong <= 4, "{wrong} wrong");
 }
