@@ -725,9 +725,9 @@ pub fn markdown_report(
     s.push_str(&speed_targets(timing));
     s.push_str(&format!(
         "\nProcessing latency (set handed over → pose out): mean {:.2} ms, max {:.2} ms. \
-         End to end, a change of the vehicle → the command reaching it (frame wait + camera \
-         delay + processing + link, 100 000 draws): mean {:.1} ms, max {:.1} ms (paper: {} ms \
-         mean, {} ms worst).\n",
+         End to end, a change of the vehicle → the command reaching it (frame wait + the \
+         later camera's capture (free-running cameras) + camera delay + processing + link, \
+         100 000 draws): mean {:.1} ms, max {:.1} ms (paper: {} ms mean, {} ms worst).\n",
         timing.latency_ms.mean,
         timing.latency_ms.max,
         timing.end_to_end_ms.mean,

@@ -98,8 +98,10 @@ pub struct TimingReport {
     /// tracking run's thread used, per set, times the frame rate; `None` when the caller
     /// did not measure it (the library reads no OS counters: the binary does).
     pub cpu_os_pct: Option<[f64; 2]>,
-    /// End to end: a change of the vehicle → the command reaching it (frame wait, camera
-    /// delay, processing, link), ms, from 100 000 draws of the simulator's delay models.
+    /// End to end: a change of the vehicle → the command reaching it (frame wait, the
+    /// later cameras' capture after the first's — free-running cameras, the simulator's
+    /// default skew —, camera delay, processing, link), ms, from 100 000 draws of the
+    /// simulator's delay models.
     pub end_to_end_ms: MeanMax,
 }
 
@@ -401,6 +403,10 @@ pub fn run_timing(
     let cam = DelayModel::paper_camera();
     let link = DelayModel::paper_link();
     let frame_ms = 1000.0 / FPS;
+    // A frame set is complete when its last camera has captured: free-running cameras
+    // capture one after another (the simulator's default skew between consecutive ones).
+    let set_wait_ms = rig.cameras.len().saturating_sub(1) as f64
+        * kestrel_sim::scenario::default_capture_skew_ms(FPS, rig.cameras.len());
     let (mut cam_ms, mut rt_ms, mut e2e) = (Vec::new(), Vec::new(), Vec::new());
     let proc_ms: Vec<f64> = summary
         .latency_ns
@@ -418,7 +424,7 @@ pub fn run_timing(
             .unwrap_or(0.0);
         cam_ms.push(c);
         rt_ms.push(l1 + l2);
-        e2e.push(c + p + l1);
+        e2e.push(c + set_wait_ms + p + l1);
     }
     stages.push(stat_ms(
         "link round trip (simulated)",

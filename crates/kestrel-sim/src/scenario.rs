@@ -238,6 +238,13 @@ pub struct CameraSection {
     pub capture_skew_ms: Option<f64>,
 }
 
+/// The capture skew between consecutive free-running cameras that the simulator
+/// assumes when a scenario sets none (see [`CameraSection::capture_skew_ms`]): the frame
+/// interval / (2 × cameras), ms.
+pub fn default_capture_skew_ms(fps: f64, cameras: usize) -> f64 {
+    1000.0 / fps / (2.0 * cameras.max(1) as f64)
+}
+
 impl Default for CameraSection {
     fn default() -> Self {
         CameraSection {
@@ -953,7 +960,7 @@ impl Scenario {
         let ms = self
             .camera
             .capture_skew_ms
-            .unwrap_or_else(|| 1000.0 / self.rig.fps / (2.0 * self.camera_count().max(1) as f64));
+            .unwrap_or_else(|| default_capture_skew_ms(self.rig.fps, self.camera_count()));
         (ms * 1e6).round() as kestrel_types::TimeNs
     }
 
