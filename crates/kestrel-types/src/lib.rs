@@ -148,12 +148,18 @@ pub struct Body {
 /// RGB → Y'CbCr, BT.601 full range, rounded and clamped to 8 bits.
 #[inline]
 pub fn yuv_from_rgb(r: u8, g: u8, b: u8) -> [u8; 3] {
-    let (r, g, b) = (r as f64, g as f64, b as f64);
-    let y = 0.299 * r + 0.587 * g + 0.114 * b;
-    let u = 128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b;
-    let v = 128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b;
     let q = |x: f64| x.round().clamp(0.0, 255.0) as u8;
-    [q(y), q(u), q(v)]
+    yuv_from_rgb_unrounded(r as f64, g as f64, b as f64).map(q)
+}
+
+/// RGB → Y'CbCr (BT.601 full range, the formula of [`yuv_from_rgb`]), unrounded.
+#[inline]
+pub fn yuv_from_rgb_unrounded(r: f64, g: f64, b: f64) -> [f64; 3] {
+    [
+        0.299 * r + 0.587 * g + 0.114 * b,
+        128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b,
+        128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b,
+    ]
 }
 
 /// Y'CbCr (BT.601 full range) → RGB, rounded and clamped to 8 bits.

@@ -500,6 +500,21 @@ impl DetectorConfig {
             && fit.corners <= ray_limb::MAX_CORNER_RAYS
     }
 
+    /// The blob of marker `marker` (`pixel_count` hits) whose ball a limb fit found:
+    /// centred on its circle, its roundness the share of the limb seen, `recovered`
+    /// when less than [`DetectorConfig::full_visible_fraction`] of it is.
+    fn ray_limb_blob(&self, fit: &ray_limb::RayLimb, marker: usize, pixel_count: u32) -> Blob2 {
+        Blob2 {
+            marker,
+            center_px: Point2::new(fit.cu, fit.cv),
+            radius_px: fit.r,
+            pixel_count,
+            roundness: fit.seen().min(1.0),
+            recovered: fit.seen() < self.full_visible_fraction,
+            center_sigma_px: None,
+        }
+    }
+
     /// The radii a blob of `class` may have, px: the class's range widened by the
     /// radius tolerance and slack.
     fn radius_range(&self, class: &MarkerClass) -> (f64, f64) {
@@ -749,6 +764,11 @@ const MIN_CUT_RHO: usize = 2;
 /// 0.4; a quarter leaves room for a narrower band, and a circular edge that merely
 /// passes near a fragment of the marker's colour covers far less.
 const RAY_LIMB_MIN_COVER: f64 = 0.25;
+
+/// Whether `hits` of a blob cover [`RAY_LIMB_MIN_COVER`] of a disc of radius `r`.
+fn ray_limb_covers(hits: u32, r: f64) -> bool {
+    f64::from(hits) >= RAY_LIMB_MIN_COVER * std::f64::consts::PI * r * r
+}
 
 /// Last known image of a tracked marker.
 #[derive(Debug, Clone, Copy)]
@@ -1437,7 +1457,6 @@ impl MarkerDetector {
             };
             let b = &best.blob;
             let (bu, bv, br) = (b.center_px.x, b.center_px.y, b.radius_px);
-            let count = b.pixel_count as f64;
             if br < cfg.min_ray_limb_radius_px {
                 continue;
             }
@@ -1457,17 +1476,12 @@ impl MarkerDetector {
             if !(cfg.ray_limb_passes(&fit)
                 && inside
                 && fit.r > br + band
-                && count >= RAY_LIMB_MIN_COVER * std::f64::consts::PI * fit.r * fit.r)
+                && ray_limb_covers(b.pixel_count, fit.r))
             {
                 continue;
             }
-            let seen = fit.seen();
             if let Some(c) = self.best[k].as_mut() {
-                c.blob.center_px = Point2::new(fit.cu, fit.cv);
-                c.blob.radius_px = fit.r;
-                c.blob.roundness = seen.min(1.0);
-                c.blob.recovered = seen < cfg.full_visible_fraction;
-                c.blob.center_sigma_px = None;
+                c.blob = cfg.ray_limb_blob(&fit, k, c.blob.pixel_count);
             }
         }
     }
@@ -1934,19 +1948,10 @@ impl MarkerDetector {
             return false;
         }
         let inside = comp.count - hits_outside(lab, ci as u32, fit.cu, fit.cv, fit.r);
-        if (inside as f64) < RAY_LIMB_MIN_COVER * std::f64::consts::PI * fit.r * fit.r {
+        if !ray_limb_covers(inside, fit.r) {
             return false;
         }
-        let blob = Blob2 {
-            marker: k,
-            center_px: Point2::new(fit.cu, fit.cv),
-            radius_px: fit.r,
-            pixel_count: comp.count,
-            roundness: fit.seen().min(1.0),
-            recovered: fit.seen() < cfg.full_visible_fraction,
-            center_sigma_px: None,
-        };
-        self.offer(blob, comp.fill());
+        self.offer(cfg.ray_limb_blob(&fit, k, comp.count), comp.fill());
         true
     }
 

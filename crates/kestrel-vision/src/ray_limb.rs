@@ -20,8 +20,8 @@
 //! POV-Ray sets (balls of r < 8 px) never reach it.
 
 use crate::circle::{CircleFit, circumcircle, geometric, kasa};
-use crate::grow::yuv_at;
 use crate::refine::Src;
+use kestrel_types::yuv_from_rgb_unrounded;
 
 /// Rays per fit. At the smallest radius the fit is tried on (8 px) neighbouring rays
 /// meet the limb 2π·8/64 ≈ 0.8 px apart: every limb pixel is crossed.
@@ -198,36 +198,28 @@ impl Patch {
         self.px.clear();
         for y in self.y0..self.y0 + self.h {
             for x in self.x0..self.x0 + self.w {
-                let mut p = if src.yuyv {
-                    yuv_at(src, x, y).map(f32::from)
-                } else {
-                    let i = (y * src.width + x) * 3;
-                    let [r, g, b] = [src.data[i], src.data[i + 1], src.data[i + 2]].map(f32::from);
-                    // BT.601 full range, unrounded.
-                    [
-                        0.299 * r + 0.587 * g + 0.114 * b,
-                        128.0 - 0.168_736 * r - 0.331_264 * g + 0.5 * b,
-                        128.0 + 0.5 * r - 0.418_688 * g - 0.081_312 * b,
-                    ]
-                };
-                if src.yuyv {
-                    // This pixel's chroma between its pair's centre and the neighbour
-                    // pair's (clamped at the image's first and last pair).
+                let p = if src.yuyv {
+                    // Y of this pixel; chroma between its pair's centre and the
+                    // neighbouring pair's, a quarter of the way (clamped at the image's
+                    // first and last pair).
                     let pair = |i: isize| {
                         let i = i.clamp(0, (src.width / 2) as isize - 1) as usize;
                         let b = (y * src.width + 2 * i) * 2;
                         [f32::from(src.data[b + 1]), f32::from(src.data[b + 3])]
                     };
                     let own = (x / 2) as isize;
-                    let (other, f) = if x % 2 == 0 {
-                        (own - 1, 0.25)
-                    } else {
-                        (own + 1, 0.25)
-                    };
+                    let other = if x % 2 == 0 { own - 1 } else { own + 1 };
                     let (a, b) = (pair(own), pair(other));
-                    p[1] = a[0] + (b[0] - a[0]) * f;
-                    p[2] = a[1] + (b[1] - a[1]) * f;
-                }
+                    [
+                        f32::from(src.data[(y * src.width + x) * 2]),
+                        a[0] + (b[0] - a[0]) * 0.25,
+                        a[1] + (b[1] - a[1]) * 0.25,
+                    ]
+                } else {
+                    let i = (y * src.width + x) * 3;
+                    let [r, g, b] = [src.data[i], src.data[i + 1], src.data[i + 2]].map(f64::from);
+                    yuv_from_rgb_unrounded(r, g, b).map(|c| c as f32)
+                };
                 self.px.push(p);
             }
         }
@@ -342,8 +334,9 @@ fn nearest(edges: &([Edge; EDGES_PER_RAY], usize), c: &CircleFit) -> Option<(f64
     best
 }
 
-/// The circle through one edge on each of three rays 120° apart with the most rays
-/// having an edge within the band (ties: the smaller summed distance).
+/// The circle through one of the two strongest edges on each of three rays 120° apart
+/// with the most rays having an edge within the band (ties: the smaller summed
+/// distance), and that count.
 fn consensus(p: &RayLimbParams, s: &RayLimbScratch) -> Option<(usize, CircleFit)> {
     let third = RAYS / 3;
     let mut best: Option<(usize, f64, CircleFit)> = None;
@@ -421,7 +414,8 @@ fn refit(mut c: CircleFit, p: &RayLimbParams, s: &mut RayLimbScratch) -> Option<
     Some(c)
 }
 
-/// Which rays have an edge on `c` (rays cast from its centre), and the longest run.
+/// Which rays (cast from `origin`, within the band of `c`'s centre) have an edge on `c`,
+/// the longest run of them, and the corner rays.
 fn measure(c: CircleFit, origin: (f64, f64), p: &RayLimbParams, s: &mut RayLimbScratch) -> RayLimb {
     let band = p.band(c.r);
     // A ray that left the image before passing the limb says nothing: it counts neither
