@@ -177,55 +177,68 @@ pub fn write_frames(dir: &Path, sets: usize, seed: u64) -> Result<(Rig, Body), E
         let d = dir.join(&cam.name);
         std::fs::create_dir_all(&d).map_err(|e| write_err(&d, &e))?;
     }
-    let mut renderers: Vec<Vec<MarkerRenderer>> = Vec::new();
-    for b in [&body, &dark_one, &dark_all] {
-        let mut v = Vec::new();
-        for (i, cam) in rig.cameras.iter().enumerate() {
-            let c = RenderConfig {
-                camera_index: i,
-                ..cfg.clone()
-            };
-            v.push(
-                MarkerRenderer::new(cam, b, c)
+    let period = table_waypoints(&table).last().map_or(1.0, |w| w.0);
+    // Every frame's noise seed, drawn set by set and camera by camera (the order of one
+    // render after the other), so that the cameras can render and write side by side.
+    let seeds: Vec<u64> = (0..sets * rig.cameras.len())
+        .map(|_| rng.next_u64())
+        .collect();
+    let n_cams = rig.cameras.len();
+    // One camera's sets: its renderers for the three bodies, one frame buffer reused.
+    let camera_job = |c: usize| -> Result<(), EvalError> {
+        let cam = &rig.cameras[c];
+        let c_cfg = RenderConfig {
+            camera_index: c,
+            ..cfg.clone()
+        };
+        let mut renderers = Vec::with_capacity(3);
+        for b in [&body, &dark_one, &dark_all] {
+            renderers.push(
+                MarkerRenderer::new(cam, b, c_cfg.clone())
                     .map_err(|e| EvalError::Sim(kestrel_sim::SimError::Vision(e.to_string())))?,
             );
         }
-        renderers.push(v);
-    }
-    let mut frame = Frame {
-        camera: 0,
-        seq: 0,
-        t_ns: 0,
-        width: 640,
-        height: 480,
-        format: cfg.format,
-        data: vec![0; cfg.format.row_bytes(640) * 480],
-    };
-    let period = table_waypoints(&table).last().map_or(1.0, |w| w.0);
-    for k in 0..sets {
-        let t_s = (k as f64 / FPS) % period;
-        let (p, yaw) = table_pose_at(&wps, t_s);
-        let pose = ref_from_world
-            * Isometry3::from_parts(
-                Translation3::from(p),
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
-            );
-        let set = match lit_markers(k, sets) {
-            4 => 0,
-            3 => 1,
-            _ => 2,
+        let mut frame = Frame {
+            camera: c,
+            seq: 0,
+            t_ns: 0,
+            width: cam.intrinsics.width,
+            height: cam.intrinsics.height,
+            format: cfg.format,
+            data: vec![
+                0;
+                cfg.format.row_bytes(cam.intrinsics.width) * cam.intrinsics.height as usize
+            ],
         };
-        let t_ns = (k as f64 / FPS * 1e9).round() as u64;
-        for (c, r) in renderers[set].iter_mut().enumerate() {
-            frame.camera = c;
+        for k in 0..sets {
+            let t_s = (k as f64 / FPS) % period;
+            let (p, yaw) = table_pose_at(&wps, t_s);
+            let pose = ref_from_world
+                * Isometry3::from_parts(
+                    Translation3::from(p),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+                );
+            let set = match lit_markers(k, sets) {
+                4 => 0,
+                3 => 1,
+                _ => 2,
+            };
+            let t_ns = (k as f64 / FPS * 1e9).round() as u64;
             frame.seq = k as u64;
             frame.t_ns = t_ns;
-            r.render_into(&[pose], &mut rng, t_ns, k as u64, &mut frame)
+            renderers[set]
+                .render_into_seeded(&[pose], seeds[k * n_cams + c], t_ns, k as u64, &mut frame)
                 .map_err(|e| EvalError::Sim(kestrel_sim::SimError::Vision(e.to_string())))?;
-            let path = frame_path(dir, &rig.cameras[c].name, k);
+            let path = frame_path(dir, &cam.name, k);
             kestrel_io::frames::write_png(&path, &frame).map_err(|e| write_err(&path, &e))?;
         }
-    }
+        Ok(())
+    };
+    // Camera 0 on this thread, each other on its own (the first error in camera order).
+    kestrel_sim::runner::side_by_side((0..n_cams).collect(), camera_job)
+        .into_iter()
+        .collect::<Result<Vec<()>, _>>()?;
+
     Ok((rig, body))
 }
 

@@ -7,7 +7,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use kestrel_sim::render::{MarkerRenderer, RenderConfig};
 use kestrel_sim::runner::{
-    LinkPdController, NoisyTruthVision, RenderTrackVision, Vision, run, run_with_vision,
+    LinkPdController, NoisyTruthVision, RenderTrackVision, Vision, render_track_vision,
+    run_with_vision,
 };
 use kestrel_sim::scenario::Scenario;
 use kestrel_track::{Tracker, TrackerConfig};
@@ -29,6 +30,15 @@ fn thread_cpu_ns() -> Option<u64> {
     s.split_whitespace().next()?.parse().ok()
 }
 
+/// [`kestrel_sim::runner::run`] with the cameras rendered one after the other on this
+/// thread, so that this thread's CPU time is the run's whole cost on one core.
+fn run_one_core(s: &Scenario) -> kestrel_sim::recording::Recording {
+    let mut ctl = LinkPdController::new(s.vehicle.mass_kg);
+    let mut v = render_track_vision(s).unwrap();
+    v.set_parallel_render(false);
+    run_with_vision(s, &mut ctl, &mut v, &mut |_| {}).unwrap()
+}
+
 /// Times `f` by thread CPU time when available, else wall time.
 fn cpu_timed<R>(iters: u64, mut f: impl FnMut() -> R) -> Duration {
     let (c0, w0) = (thread_cpu_ns(), std::time::Instant::now());
@@ -47,22 +57,12 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(20));
     g.bench_function("flight_60s_2xVGA_30fps_render_track_cpu", |b| {
-        b.iter_custom(|n| {
-            cpu_timed(n, || {
-                let mut ctl = LinkPdController::new(s.vehicle.mass_kg);
-                run(&s, &mut ctl, &mut |_| {}).unwrap()
-            })
-        })
+        b.iter_custom(|n| cpu_timed(n, || run_one_core(&s)))
     });
     let mut always_blur = s.clone();
     always_blur.camera.blur_min_px = 0.0;
     g.bench_function("flight_60s_2xVGA_30fps_always_3_subexposures_cpu", |b| {
-        b.iter_custom(|n| {
-            cpu_timed(n, || {
-                let mut ctl = LinkPdController::new(s.vehicle.mass_kg);
-                run(&always_blur, &mut ctl, &mut |_| {}).unwrap()
-            })
-        })
+        b.iter_custom(|n| cpu_timed(n, || run_one_core(&always_blur)))
     });
     g.bench_function("flight_60s_no_cameras_baseline_cpu", |b| {
         b.iter_custom(|n| {
@@ -90,6 +90,7 @@ fn bench(c: &mut Criterion) {
         Rng::new(2),
     )
     .unwrap();
+    v.set_parallel_render(false);
     let pose = s.true_ref_from_world();
     let poses = vec![pose; s.camera.exposure_samples];
     let mut seq = 0;

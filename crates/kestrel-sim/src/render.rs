@@ -1171,6 +1171,27 @@ impl MarkerRenderer {
         seq: u64,
         frame: &mut Frame,
     ) -> Result<RenderTruth, RenderError> {
+        self.render_into_seeded(
+            ref_from_body_over_exposure,
+            rng.next_u64(),
+            t_ns,
+            seq,
+            frame,
+        )
+    }
+
+    /// [`MarkerRenderer::render_into`] with the frame's noise drawn from `noise_seed`
+    /// (what `render_into` draws from its stream, once per frame): cameras rendered side
+    /// by side, each with a seed drawn in camera order, give the frames one after the
+    /// other would.
+    pub fn render_into_seeded(
+        &mut self,
+        ref_from_body_over_exposure: &[Isometry3<f64>],
+        noise_seed: u64,
+        t_ns: TimeNs,
+        seq: u64,
+        frame: &mut Frame,
+    ) -> Result<RenderTruth, RenderError> {
         let (w, h) = (self.width, self.height);
         let fmt = self.config.format;
         if frame.width as usize != w
@@ -1299,7 +1320,7 @@ impl MarkerRenderer {
                     .blur_rect(&self.signal, &mut self.blurred, w, h, 3, r);
             }
         }
-        let mut fast = FastRng::new(rng.next_u64());
+        let mut fast = FastRng::new(noise_seed);
         if let Some(mut wc) = self.webcam.take() {
             let truth = self.truth(poses, t_ns, seq);
             wc.render(self, &truth, frame, &mut fast);

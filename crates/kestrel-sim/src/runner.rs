@@ -50,6 +50,7 @@ use kestrel_types::{
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::VecDeque;
+use std::sync::Mutex;
 
 /// Simulation tick, nanoseconds (1 kHz).
 pub const TICK_NS: TimeNs = 1_000_000;
@@ -201,6 +202,9 @@ pub struct RenderTrackVision {
     set: FrameSet,
     station: TrackStation,
     rng: Rng,
+    /// Whether the cameras render side by side, one thread each (the default; see
+    /// [`RenderTrackVision::set_parallel_render`]).
+    parallel: bool,
 }
 
 impl RenderTrackVision {
@@ -235,16 +239,21 @@ impl RenderTrackVision {
                 rig.cameras.len()
             )));
         }
-        let mut renderers = Vec::with_capacity(rig.cameras.len());
-        let mut set = FrameSet::new(0);
-        for (i, (cam, config)) in rig.cameras.iter().zip(configs).enumerate() {
+        // Each camera's renderer (its static background through the webcam model is
+        // most of a short run's time) is built on its own thread: they share nothing.
+        let jobs: Vec<_> = rig.cameras.iter().zip(configs).enumerate().collect();
+        let renderers = side_by_side(jobs, |(i, (cam, config))| {
             let cfg = RenderConfig {
                 camera_index: i,
                 ..config.clone()
             };
-            let fmt = cfg.format;
-            let r =
-                MarkerRenderer::new(cam, body, cfg).map_err(|e| SimError::Vision(e.to_string()))?;
+            MarkerRenderer::new(cam, body, cfg).map_err(|e| SimError::Vision(e.to_string()))
+        })
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
+        let mut set = FrameSet::new(0);
+        for (i, (cam, config)) in rig.cameras.iter().zip(configs).enumerate() {
+            let fmt = config.format;
             let (w, h) = (cam.intrinsics.width, cam.intrinsics.height);
             set.slots.push(FrameSlot {
                 frame: Some(Frame {
@@ -258,7 +267,6 @@ impl RenderTrackVision {
                 }),
                 ..FrameSlot::default()
             });
-            renderers.push(r);
         }
         // The ground station's tracking, as on live cameras and recordings (the runner
         // converts to the world frame and schedules setpoints itself: it also knows the
@@ -270,7 +278,17 @@ impl RenderTrackVision {
             set,
             station,
             rng,
+            parallel: true,
         })
+    }
+
+    /// Renders the cameras of a frame set one after the other on the calling thread
+    /// (`false`) or side by side, one thread per camera (`true`, the default). The
+    /// frames are the same either way (each camera's noise seed is drawn in camera
+    /// order before the renders start); one thread gives one core's cost per frame
+    /// set, side by side the wall time a machine with a core per camera gives.
+    pub fn set_parallel_render(&mut self, parallel: bool) {
+        self.parallel = parallel;
     }
 
     /// Rebuilds the ground station with `config` (tracking on `calibrated` for `body`,
@@ -338,6 +356,35 @@ impl RenderTrackVision {
     }
 }
 
+/// `f` on every job, the first on the calling thread and each other on a scoped thread
+/// of its own (inline when the system gives no thread), the results in the jobs' order.
+/// A panic in a job is resumed on the calling thread.
+pub fn side_by_side<J: Send, R: Send>(jobs: Vec<J>, f: impl Fn(J) -> R + Sync) -> Vec<R> {
+    // Each job waits in a slot that its thread empties, so that a job whose thread could
+    // not be made is still there to run inline.
+    let slots: Vec<Mutex<Option<J>>> = jobs.into_iter().map(|j| Mutex::new(Some(j))).collect();
+    let take = |i: usize| slots[i].lock().ok().and_then(|mut s| s.take());
+    let f = &f;
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = (1..slots.len())
+            .map(|i| {
+                std::thread::Builder::new()
+                    .spawn_scoped(scope, move || take(i).map(f))
+                    .ok()
+            })
+            .collect();
+        let mut out = Vec::with_capacity(slots.len());
+        out.extend(take(0).map(f));
+        for (i, t) in (1..).zip(threads) {
+            out.extend(match t {
+                Some(t) => t.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+                None => take(i).map(f),
+            });
+        }
+        out
+    })
+}
+
 impl Vision for RenderTrackVision {
     fn frames_mut(&mut self) -> Option<&mut FrameSet> {
         Some(&mut self.set)
@@ -382,7 +429,9 @@ impl RenderTrackVision {
         exposure: impl Fn(usize) -> (TimeNs, &'p [Isometry3<f64>]),
     ) -> Result<VisionOutput, SimError> {
         self.set.index = seq;
-        let mut truth = Vec::with_capacity(self.renderers.len());
+        // One noise seed per rendered camera, drawn in camera order (as one render after
+        // the other draws them), so the frames do not depend on how the renders overlap.
+        let mut jobs = Vec::with_capacity(self.renderers.len());
         for (c, (r, slot)) in self
             .renderers
             .iter_mut()
@@ -395,11 +444,25 @@ impl RenderTrackVision {
             let (t_ns, poses) = exposure(c);
             f.t_ns = t_ns;
             f.seq = seq;
-            truth.push(
-                r.render_into(poses, &mut self.rng, t_ns, seq, f)
-                    .map_err(|e| SimError::Vision(e.to_string()))?,
-            );
+            jobs.push((r, f, t_ns, poses, self.rng.next_u64()));
         }
+        let render = |(r, f, t_ns, poses, noise_seed): (
+            &mut MarkerRenderer,
+            &mut Frame,
+            TimeNs,
+            &[Isometry3<f64>],
+            u64,
+        )| {
+            r.render_into_seeded(poses, noise_seed, t_ns, seq, f)
+                .map_err(|e| SimError::Vision(e.to_string()))
+        };
+        let truth = if self.parallel {
+            side_by_side(jobs, render)
+        } else {
+            jobs.into_iter().map(render).collect()
+        }
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
         let station = self
             .station
             .process(&self.set, &mut NoClock)
@@ -1234,12 +1297,18 @@ pub fn run_also_into(
 /// The default vision pipeline for a scenario: the marker renderer for every camera and
 /// the real tracker ([`RenderTrackVision`]).
 pub fn default_vision(scenario: &Scenario) -> Result<Box<dyn Vision>, SimError> {
+    Ok(Box::new(render_track_vision(scenario)?))
+}
+
+/// The vision [`default_vision`] boxes: the scenario's cameras rendered (side by side)
+/// and tracked on the rig and body the tracker is configured with.
+pub fn render_track_vision(scenario: &Scenario) -> Result<RenderTrackVision, SimError> {
     let tracked = scenario.tracker_config()?;
-    Ok(Box::new(RenderTrackVision::with_configs(
+    RenderTrackVision::with_configs(
         &scenario.rig(),
         &tracked.rig,
         &tracked.body,
         &RenderTrackVision::render_configs(scenario),
         Rng::derive(scenario.seed, streams::RENDER),
-    )?))
+    )
 }
