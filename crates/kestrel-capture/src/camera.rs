@@ -189,6 +189,14 @@ impl ControlId {
     pub const EXPOSURE_AUTO_PRIORITY: ControlId = ControlId(0x009a_0903);
     /// `V4L2_EXPOSURE_MANUAL`, the value of [`ControlId::EXPOSURE_AUTO`] for manual exposure.
     pub const EXPOSURE_MANUAL: i64 = 1;
+    /// `V4L2_CID_AUTO_WHITE_BALANCE` (boolean).
+    pub const AUTO_WHITE_BALANCE: ControlId = ControlId(0x0098_090c);
+    /// `V4L2_CID_WHITE_BALANCE_TEMPERATURE` (integer, kelvin).
+    pub const WHITE_BALANCE_TEMPERATURE: ControlId = ControlId(0x0098_091a);
+    /// `V4L2_CID_FOCUS_ABSOLUTE` (integer, device units).
+    pub const FOCUS_ABSOLUTE: ControlId = ControlId(0x009a_090a);
+    /// `V4L2_CID_FOCUS_AUTO` (boolean).
+    pub const FOCUS_AUTO: ControlId = ControlId(0x009a_090c);
 }
 
 /// What kind of value a control takes.
@@ -454,6 +462,104 @@ pub fn set_manual_exposure<C: Camera + ?Sized>(
         camera.set_control(ControlId::GAIN, gain)?;
     }
     Ok(exposure_units)
+}
+
+/// A value held fixed for a setting the camera can also run automatically
+/// ([`set_manual_white_balance`], [`set_manual_focus`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fixed {
+    /// This value (kelvin for the white balance, the device's units for the focus).
+    Value(i64),
+    /// The value the camera reports now (while its automatic mode runs, a UVC camera
+    /// reports the one it is using), held from here on.
+    Lock,
+}
+
+/// Auto white balance off and the colour temperature `balance` says; returns the
+/// temperature set, kelvin.
+///
+/// Marker colours are told apart by their YUV boxes (`kestrel colours` learns them from
+/// one image), and a camera's auto white balance moves every colour when the scene
+/// changes (a person in a red shirt, the vehicle's own LEDs filling more of the image): a
+/// box learned under one balance misses the ball under another. Teach and track with the
+/// same fixed temperature.
+pub fn set_manual_white_balance<C: Camera + ?Sized>(
+    camera: &mut C,
+    balance: Fixed,
+) -> Result<i64, CaptureError> {
+    hold_fixed(
+        camera,
+        ControlId::AUTO_WHITE_BALANCE,
+        ControlId::WHITE_BALANCE_TEMPERATURE,
+        "white_balance_temperature (V4L2_CID_WHITE_BALANCE_TEMPERATURE)",
+        balance,
+    )
+}
+
+/// Auto focus off and the focus `focus` says (device units, see `kestrel cameras`);
+/// returns the value set.
+///
+/// A lens focused at distance `d` sits `≈ f²/d` farther from the sensor than at
+/// infinity, and the image scale grows by that share of `f`: a 3.7-mm webcam lens
+/// refocused from infinity to 0.5 m scales the image by ≈ 0.7 % (≈ 4 px of fx at VGA),
+/// from 3 m to 1 m by ≈ 0.25 %. So a calibration holds only at the focus it was taken
+/// at: calibrate and track with the same fixed focus.
+pub fn set_manual_focus<C: Camera + ?Sized>(
+    camera: &mut C,
+    focus: Fixed,
+) -> Result<i64, CaptureError> {
+    hold_fixed(
+        camera,
+        ControlId::FOCUS_AUTO,
+        ControlId::FOCUS_ABSOLUTE,
+        "focus_absolute (V4L2_CID_FOCUS_ABSOLUTE)",
+        focus,
+    )
+}
+
+/// The automatic control `auto` (boolean) off and the control `value` (integer) at
+/// `fixed`, checked against its range before anything is set; [`Fixed::Lock`] needs a
+/// camera that reports the control's current value. Returns the value set.
+fn hold_fixed<C: Camera + ?Sized>(
+    camera: &mut C,
+    auto: ControlId,
+    value: ControlId,
+    what: &str,
+    fixed: Fixed,
+) -> Result<i64, CaptureError> {
+    let controls = camera.controls()?;
+    let device = camera.device().to_string();
+    let control = find_control(&device, &controls, value, what)?;
+    let v = match fixed {
+        Fixed::Value(v) => v,
+        Fixed::Lock => control
+            .value
+            .ok_or_else(|| CaptureError::UnsupportedControl {
+                device: device.clone(),
+                control: format!(
+                    "{} read back (to lock the value it is using; give a value instead)",
+                    control.name
+                ),
+                supported: format!("a value in {}..={}", control.min, control.max),
+            })?,
+    };
+    control.check(&device, v)?;
+    if let Ok(a) = find_control(&device, &controls, auto, "") {
+        a.check(&device, 0)?;
+        camera.set_control(auto, 0)?;
+    }
+    camera.set_control(value, v)?;
+    Ok(v)
+}
+
+/// Whether the camera's automatic control `auto` (a boolean such as
+/// [`ControlId::AUTO_WHITE_BALANCE`] or [`ControlId::FOCUS_AUTO`]) is on; `false` when
+/// it has none or cannot say.
+pub fn auto_control_on<C: Camera + ?Sized>(camera: &C, auto: ControlId) -> bool {
+    camera.controls().is_ok_and(|cs| {
+        cs.iter()
+            .any(|c| c.id == auto && c.value.is_some_and(|v| v != 0))
+    })
 }
 
 /// A boxed camera is a camera: sources can mix kinds (`LiveSource<Box<dyn Camera>, _>`).

@@ -181,17 +181,24 @@ impl FakeCamera {
 
 /// Controls like a typical UVC webcam's.
 fn default_controls() -> Vec<ControlInfo> {
+    // An integer control in `min..=max` by `step`, and a boolean one, with their default
+    // and current values.
+    let integer = |id, name: &str, (min, max, step), default, value| ControlInfo {
+        id,
+        name: name.to_string(),
+        kind: ControlKind::Integer,
+        min,
+        max,
+        step,
+        default,
+        value: Some(value),
+    };
+    let boolean = |id, name: &str, default, value| ControlInfo {
+        kind: ControlKind::Boolean,
+        ..integer(id, name, (0, 1, 1), default, value)
+    };
     vec![
-        ControlInfo {
-            id: ControlId::GAIN,
-            name: "Gain".to_string(),
-            kind: ControlKind::Integer,
-            min: 0,
-            max: 255,
-            step: 1,
-            default: 32,
-            value: Some(32),
-        },
+        integer(ControlId::GAIN, "Gain", (0, 255, 1), 32, 32),
         ControlInfo {
             id: ControlId::EXPOSURE_AUTO,
             name: "Auto Exposure".to_string(),
@@ -205,26 +212,42 @@ fn default_controls() -> Vec<ControlInfo> {
             default: 3,
             value: Some(3),
         },
-        ControlInfo {
-            id: ControlId::EXPOSURE_ABSOLUTE,
-            name: "Exposure Time, Absolute".to_string(),
-            kind: ControlKind::Integer,
-            min: 3,
-            max: 2047,
-            step: 1,
-            default: 250,
-            value: Some(250),
-        },
-        ControlInfo {
-            id: ControlId::EXPOSURE_AUTO_PRIORITY,
-            name: "Exposure, Dynamic Framerate".to_string(),
-            kind: ControlKind::Boolean,
-            min: 0,
-            max: 1,
-            step: 1,
-            default: 0,
-            value: Some(1),
-        },
+        integer(
+            ControlId::EXPOSURE_ABSOLUTE,
+            "Exposure Time, Absolute",
+            (3, 2047, 1),
+            250,
+            250,
+        ),
+        boolean(
+            ControlId::EXPOSURE_AUTO_PRIORITY,
+            "Exposure, Dynamic Framerate",
+            0,
+            1,
+        ),
+        boolean(
+            ControlId::AUTO_WHITE_BALANCE,
+            "White Balance, Automatic",
+            1,
+            1,
+        ),
+        // The current temperature: what the auto white balance settled on.
+        integer(
+            ControlId::WHITE_BALANCE_TEMPERATURE,
+            "White Balance Temperature",
+            (2800, 6500, 10),
+            4600,
+            5230,
+        ),
+        boolean(ControlId::FOCUS_AUTO, "Focus, Automatic Continuous", 1, 1),
+        // The current focus: where the auto focus settled.
+        integer(
+            ControlId::FOCUS_ABSOLUTE,
+            "Focus, Absolute",
+            (0, 250, 5),
+            0,
+            35,
+        ),
     ]
 }
 

@@ -42,8 +42,9 @@ mod thread;
 mod v4l2;
 
 pub use camera::{
-    Camera, CaptureFormat, CapturedFrame, ControlId, ControlInfo, ControlKind, Grab, Interval,
-    Mode, choose_mode, set_manual_exposure,
+    Camera, CaptureFormat, CapturedFrame, ControlId, ControlInfo, ControlKind, Fixed, Grab,
+    Interval, Mode, auto_control_on, choose_mode, set_manual_exposure, set_manual_focus,
+    set_manual_white_balance,
 };
 #[cfg(feature = "v4l2")]
 pub use clock::MonotonicClock;

@@ -6,8 +6,9 @@
 use std::sync::Arc;
 
 use kestrel_capture::{
-    Camera, CaptureError, CaptureFormat, Clock, ControlId, FakeCamera, FakeEvent, FakeFrame,
-    Interval, LiveSource, ManualClock, Mode, PairingConfig, choose_mode, set_manual_exposure,
+    Camera, CaptureError, CaptureFormat, Clock, ControlId, FakeCamera, FakeEvent, FakeFrame, Fixed,
+    Interval, LiveSource, ManualClock, Mode, PairingConfig, auto_control_on, choose_mode,
+    set_manual_exposure, set_manual_focus, set_manual_white_balance,
 };
 use kestrel_types::rng::Rng;
 use kestrel_types::{FrameSet, FrameSource, PixelFormat, RawEncoding, TimeNs};
@@ -516,6 +517,111 @@ fn manual_exposure_sets_the_papers_controls() {
         matches!(err, CaptureError::UnsupportedControl { .. }),
         "{err}"
     );
+}
+
+#[test]
+fn a_fixed_white_balance_turns_the_auto_balance_off() {
+    // Given a camera whose auto white balance has settled on 5230 K,
+    let clock = ManualClock::new(0);
+    let mut cam = FakeCamera::new("/dev/fake0", yuyv_mode(), clock.clone());
+    assert!(auto_control_on(&cam, ControlId::AUTO_WHITE_BALANCE));
+    // when a temperature is given, it is set with the auto balance off;
+    assert_eq!(
+        set_manual_white_balance(&mut cam, Fixed::Value(4000)).unwrap(),
+        4000
+    );
+    assert_eq!(cam.control_value(ControlId::AUTO_WHITE_BALANCE), Some(0));
+    assert_eq!(
+        cam.control_value(ControlId::WHITE_BALANCE_TEMPERATURE),
+        Some(4000)
+    );
+    assert!(!auto_control_on(&cam, ControlId::AUTO_WHITE_BALANCE));
+    // when locked, the temperature it was using is kept (and said).
+    let mut cam = FakeCamera::new("/dev/fake1", yuyv_mode(), clock.clone());
+    assert_eq!(
+        set_manual_white_balance(&mut cam, Fixed::Lock).unwrap(),
+        5230
+    );
+    assert_eq!(cam.control_value(ControlId::AUTO_WHITE_BALANCE), Some(0));
+    assert_eq!(
+        cam.control_value(ControlId::WHITE_BALANCE_TEMPERATURE),
+        Some(5230)
+    );
+    // A temperature outside the control's range names the device, the control and the
+    // range, and changes nothing.
+    let mut cam = FakeCamera::new("/dev/fake2", yuyv_mode(), clock.clone());
+    let text = set_manual_white_balance(&mut cam, Fixed::Value(9000))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        text.contains("/dev/fake2")
+            && text.contains("White Balance Temperature")
+            && text.contains("2800..=6500"),
+        "{text}"
+    );
+    assert_eq!(cam.control_value(ControlId::AUTO_WHITE_BALANCE), Some(1));
+    // A camera with no temperature control says which control it lacks; one that cannot
+    // report its temperature cannot be locked, and is told to give one.
+    let no_wb: Vec<_> = cam
+        .controls()
+        .unwrap()
+        .into_iter()
+        .filter(|c| c.id != ControlId::WHITE_BALANCE_TEMPERATURE)
+        .collect();
+    let mut bare = FakeCamera::new("/dev/fake3", yuyv_mode(), clock.clone()).with_controls(no_wb);
+    let err = set_manual_white_balance(&mut bare, Fixed::Value(4000)).unwrap_err();
+    assert!(
+        matches!(err, CaptureError::UnsupportedControl { .. })
+            && err.to_string().contains("white_balance_temperature"),
+        "{err}"
+    );
+    let silent: Vec<_> = cam
+        .controls()
+        .unwrap()
+        .into_iter()
+        .map(|mut c| {
+            if c.id == ControlId::WHITE_BALANCE_TEMPERATURE {
+                c.value = None;
+            }
+            c
+        })
+        .collect();
+    let mut silent = FakeCamera::new("/dev/fake4", yuyv_mode(), clock).with_controls(silent);
+    let text = set_manual_white_balance(&mut silent, Fixed::Lock)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        text.contains("/dev/fake4") && text.contains("give a value"),
+        "{text}"
+    );
+    assert_eq!(silent.control_value(ControlId::AUTO_WHITE_BALANCE), Some(1));
+}
+
+#[test]
+fn a_fixed_focus_turns_the_auto_focus_off() {
+    // Given a camera whose auto focus settled at 35,
+    let clock = ManualClock::new(0);
+    let mut cam = FakeCamera::new("/dev/fake0", yuyv_mode(), clock.clone());
+    assert!(auto_control_on(&cam, ControlId::FOCUS_AUTO));
+    // locking keeps it with the auto focus off; a value sets it; an off-step or
+    // out-of-range one is refused naming the control and its range.
+    assert_eq!(set_manual_focus(&mut cam, Fixed::Lock).unwrap(), 35);
+    assert_eq!(cam.control_value(ControlId::FOCUS_AUTO), Some(0));
+    assert!(!auto_control_on(&cam, ControlId::FOCUS_AUTO));
+    assert_eq!(set_manual_focus(&mut cam, Fixed::Value(0)).unwrap(), 0);
+    assert_eq!(cam.control_value(ControlId::FOCUS_ABSOLUTE), Some(0));
+    for bad in [7, 255] {
+        let text = set_manual_focus(&mut cam, Fixed::Value(bad))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            text.contains("Focus, Absolute") && text.contains("0..=250") && text.contains("step 5"),
+            "{text}"
+        );
+    }
+    assert_eq!(cam.control_value(ControlId::FOCUS_ABSOLUTE), Some(0));
+    // The white balance is another control: untouched.
+    assert_eq!(cam.control_value(ControlId::AUTO_WHITE_BALANCE), Some(1));
 }
 
 #[test]

@@ -39,6 +39,19 @@ pub struct LiveArgs {
     /// Analogue gain, set manually with `--exposure-ms` (device units, see `kestrel cameras`).
     #[arg(long, allow_negative_numbers = true)]
     pub gain: Option<i64>,
+    /// White balance held fixed on every camera: a colour temperature in kelvin (e.g.
+    /// 4600), or `lock` for the one each camera's auto balance is using now (printed, to
+    /// pass next time). Default: the cameras' own setting (usually auto, which moves the
+    /// marker colours as the scene changes: teach `kestrel colours` and track with the
+    /// same fixed balance).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_fixed)]
+    pub white_balance: Option<kestrel_capture::Fixed>,
+    /// Focus held fixed on every camera: a value in the device's units (`kestrel
+    /// cameras` lists the range), or `lock` for where each camera's auto focus is now
+    /// (printed). Default: the cameras' own setting; a calibration holds only at the focus
+    /// it was taken at, so calibrate and track with the same fixed focus.
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_fixed)]
+    pub focus: Option<kestrel_capture::Fixed>,
     /// Capture format: mjpeg (default where offered: two uncompressed VGA streams do not
     /// fit one USB 2 bus) or yuyv.
     #[arg(long)]
@@ -46,6 +59,20 @@ pub struct LiveArgs {
     /// Frame rate to ask the cameras for (default: the fastest the mode offers).
     #[arg(long, allow_negative_numbers = true, value_parser = crate::numeric::positive)]
     pub camera_fps: Option<f64>,
+}
+
+/// `--white-balance`, `--focus`: `lock` or a value (a whole number, ≥ 0).
+fn parse_fixed(s: &str) -> Result<kestrel_capture::Fixed, String> {
+    if s.eq_ignore_ascii_case("lock") {
+        return Ok(kestrel_capture::Fixed::Lock);
+    }
+    match s.parse::<i64>() {
+        Ok(v) if v >= 0 => Ok(kestrel_capture::Fixed::Value(v)),
+        _ => Err(format!(
+            "expected `lock` or a whole number (kelvin for the white balance, e.g. 4600; \
+             the device's units for the focus), got `{s}`"
+        )),
+    }
 }
 
 /// Arguments of `kestrel cameras`.
@@ -141,8 +168,9 @@ mod v4l2 {
     use super::*;
     use anyhow::Context;
     use kestrel_capture::{
-        Camera, CaptureFormat, CaptureThread, LiveSource, MonotonicClock, PairingConfig,
-        V4l2Camera, choose_mode, list_cameras, set_manual_exposure,
+        Camera, CaptureFormat, CaptureThread, ControlId, Fixed, LiveSource, MonotonicClock,
+        PairingConfig, V4l2Camera, auto_control_on, choose_mode, list_cameras, set_manual_exposure,
+        set_manual_focus, set_manual_white_balance,
     };
     use kestrel_types::{FrameSource, Rig};
 
@@ -205,6 +233,7 @@ mod v4l2 {
             if let Some(ms) = args.exposure_ms {
                 set_manual_exposure(&mut c, ms * 1e-3, args.gain)?;
             }
+            hold_fixed_settings(&mut c, &spec.name, args)?;
             eprintln!("camera {:?}: {device} {mode}", spec.name);
             cams.push(CaptureThread::new(c, MonotonicClock));
         }
@@ -213,6 +242,46 @@ mod v4l2 {
             MonotonicClock,
             PairingConfig::default(),
         )?))
+    }
+
+    /// `--white-balance` and `--focus` on one camera, each set value printed (to pass
+    /// next time); a setting left to the camera whose automatic mode is on is warned
+    /// about.
+    fn hold_fixed_settings(c: &mut V4l2Camera, name: &str, args: &LiveArgs) -> anyhow::Result<()> {
+        type Set = fn(&mut V4l2Camera, Fixed) -> Result<i64, kestrel_capture::CaptureError>;
+        let settings: [(Option<Fixed>, ControlId, Set, &str, &str); 2] = [
+            (
+                args.white_balance,
+                ControlId::AUTO_WHITE_BALANCE,
+                set_manual_white_balance,
+                "white balance",
+                "the marker colours move when the scene changes, and colour boxes learned \
+                 under one balance miss under another",
+            ),
+            (
+                args.focus,
+                ControlId::FOCUS_AUTO,
+                set_manual_focus,
+                "focus",
+                "the focal length moves with the focus, and a calibration holds only at the \
+                 focus it was taken at",
+            ),
+        ];
+        for (fixed, auto, set, what, why) in settings {
+            let flag = what.replace(' ', "-");
+            match fixed {
+                Some(f) => {
+                    let v = set(c, f)?;
+                    eprintln!("camera {name:?}: {what} {v}, auto off (--{flag} {v})");
+                }
+                None if auto_control_on(c, auto) => eprintln!(
+                    "camera {name:?}: auto {what} is on: {why}; pass --{flag} lock (or a value) \
+                     here and when capturing for `kestrel calibrate` and `kestrel colours`"
+                ),
+                None => {}
+            }
+        }
+        Ok(())
     }
 
     /// Runs `kestrel cameras`.

@@ -311,3 +311,33 @@ fn a_rig_of_another_image_size_is_an_error_up_front() {
         "{e}"
     );
 }
+
+#[test]
+fn a_white_balance_or_focus_that_is_neither_lock_nor_a_number_is_refused_up_front() {
+    // Checked while the arguments are read, before any camera is opened (so also in a
+    // build without V4L2).
+    let dir = tmp("fixed-settings");
+    for flag in ["--white-balance", "--focus"] {
+        for bad in ["warm", "-4600", "4600K", "1.5"] {
+            let o = kestrel(&[
+                "capture",
+                "--rig",
+                s(&root().join("configs/paper_rig.toml")),
+                "--out",
+                s(&dir.join("frames")),
+                flag,
+                bad,
+            ]);
+            assert!(!o.status.success(), "{flag} {bad}");
+            let e = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                e.contains(flag) && e.contains("expected `lock` or a whole number"),
+                "{flag} {bad}: {e}"
+            );
+            assert!(
+                !dir.join("frames").exists(),
+                "{flag} {bad}: nothing written"
+            );
+        }
+    }
+}
