@@ -1,4 +1,4 @@
-//! Learning marker colour boxes from one image (see `kestrel colours`).
+//! Learning marker colour boxes from one image, or one per camera (see `kestrel colours`).
 //!
 //! The user points once at each LED ball in one image. For each pointed pixel:
 //!
@@ -107,6 +107,14 @@ pub enum LearnError {
     /// A configuration value is out of range.
     #[error("learn config: {0}")]
     Config(String),
+    /// An error in one of several images ([`learn_colours_from`]).
+    #[error("image {image}: {source}")]
+    InImage {
+        /// Index of the image.
+        image: usize,
+        /// What went wrong there.
+        source: Box<LearnError>,
+    },
 }
 
 /// Tuning of [`learn_colours`]; every default is derived in its field's documentation.
@@ -177,6 +185,9 @@ pub struct BoxMargin {
 pub struct LearnedMarker {
     /// Marker index, from the [`Click`].
     pub marker: usize,
+    /// Index of the image the click was on ([`learn_colours_from`]; 0 for
+    /// [`learn_colours`]).
+    pub image: usize,
     /// Seed box.
     pub seed: YuvBox,
     /// Grow box (contains the seed box).
@@ -539,13 +550,13 @@ fn count_in(b: &YuvBox, h: &Hist) -> u64 {
 }
 
 /// Greedy shrink of `b` (see the module docs): moves a face inwards by the step that
-/// removes the most negatives per positive lost, while `keep` positives stay and the box
-/// still contains `floor` (when given).
-fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBox>) -> YuvBox {
-    let mut pos_in: Hist = pos
+/// removes the most negatives per positive lost, while each view's positives (`pos`:
+/// per image the marker was pointed in, its histogram and how many must stay) keep at
+/// least their count inside and the box still contains `floor` (when given).
+fn shrink(mut b: YuvBox, pos: &[(Hist, u64)], neg: &Hist, floor: Option<&YuvBox>) -> YuvBox {
+    let mut pos_in: Vec<Hist> = pos
         .iter()
-        .copied()
-        .filter(|(c, _)| inside(&b, *c))
+        .map(|(h, _)| h.iter().copied().filter(|(c, _)| inside(&b, *c)).collect())
         .collect();
     let mut neg_in: Hist = neg
         .iter()
@@ -556,7 +567,10 @@ fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBo
         if neg_in.is_empty() {
             return b;
         }
-        let npos: u64 = pos_in.iter().map(|(_, n)| *n as u64).sum();
+        let npos: Vec<u64> = pos_in
+            .iter()
+            .map(|h| h.iter().map(|(_, n)| *n as u64).sum())
+            .collect();
         // For each face (channel k, side s: 0 = min, 1 = max) and depth t ≥ 1: negatives
         // and positives with value within t − 1 of the face.
         let mut best: Option<(f64, usize, usize, u8)> = None;
@@ -567,7 +581,7 @@ fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBo
             }
             for s in 0..2 {
                 let mut nn = vec![0u64; span + 1];
-                let mut pp = vec![0u64; span + 1];
+                let mut pp = vec![vec![0u64; span + 1]; pos_in.len()];
                 let depth = |c: [u8; 3]| {
                     if s == 0 {
                         (c[k] - b.min[k]) as usize
@@ -578,8 +592,10 @@ fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBo
                 for (c, n) in &neg_in {
                     nn[depth(*c)] += *n as u64;
                 }
-                for (c, n) in &pos_in {
-                    pp[depth(*c)] += *n as u64;
+                for (h, p) in pos_in.iter().zip(&mut pp) {
+                    for (c, n) in h {
+                        p[depth(*c)] += *n as u64;
+                    }
                 }
                 let limit = match floor {
                     Some(f) => {
@@ -591,17 +607,20 @@ fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBo
                     }
                     None => span,
                 };
-                let (mut cn, mut cp) = (0u64, 0u64);
+                let (mut cn, mut cp) = (0u64, vec![0u64; pos_in.len()]);
                 for t in 0..limit.min(span) {
                     cn += nn[t];
-                    cp += pp[t];
-                    if npos - cp < keep {
+                    for (c, p) in cp.iter_mut().zip(&pp) {
+                        *c += p[t];
+                    }
+                    if (0..cp.len()).any(|v| npos[v] - cp[v] < pos[v].1) {
                         break;
                     }
                     if nn[t] == 0 {
                         continue;
                     }
-                    let score = cn as f64 / (cp as f64 + 1.0);
+                    let lost: u64 = cp.iter().sum();
+                    let score = cn as f64 / (lost as f64 + 1.0);
                     if best.is_none_or(|(bs, ..)| score > bs) {
                         best = Some((score, k, s, (t + 1) as u8));
                     }
@@ -616,7 +635,9 @@ fn shrink(mut b: YuvBox, pos: &Hist, neg: &Hist, keep: u64, floor: Option<&YuvBo
         } else {
             b.max[k] -= t;
         }
-        pos_in.retain(|(c, _)| inside(&b, *c));
+        for h in &mut pos_in {
+            h.retain(|(c, _)| inside(&b, *c));
+        }
         neg_in.retain(|(c, _)| inside(&b, *c));
     }
 }
@@ -736,6 +757,40 @@ pub fn learn_colours(
     clicks: &[Click],
     config: &LearnConfig,
 ) -> Result<Vec<LearnedMarker>, LearnError> {
+    learn_colours_from(
+        &[Teaching {
+            image: *image,
+            clicks,
+        }],
+        config,
+    )
+    .map_err(|e| match e {
+        LearnError::InImage { source, .. } => *source,
+        e => e,
+    })
+}
+
+/// One image to learn from and the LEDs pointed at in it ([`learn_colours_from`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Teaching<'a> {
+    /// The image.
+    pub image: ImageView<'a>,
+    /// The LEDs pointed at in it (each marker at most once per image).
+    pub clicks: &'a [Click],
+}
+
+/// [`learn_colours`] from several images at once (one per camera of a rig, say): each
+/// image's balls are segmented on their own (steps 1–2), and each marker's boxes are
+/// learned from its balls in every image it was pointed at in and against the negatives
+/// of every image (steps 3–5 on the pixels of all of them), so that they hold in all.
+/// Point at every LED an image shows: an unpointed ball is one of that image's
+/// negatives. One [`LearnedMarker`] per click, in image then click order, with
+/// [`LearnedMarker::image`] its image's index; the clicks of one marker share their
+/// boxes and margins. Errors of one image come as [`LearnError::InImage`].
+pub fn learn_colours_from(
+    images: &[Teaching<'_>],
+    config: &LearnConfig,
+) -> Result<Vec<LearnedMarker>, LearnError> {
     if !(config.max_radius_px.is_finite() && config.max_radius_px >= 1.0) {
         return Err(LearnError::Config(format!(
             "max_radius_px = {}, expected a finite value >= 1",
@@ -752,6 +807,202 @@ pub fn learn_colours(
             )));
         }
     }
+    let mut seen = Vec::with_capacity(images.len());
+    for (i, t) in images.iter().enumerate() {
+        let (img, balls) =
+            balls_of(&t.image, t.clicks, config).map_err(|e| LearnError::InImage {
+                image: i,
+                source: Box::new(e),
+            })?;
+        seen.push((img, balls));
+    }
+    let min_cluster = config.min_cluster_pixels.max(1) as u64;
+    let sat = config.saturated_y;
+    // Per image, per click: the pixels within 2 px of its ball (neither marker nor
+    // negative: the edge).
+    let near_of = |img: &Img, ball: &Ball| {
+        let (w, h) = (img.w, img.h);
+        let mut near = vec![false; w * h];
+        for &i in &ball.pixels {
+            let (px, py) = ((i % w) as i64, (i / w) as i64);
+            for dy in -2..=2i64 {
+                for dx in -2..=2i64 {
+                    let (nx, ny) = (px + dx, py + dy);
+                    if nx >= 0 && ny >= 0 && nx < w as i64 && ny < h as i64 {
+                        near[ny as usize * w + nx as usize] = true;
+                    }
+                }
+            }
+        }
+        near
+    };
+    let mut markers: Vec<usize> = images
+        .iter()
+        .flat_map(|t| t.clicks.iter().map(|c| c.marker))
+        .collect();
+    markers.sort_unstable();
+    markers.dedup();
+    // Per marker: its boxes and margins, learned from all its balls.
+    let mut boxes = HashMap::new();
+    for &marker in &markers {
+        // This marker's ball in each image (if pointed there) and its edge mask.
+        let views: Vec<View<'_>> = seen
+            .iter()
+            .zip(images)
+            .map(|((img, balls), t)| {
+                let ball = t
+                    .clicks
+                    .iter()
+                    .position(|c| c.marker == marker)
+                    .map(|k| (&balls[k], near_of(img, &balls[k])));
+                (img, ball)
+            })
+            .collect();
+        let neg = hist_of(views.iter().flat_map(|(img, b)| {
+            let near = b.as_ref().map(|(_, n)| n);
+            (0..img.w * img.h)
+                .filter(move |&i| near.is_none_or(|n| !n[i]))
+                .map(|i| img.yuv[i])
+        }));
+        let neg_total: u64 = neg.iter().map(|(_, n)| *n as u64).sum();
+        // The detector's growth window around each ball: bounding box widened by its
+        // radius + 2 px.
+        let local_neg = hist_of(views.iter().flat_map(|(img, b)| {
+            b.iter().flat_map(move |(ball, near)| {
+                let (w, h) = (img.w, img.h);
+                let m = (0.5
+                    * (ball.bbox[2] - ball.bbox[0]).max(ball.bbox[3] - ball.bbox[1]) as f64
+                    + 3.0)
+                    .ceil() as usize;
+                let (gx0, gy0) = (
+                    ball.bbox[0].saturating_sub(m),
+                    ball.bbox[1].saturating_sub(m),
+                );
+                let (gx1, gy1) = ((ball.bbox[2] + m).min(w - 1), (ball.bbox[3] + m).min(h - 1));
+                (gy0..=gy1)
+                    .flat_map(move |yy| (gx0..=gx1).map(move |xx| yy * w + xx))
+                    .filter(move |&i| !near[i])
+                    .map(move |i| img.yuv[i])
+            })
+        }));
+        // Each view's core and ball pixels: the boxes start from the union of the views'
+        // percentile boxes, and the shrink keeps each view's share of its own pixels.
+        let parts: Vec<(Pixels, Pixels)> = views
+            .iter()
+            .filter_map(|(img, b)| {
+                b.as_ref()
+                    .map(|(ball, _)| core_and_ball(img, ball, sat, min_cluster))
+            })
+            .collect();
+        let keep = |n: usize, f: f64| (n as f64 * f).ceil() as u64;
+        let union_of = |boxes: &mut dyn Iterator<Item = YuvBox>| {
+            let first = boxes.next();
+            first.map(|f| boxes.fold(f, |a, b| union(&a, &b)))
+        };
+        let (Some(seed0), Some(grow_pct)) = (
+            union_of(&mut parts.iter().map(|(c, _)| percentile_box(c, 0.01))),
+            union_of(&mut parts.iter().map(|(_, p)| percentile_box(p, 0.005))),
+        ) else {
+            continue;
+        };
+        let core_pos: Vec<(Hist, u64)> = parts
+            .iter()
+            .map(|(c, _)| (hist_of(c.iter().copied()), keep(c.len(), config.seed_keep)))
+            .collect();
+        let ball_pos: Vec<(Hist, u64)> = parts
+            .iter()
+            .map(|(_, p)| (hist_of(p.iter().copied()), keep(p.len(), config.grow_keep)))
+            .collect();
+        let core_h = hist_of(parts.iter().flat_map(|(c, _)| c.iter().copied()));
+        let ball_h = hist_of(parts.iter().flat_map(|(_, p)| p.iter().copied()));
+
+        let seed = shrink(seed0, &core_pos, &neg, None);
+        let seed = widen(seed, &neg, min_cluster);
+        let grow0 = union(&grow_pct, &seed);
+        let grow = shrink(grow0, &ball_pos, &local_neg, Some(&seed));
+        let grow = union(&widen(grow, &local_neg, min_cluster), &seed);
+        let seed_margin = margin(&seed, &core_h, &neg, neg_total, min_cluster);
+        let grow_margin = margin(&grow, &ball_h, &neg, neg_total, min_cluster);
+        boxes.insert(marker, (seed, grow, seed_margin, grow_margin));
+    }
+    let mut out = Vec::new();
+    for (image, ((_, balls), t)) in seen.iter().zip(images).enumerate() {
+        for (c, ball) in t.clicks.iter().zip(balls) {
+            let Some(&(seed, grow, seed_margin, grow_margin)) = boxes.get(&c.marker) else {
+                continue;
+            };
+            out.push(LearnedMarker {
+                marker: c.marker,
+                image,
+                seed,
+                grow,
+                pixels: ball.pixels.len() as u32,
+                center_px: [ball.cu, ball.cv],
+                radius_px: ball.r,
+                led_yuv: ball.led,
+                background_yuv: ball.bg,
+                seed_margin,
+                grow_margin,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// One image as [`learn_colours_from`] sees a marker: its pixels and the marker's ball
+/// there with the ball's edge mask (`None`: not pointed at in it).
+type View<'a> = (&'a Img, Option<(&'a Ball, Vec<bool>)>);
+
+/// Colours of pixels, YUV.
+type Pixels = Vec<[u8; 3]>;
+
+/// A ball's pixels for its boxes: the *core* (unsaturated, coverage ≥ ¾ on the line
+/// background → LED; all unsaturated ones when that leaves fewer than `min_cluster`)
+/// and the whole ball's unsaturated pixels; a fully saturated ball gives its pixels
+/// (white) for both.
+fn core_and_ball(
+    img: &Img,
+    ball: &Ball,
+    sat: u8,
+    min_cluster: u64,
+) -> (Vec<[u8; 3]>, Vec<[u8; 3]>) {
+    let bgf = [ball.bg[0] as f64, ball.bg[1] as f64, ball.bg[2] as f64];
+    let dir = [
+        ball.led[0] as f64 - bgf[0],
+        ball.led[1] as f64 - bgf[1],
+        ball.led[2] as f64 - bgf[2],
+    ];
+    let inv = 1.0 / dir.iter().map(|d| d * d).sum::<f64>().max(1.0);
+    let unsat: Vec<[u8; 3]> = ball
+        .pixels
+        .iter()
+        .map(|&i| img.yuv[i])
+        .filter(|p| p[0] < sat)
+        .collect();
+    let mut core: Vec<[u8; 3]> = unsat
+        .iter()
+        .copied()
+        .filter(|p| coverage(*p, bgf, dir, inv) >= 0.75)
+        .collect();
+    if (core.len() as u64) < min_cluster {
+        core = unsat.clone();
+    }
+    let mut ball_pix = unsat;
+    if core.is_empty() {
+        // A fully saturated ball: only white is left to seed it.
+        core = ball.pixels.iter().map(|&i| img.yuv[i]).collect();
+        ball_pix = core.clone();
+    }
+    (core, ball_pix)
+}
+
+/// Steps 1–2 of [`learn_colours`] on one image: its pixels in YUV and the segmented
+/// ball of each click, in click order.
+fn balls_of(
+    image: &ImageView<'_>,
+    clicks: &[Click],
+    config: &LearnConfig,
+) -> Result<(Img, Vec<Ball>), LearnError> {
     let img = to_img(image)?;
     let (w, h) = (img.w, img.h);
     let mut bright = img.bright.clone();
@@ -893,104 +1144,8 @@ pub fn learn_colours(
         }
     }
 
-    // 3–5: boxes.
-    let min_cluster = config.min_cluster_pixels.max(1) as u64;
-    let sat = config.saturated_y;
-    let mut out = Vec::with_capacity(balls.len());
-    for (index, ball) in balls.iter().enumerate() {
-        // Pixels within 2 px of the ball are neither marker nor negative (the edge).
-        let mut near = vec![false; w * h];
-        for &i in &ball.pixels {
-            let (px, py) = ((i % w) as i64, (i / w) as i64);
-            for dy in -2..=2i64 {
-                for dx in -2..=2i64 {
-                    let (nx, ny) = (px + dx, py + dy);
-                    if nx >= 0 && ny >= 0 && nx < w as i64 && ny < h as i64 {
-                        near[ny as usize * w + nx as usize] = true;
-                    }
-                }
-            }
-        }
-        let neg = hist_of((0..w * h).filter(|&i| !near[i]).map(|i| img.yuv[i]));
-        let neg_total: u64 = neg.iter().map(|(_, n)| *n as u64).sum();
-        // The detector's growth window: bounding box widened by its radius + 2 px.
-        let m = (0.5 * (ball.bbox[2] - ball.bbox[0]).max(ball.bbox[3] - ball.bbox[1]) as f64 + 3.0)
-            .ceil() as usize;
-        let (gx0, gy0) = (
-            ball.bbox[0].saturating_sub(m),
-            ball.bbox[1].saturating_sub(m),
-        );
-        let (gx1, gy1) = ((ball.bbox[2] + m).min(w - 1), (ball.bbox[3] + m).min(h - 1));
-        let local_neg = hist_of(
-            (gy0..=gy1)
-                .flat_map(|yy| (gx0..=gx1).map(move |xx| yy * w + xx))
-                .filter(|&i| !near[i])
-                .map(|i| img.yuv[i]),
-        );
-
-        let bgf = [ball.bg[0] as f64, ball.bg[1] as f64, ball.bg[2] as f64];
-        let dir = [
-            ball.led[0] as f64 - bgf[0],
-            ball.led[1] as f64 - bgf[1],
-            ball.led[2] as f64 - bgf[2],
-        ];
-        let inv = 1.0 / dir.iter().map(|d| d * d).sum::<f64>().max(1.0);
-        let unsat: Vec<[u8; 3]> = ball
-            .pixels
-            .iter()
-            .map(|&i| img.yuv[i])
-            .filter(|p| p[0] < sat)
-            .collect();
-        let mut core: Vec<[u8; 3]> = unsat
-            .iter()
-            .copied()
-            .filter(|p| coverage(*p, bgf, dir, inv) >= 0.75)
-            .collect();
-        if (core.len() as u64) < min_cluster {
-            core = unsat.clone();
-        }
-        let mut ball_pix = unsat;
-        if core.is_empty() {
-            // A fully saturated ball: only white is left to seed it.
-            core = ball.pixels.iter().map(|&i| img.yuv[i]).collect();
-            ball_pix = core.clone();
-        }
-        let core_h = hist_of(core.iter().copied());
-        let ball_h = hist_of(ball_pix.iter().copied());
-        let keep = |n: usize, f: f64| (n as f64 * f).ceil() as u64;
-
-        let seed0 = percentile_box(&core, 0.01);
-        let seed = shrink(
-            seed0,
-            &core_h,
-            &neg,
-            keep(core.len(), config.seed_keep),
-            None,
-        );
-        let seed = widen(seed, &neg, min_cluster);
-        let grow0 = union(&percentile_box(&ball_pix, 0.005), &seed);
-        let grow = shrink(
-            grow0,
-            &ball_h,
-            &local_neg,
-            keep(ball_pix.len(), config.grow_keep),
-            Some(&seed),
-        );
-        let grow = union(&widen(grow, &local_neg, min_cluster), &seed);
-        out.push(LearnedMarker {
-            marker: clicks[index].marker,
-            seed,
-            grow,
-            pixels: ball.pixels.len() as u32,
-            center_px: [ball.cu, ball.cv],
-            radius_px: ball.r,
-            led_yuv: ball.led,
-            background_yuv: ball.bg,
-            seed_margin: margin(&seed, &core_h, &neg, neg_total, min_cluster),
-            grow_margin: margin(&grow, &ball_h, &neg, neg_total, min_cluster),
-        });
-    }
-    Ok(out)
+    drop(seg);
+    Ok((img, balls))
 }
 
 #[cfg(test)]
@@ -1001,6 +1156,12 @@ mod tests {
     /// A dark 64×48 image with a red and a green disc of radius 6 (hard edges, a
     /// saturated white core in the red one) and a dim red square.
     fn scene() -> Vec<u8> {
+        scene_in([250, 60, 50], [50, 240, 60], [120, 30, 30])
+    }
+
+    /// [`scene`] with the balls' colours `red` and `green` and the square's `square`
+    /// (another camera's, another object).
+    fn scene_in(red: [u8; 3], green: [u8; 3], square: [u8; 3]) -> Vec<u8> {
         let (w, h) = (64usize, 48usize);
         let mut px = vec![20u8; w * h * 3];
         let mut put = |x: usize, y: usize, c: [u8; 3]| {
@@ -1013,17 +1174,22 @@ mod tests {
                 if d1 <= 2.0 {
                     put(x, y, [255, 255, 255]);
                 } else if d1 <= 6.0 {
-                    put(x, y, [250, 60, 50]);
+                    put(x, y, red);
                 }
                 if d2 <= 6.0 {
-                    put(x, y, [50, 240, 60]);
+                    put(x, y, green);
                 }
                 if (28..36).contains(&x) && (38..46).contains(&y) {
-                    put(x, y, [120, 30, 30]);
+                    put(x, y, square);
                 }
             }
         }
         px
+    }
+
+    /// A click at the red ball (marker 0) and one at the green ball (marker 1).
+    fn ball_clicks() -> [Click; 2] {
+        [(0, 15.0), (1, 45.0)].map(|(marker, u)| Click { marker, u, v: 20.0 })
     }
 
     fn view(px: &[u8]) -> ImageView<'_> {
@@ -1036,20 +1202,79 @@ mod tests {
     }
 
     #[test]
+    fn boxes_learned_from_two_cameras_hold_in_both() {
+        // Given the scene in two cameras whose colours differ (the second renders the red
+        // ball oranger and the green one bluer) and which see different things (the
+        // second a red square much nearer the ball's colour than the first's), a ball
+        // pointed at in each,
+        let (red_b, green_b, square_b) = ([245, 100, 60], [40, 225, 120], [225, 50, 45]);
+        let (pa, pb) = (scene(), scene_in(red_b, green_b, square_b));
+        let clicks = ball_clicks();
+        let cfg = LearnConfig::default();
+        let has = |b: &YuvBox, [r, g, bl]: [u8; 3]| {
+            let c = yuv_from_rgb_fixed(r, g, bl);
+            b.contains(c[0], c[1], c[2])
+        };
+        // the red box learned in the first camera alone takes the second camera's square
+        // for the ball,
+        let alone = learn_colours(&view(&pa), &clicks, &cfg).unwrap();
+        assert!(has(&alone[0].seed, square_b));
+        // and learned from both at once, holds both cameras' balls and neither's rest.
+        let learn_both = |ca: &[Click], cb: &[Click]| {
+            let teach = [
+                Teaching {
+                    image: view(&pa),
+                    clicks: ca,
+                },
+                Teaching {
+                    image: view(&pb),
+                    clicks: cb,
+                },
+            ];
+            learn_colours_from(&teach, &cfg)
+        };
+        let both = learn_both(&clicks, &clicks).unwrap();
+        let order: Vec<(usize, usize)> = both.iter().map(|l| (l.image, l.marker)).collect();
+        assert_eq!(order, [(0, 0), (0, 1), (1, 0), (1, 1)]);
+        for (a, b) in [(0, 2), (1, 3)] {
+            assert_eq!((both[a].seed, both[a].grow), (both[b].seed, both[b].grow));
+        }
+        let (red, green) = (&both[0], &both[1]);
+        for (col, in_red, in_green) in [
+            ([250, 60, 50], true, false),
+            (red_b, true, false),
+            ([50, 240, 60], false, true),
+            (green_b, false, true),
+            ([120, 30, 30], false, false),
+            (square_b, false, false),
+            ([20, 20, 20], false, false),
+        ] {
+            assert_eq!(has(&red.seed, col), in_red, "red seed box, {col:?}");
+            assert_eq!(has(&green.seed, col), in_green, "green seed box, {col:?}");
+            assert!(!in_red || has(&red.grow, col), "red grow box, {col:?}");
+            assert!(
+                !in_green || has(&green.grow, col),
+                "green grow box, {col:?}"
+            );
+        }
+        // An error in one image names it.
+        let far = [Click {
+            marker: 0,
+            u: 99.0,
+            v: 20.0,
+        }];
+        let err = learn_both(&clicks, &far).unwrap_err();
+        assert!(
+            matches!(&err, LearnError::InImage { image: 1, source } if matches!(**source, LearnError::OutsideImage { index: 0, .. })),
+            "{err}"
+        );
+        assert!(err.to_string().starts_with("image 1: point 0"), "{err}");
+    }
+
+    #[test]
     fn learns_boxes_that_admit_the_ball_and_not_the_rest() {
         let px = scene();
-        let clicks = [
-            Click {
-                marker: 0,
-                u: 15.0,
-                v: 20.0,
-            },
-            Click {
-                marker: 1,
-                u: 45.0,
-                v: 20.0,
-            },
-        ];
+        let clicks = ball_clicks();
         let out = learn_colours(&view(&px), &clicks, &LearnConfig::default()).unwrap();
         assert_eq!(out.len(), 2);
         let red = yuv_from_rgb_fixed(250, 60, 50);

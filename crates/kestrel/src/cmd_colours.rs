@@ -1,10 +1,12 @@
-//! `kestrel colours`: learn each marker's seed and grow colour boxes from one image in
-//! which the user points once at each LED, and write them into a copy of the body file
-//! (all other text and comments kept).
+//! `kestrel colours`: learn each marker's seed and grow colour boxes from one image (or
+//! one per camera) in which the user points once at each LED, and write them into a copy
+//! of the body file (all other text and comments kept).
 
 use anyhow::{Context, bail};
 use kestrel_types::{Body, YuvBox};
-use kestrel_vision::learn::{BoxMargin, Click, LearnConfig, LearnedMarker, learn_colours};
+use kestrel_vision::learn::{
+    BoxMargin, Click, LearnConfig, LearnedMarker, Teaching, learn_colours_from,
+};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -14,12 +16,16 @@ pub struct Args {
     /// The body file to start from (its markers' names; its text is kept).
     #[arg(long)]
     pub body: PathBuf,
-    /// The image: PNG or JPEG, colour, any size up to 100 megapixels.
-    #[arg(long)]
-    pub image: PathBuf,
+    /// The image: PNG or JPEG, colour, any size up to 100 megapixels. Repeat for one
+    /// image per camera: the boxes are learned to hold in all of them (each camera's
+    /// colours differ a little), and every `--at` then says which image it is on.
+    #[arg(long, required = true)]
+    pub image: Vec<PathBuf>,
     /// One LED: `NAME=U,V`, the marker's name and a pixel on its ball (pixel-centre
-    /// convention, (0, 0) the centre of the top-left pixel). Repeat for each marker.
-    #[arg(long = "at", value_name = "NAME=U,V", required = true)]
+    /// convention, (0, 0) the centre of the top-left pixel); with several `--image`s,
+    /// `K:NAME=U,V` on the K-th image (1 the first). Repeat for each marker (in each
+    /// image: point at every LED an image shows).
+    #[arg(long = "at", value_name = "[K:]NAME=U,V", required = true)]
     pub at: Vec<String>,
     /// Where to write the body file with the learned `yuv_min`/`yuv_max`/`grow_min`/
     /// `grow_max` of the pointed markers (written atomically).
@@ -30,14 +36,25 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Parses one `--at NAME=U,V`.
-fn parse_at(s: &str) -> anyhow::Result<(String, f64, f64)> {
+/// Parses one `--at [K:]NAME=U,V`: (image index from 0 when `K` is given, name, u, v).
+fn parse_at(s: &str) -> anyhow::Result<(Option<usize>, String, f64, f64)> {
     let bad = || {
         anyhow::anyhow!(
-            "--at {s:?}: expected NAME=U,V (a marker name and a pixel, e.g. front=320.5,240)"
+            "--at {s:?}: expected NAME=U,V or K:NAME=U,V (K the image, 1 the first; a marker \
+             name and a pixel, e.g. front=320.5,240 or 2:front=320.5,240)"
         )
     };
-    let (name, uv) = s.rsplit_once('=').ok_or_else(bad)?;
+    let (image, rest) = match s.split_once(':') {
+        Some((k, rest)) if !k.trim().is_empty() && k.trim().bytes().all(|b| b.is_ascii_digit()) => {
+            let k: usize = k.trim().parse().map_err(|_| bad())?;
+            if k == 0 {
+                return Err(bad());
+            }
+            (Some(k - 1), rest)
+        }
+        _ => (None, s),
+    };
+    let (name, uv) = rest.rsplit_once('=').ok_or_else(bad)?;
     let (u, v) = uv.split_once(',').ok_or_else(bad)?;
     let name = name.trim();
     let u: f64 = u.trim().parse().map_err(|_| bad())?;
@@ -45,7 +62,7 @@ fn parse_at(s: &str) -> anyhow::Result<(String, f64, f64)> {
     if name.is_empty() || !u.is_finite() || !v.is_finite() {
         return Err(bad());
     }
-    Ok((name.to_string(), u, v))
+    Ok((image, name.to_string(), u, v))
 }
 
 /// Runs `kestrel colours`.
@@ -54,9 +71,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("--body {}: cannot read", args.body.display()))?;
     let file = args.body.display().to_string();
     let body = kestrel_config::parse_body(&body_text, &file).context("--body")?;
-    let mut clicks = Vec::with_capacity(args.at.len());
+    let n_images = args.image.len();
+    // Per image: its clicks, and each click's `--at` (for messages).
+    let mut clicks: Vec<Vec<Click>> = vec![Vec::new(); n_images];
+    let mut at_of: Vec<Vec<&str>> = vec![Vec::new(); n_images];
     for s in &args.at {
-        let (name, u, v) = parse_at(s)?;
+        let (image, name, u, v) = parse_at(s)?;
+        let image = match image {
+            Some(k) if k < n_images => k,
+            Some(k) => bail!(
+                "--at {s:?}: image {} was asked for, and {n_images} --image {} given",
+                k + 1,
+                if n_images == 1 { "is" } else { "are" }
+            ),
+            None if n_images == 1 => 0,
+            None => bail!(
+                "--at {s:?}: with {n_images} --image files, say which image the point is on: \
+                 K:{s} (K from 1 to {n_images})"
+            ),
+        };
         let Some(k) = body.markers.iter().position(|m| m.name == name) else {
             let names: Vec<&str> = body.markers.iter().map(|m| m.name.as_str()).collect();
             bail!(
@@ -64,39 +97,79 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 names.join(", ")
             );
         };
-        if let Some(prev) = clicks.iter().position(|c: &Click| c.marker == k) {
+        if let Some(prev) = clicks[image].iter().position(|c: &Click| c.marker == k) {
             bail!(
-                "--at {s:?}: marker {name:?} was already pointed at by --at {:?}; point at each marker once",
-                args.at[prev]
+                "--at {s:?}: marker {name:?} was already pointed at by --at {:?}{}; point at each \
+                 marker once{}",
+                at_of[image][prev],
+                if n_images > 1 {
+                    " in the same image"
+                } else {
+                    ""
+                },
+                if n_images > 1 { " per image" } else { "" },
             );
         }
-        clicks.push(Click { marker: k, u, v });
+        clicks[image].push(Click { marker: k, u, v });
+        at_of[image].push(s);
     }
-    let frame = crate::cmd_detect::load_colour_image(&args.image, "--image")?;
-    let learned = learn_colours(&frame.view(), &clicks, &LearnConfig::default()).map_err(|e| {
+    if let Some(k) = clicks.iter().position(Vec::is_empty) {
+        bail!(
+            "--image {}: no --at points at an LED in it (point at every LED it shows{})",
+            args.image[k].display(),
+            if n_images > 1 {
+                format!(", as {}:NAME=U,V", k + 1)
+            } else {
+                String::new()
+            }
+        );
+    }
+    let frames = args
+        .image
+        .iter()
+        .map(|p| crate::cmd_detect::load_colour_image(p, "--image"))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let teachings: Vec<Teaching<'_>> = frames
+        .iter()
+        .zip(&clicks)
+        .map(|(f, c)| Teaching {
+            image: f.view(),
+            clicks: c,
+        })
+        .collect();
+    let learned = learn_colours_from(&teachings, &LearnConfig::default()).map_err(|e| {
         use kestrel_vision::learn::LearnError as E;
+        let (image, e) = match e {
+            E::InImage { image, source } => (image, *source),
+            e => (0, e),
+        };
+        let at = &at_of[image];
         let which = match &e {
             E::OutsideImage { index, .. } | E::Dark { index, .. } | E::NotCompact { index, .. } => {
-                format!(": --at {:?}", args.at[*index])
+                format!(": --at {:?}", at[*index])
             }
             E::SameBlob { first, second } => {
-                format!(
-                    ": --at {:?} and --at {:?}",
-                    args.at[*first], args.at[*second]
-                )
+                format!(": --at {:?} and --at {:?}", at[*first], at[*second])
             }
             _ => String::new(),
         };
-        anyhow::anyhow!("--image {}{which}: {e}", args.image.display())
+        anyhow::anyhow!("--image {}{which}: {e}", args.image[image].display())
     })?;
+    // One entry per marker for the body file (the clicks of a marker share its boxes).
+    let mut per_marker: Vec<LearnedMarker> = Vec::new();
+    for l in &learned {
+        if per_marker.iter().all(|p| p.marker != l.marker) {
+            per_marker.push(l.clone());
+        }
+    }
 
-    let new_text = edit_body_text(&body_text, &body, &learned)
+    let new_text = edit_body_text(&body_text, &body, &per_marker)
         .with_context(|| format!("--body {file}: cannot edit its [[marker]] tables"))?;
     // The edited text must parse to the same body with the learned boxes.
     let mut check = kestrel_config::parse_body(&new_text, &args.out.display().to_string())
         .context("internal error: the edited body file does not parse")?;
     let mut expected = body.clone();
-    for l in &learned {
+    for l in &per_marker {
         expected.markers[l.marker].yuv = l.seed;
         expected.markers[l.marker].grow_yuv = Some(l.grow);
     }
@@ -112,9 +185,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("--out {}", args.out.display()))?;
     // The boxes are written whatever the check says; an image the detector cannot take
     // (wider or taller than it supports) skips the check, saying so.
-    let checks = self_check(&frame, &check, &learned);
+    let checks: anyhow::Result<Vec<Check>> = frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let mine: Vec<LearnedMarker> =
+                learned.iter().filter(|l| l.image == k).cloned().collect();
+            self_check(f, &check, &mine).with_context(|| args.image[k].display().to_string())
+        })
+        .collect::<anyhow::Result<Vec<Vec<Check>>>>()
+        .map(|c| c.into_iter().flatten().collect());
 
     let name = |k: usize| body.markers[k].name.as_str();
+    // A click's row label: the marker, and with several images the image too.
+    let label = |l: &LearnedMarker| {
+        if n_images > 1 {
+            format!("{}:{}", l.image + 1, name(l.marker))
+        } else {
+            name(l.marker).to_string()
+        }
+    };
     if args.json {
         let ms: Vec<_> = learned
             .iter()
@@ -122,6 +212,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|(i, l)| {
                 json!({
                     "name": name(l.marker),
+                    "image": args.image[l.image].display().to_string(),
                     "seed_min": l.seed.min, "seed_max": l.seed.max,
                     "grow_min": l.grow.min, "grow_max": l.grow.max,
                     "pixels": l.pixels,
@@ -140,7 +231,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for l in &learned {
             eprintln!(
                 "{:<10}{:>8}{:>7.1}  {:<27}{:<27}{:>8.3}%{:>9}",
-                name(l.marker),
+                label(l),
                 l.pixels,
                 l.radius_px,
                 fmt_box(&l.seed),
@@ -152,8 +243,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
         eprintln!(
-            "(admits: share of the image's other pixels the seed box admits; gap_dn: YUV \
-             distance from the seed box to the nearest other colour cluster)\nwrote {}",
+            "(admits: share of the other pixels (of every image) the seed box admits; gap_dn: \
+             YUV distance from the seed box to the nearest other colour cluster)\nwrote {}",
             args.out.display()
         );
         let checks = match checks {
@@ -163,9 +254,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 return Ok(());
             }
         };
-        eprintln!("check: `kestrel detect` with the learned boxes on this image:");
+        eprintln!(
+            "check: `kestrel detect` with the learned boxes on the image each ball was learned from:"
+        );
         for (l, c) in learned.iter().zip(&checks) {
-            eprintln!("  {:<10}{}", name(l.marker), c.describe());
+            eprintln!("  {:<10}{}", label(l), c.describe());
         }
         let missed = checks.iter().filter(|c| !c.found_ball).count();
         if missed > 0 {
@@ -402,7 +495,14 @@ mod tests {
 
     #[test]
     fn at_parses_and_rejects() {
-        assert_eq!(parse_at("front=1.5,2").unwrap(), ("front".into(), 1.5, 2.0));
+        assert_eq!(
+            parse_at("front=1.5,2").unwrap(),
+            (None, "front".into(), 1.5, 2.0)
+        );
+        assert_eq!(
+            parse_at("12:front=1.5,2").unwrap(),
+            (Some(11), "front".into(), 1.5, 2.0)
+        );
         for bad in [
             "front",
             "front=1",
@@ -410,6 +510,8 @@ mod tests {
             "front=a,2",
             "front=1,2,3",
             "front=nan,1",
+            "0:front=1,2",
+            "1:=1,2",
         ] {
             assert!(parse_at(bad).is_err(), "{bad}");
         }

@@ -279,9 +279,45 @@ fn bad_points_are_clear_errors_and_nothing_is_written() {
         &["purple", "no marker", "red, green, blue"],
     );
     run(&["red=50,60", "red=51,60"], &["red", "once"]);
-    for bad in ["red", "red=50", "red=a,60", "red=50;60", "=50,60"] {
+    for bad in [
+        "red",
+        "red=50",
+        "red=a,60",
+        "red=50;60",
+        "=50,60",
+        "0:red=50,60",
+    ] {
         run(&[bad], &[bad, "NAME=U,V"]);
     }
+    // With one image, `1:` names it; `2:` is an image not given.
+    run(
+        &["2:red=50,60"],
+        &["2:red=50,60", "image 2", "1 --image is given"],
+    );
+    // With two images: every point says which image it is on, each image gets a point,
+    // and a marker is pointed at once per image; an error in the second image names it.
+    let two = |at: &[&str], needles: &[&str]| {
+        let mut a = colours(at);
+        a.splice(5..5, ["--image".to_string(), s(&img).to_string()]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        fails_with(&a, needles, &out);
+    };
+    two(
+        &["1:red=50,60", "green=80,60"],
+        &["green=80,60", "say which image", "K:green=80,60"],
+    );
+    two(
+        &["1:red=50,60", "1:green=80,60"],
+        &["no --at points", "2:NAME=U,V"],
+    );
+    two(
+        &["1:red=50,60", "2:red=50,60", "2:red=51,60"],
+        &["2:red=51,60", "once per image"],
+    );
+    two(
+        &["1:red=50,60", "2:red=5,5"],
+        &["--image", "2:red=5,5", "dark"],
+    );
 }
 
 #[test]
@@ -390,31 +426,44 @@ fn real_leds() -> Option<PathBuf> {
 /// Teaches the balls of `img` (pointing at their labelled centres) with `kestrel
 /// colours` into `dir/learned-<img>.toml`, returning its path.
 fn teach(dir: &Path, labels: &serde_json::Value, tmp_dir: &Path, img: &str) -> PathBuf {
+    teach_on(dir, labels, tmp_dir, &[img])
+}
+
+/// [`teach`] on several images at once (`--image` each, `--at K:NAME=U,V`), into
+/// `dir/learned-<img1>+<img2>….toml`.
+fn teach_on(dir: &Path, labels: &serde_json::Value, tmp_dir: &Path, imgs: &[&str]) -> PathBuf {
     let body = tmp_dir.join("body.toml");
     std::fs::write(
         &body,
         BODY.replace("yuv_max = [1, 1, 1]", "yuv_max = [255, 255, 255]"),
     )
     .unwrap();
-    let out = tmp_dir.join(format!("learned-{img}.toml"));
+    let out = tmp_dir.join(format!("learned-{}.toml", imgs.join("+")));
     let mut args = vec![
         "colours".to_string(),
         "--body".into(),
         s(&body).into(),
-        "--image".into(),
-        s(&dir.join(img)).into(),
         "--out".into(),
         s(&out).into(),
     ];
-    for l in labels["images"][img].as_array().unwrap() {
-        let c = l["center_px"].as_array().unwrap();
-        args.push("--at".into());
-        args.push(format!(
-            "{}={},{}",
-            l["marker"].as_str().unwrap(),
-            c[0],
-            c[1]
-        ));
+    for (k, img) in imgs.iter().enumerate() {
+        args.push("--image".into());
+        args.push(s(&dir.join(img)).into());
+        for l in labels["images"][img].as_array().unwrap() {
+            let c = l["center_px"].as_array().unwrap();
+            let prefix = if imgs.len() > 1 {
+                format!("{}:", k + 1)
+            } else {
+                String::new()
+            };
+            args.push("--at".into());
+            args.push(format!(
+                "{prefix}{}={},{}",
+                l["marker"].as_str().unwrap(),
+                c[0],
+                c[1]
+            ));
+        }
     }
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     let o = kestrel(&a);
@@ -578,4 +627,51 @@ fn real_leds_teach_on_each_detect_on_each() {
     assert_eq!(total, 24);
     assert!(found >= 15, "{found}/{total} found");
     assert!(wrong <= 4, "{wrong} wrong");
+}
+
+/// Taught on two photos at once (a user with two cameras pointing in each camera's
+/// image: `--image A --image B`, `--at K:NAME=U,V`), detected on each of the three: the
+/// two taught on and the one held out. Printed per pair; pinned to what works today so
+/// regressions show: on the photos taught on 14 of 16 balls found, 2 wrong; held out 5
+/// of 8, 2 wrong. For comparison, one body taught on one photo of each pair, detected on
+/// both (the user's other choice; `real_leds_teach_on_each_detect_on_each`), averages
+/// 11.5 of 16 found, 2 wrong, and on the photo held out 3.5 of 8, 2 wrong. The wrong
+/// ones are the red balls of desk.png and controllers.png when headset.png is taught
+/// with them: its red ball's lower half and the table it lights read as one colour, and
+/// a box holding them and the other photo's red admits a knob of the other photo.
+#[test]
+fn real_leds_teach_on_two_detect_on_all_three() {
+    let Some((dir, labels)) = real_leds_labelled() else {
+        return;
+    };
+    let d = tmp("real-pairs");
+    let mut table = String::from(
+        "real LEDs, taught on two photos at once, found/balls (wrong) on each photo:\n",
+    );
+    let (mut taught, mut held_out) = ((0, 0, 0), (0, 0, 0));
+    for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+        let pair = [PHOTOS[a], PHOTOS[b]];
+        let learned = teach_on(&dir, &labels, &d, &pair);
+        table.push_str(&format!("  {:32}", pair.join(" + ")));
+        for (k, img) in PHOTOS.iter().enumerate() {
+            let (f, w, t) = detect_labelled(&dir, &labels, &learned, img);
+            table.push_str(&format!(" {img} {f}/{t} ({w})"));
+            let acc = if k == a || k == b {
+                &mut taught
+            } else {
+                &mut held_out
+            };
+            acc.0 += f;
+            acc.1 += w;
+            acc.2 += t;
+        }
+        table.push('\n');
+    }
+    eprintln!(
+        "{table}  on the photos taught on: {}/{} found, {} wrong; held out: {}/{} found, {} wrong",
+        taught.0, taught.2, taught.1, held_out.0, held_out.2, held_out.1
+    );
+    assert_eq!((taught.2, held_out.2), (16, 8));
+    assert!(taught.0 >= 14 && taught.1 <= 2, "taught on: {taught:?}");
+    assert!(held_out.0 >= 5 && held_out.1 <= 2, "held out: {held_out:?}");
 }
