@@ -266,8 +266,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for (i, pose) in poses.iter().enumerate() {
         let t_ns = ns_from_s(i as f64 / args.fps);
         ts.push_str(&format!("{i},{:.9}\n", s_from_ns(t_ns)));
-        let mut truths = Vec::with_capacity(rig.cameras.len());
-        for (cam, (renderer, offsets, rng)) in rig.cameras.iter().zip(renderers.iter_mut()) {
+        // Each camera renders and writes its frame on its own thread (each has its own
+        // noise stream, so the frames are those of one camera after the other).
+        let jobs: Vec<_> = rig.cameras.iter().zip(renderers.iter_mut()).collect();
+        let truths = kestrel_sim::runner::side_by_side(jobs, |(cam, (renderer, offsets, rng))| {
             let exposure: Vec<Isometry3<f64>> = offsets
                 .iter()
                 .filter_map(|&o| interpolate_pose(&by_frame, i as f64 + o * args.fps))
@@ -279,8 +281,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 &args.out.join(&cam.name).join(format!("{i:06}.png")),
                 &frame,
             )?;
-            truths.push(truth);
-        }
+            anyhow::Ok(truth)
+        })
+        .into_iter()
+        .collect::<anyhow::Result<Vec<_>>>()?;
         let line = truth_line(i, t_ns, pose, &names, &marker_names, &truths);
         writeln!(truth_out, "{}", to_line(&line)).context("writing truth.jsonl")?;
         progress(i + 1, poses.len(), start, "frames rendered");
