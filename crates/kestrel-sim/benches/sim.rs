@@ -31,7 +31,9 @@ fn thread_cpu_ns() -> Option<u64> {
 }
 
 /// [`kestrel_sim::runner::run`] with the cameras rendered one after the other on this
-/// thread, so that this thread's CPU time is the run's whole cost on one core.
+/// thread, so that this thread's CPU time is the run's cost on one core — all of it but
+/// the other cameras' renderer construction, which still runs on threads of their own
+/// (one camera's static background through the webcam model: ≈ 3 % of a 60-s run).
 fn run_one_core(s: &Scenario) -> kestrel_sim::recording::Recording {
     let mut ctl = LinkPdController::new(s.vehicle.mass_kg);
     let mut v = render_track_vision(s).unwrap();
