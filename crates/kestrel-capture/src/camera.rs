@@ -479,7 +479,7 @@ pub enum Fixed {
 /// temperature set, kelvin.
 ///
 /// Marker colours are told apart by their YUV boxes (`kestrel colours` learns them from
-/// one image), and a camera's auto white balance moves every colour when the scene
+/// one image per camera), and a camera's auto white balance moves every colour when the scene
 /// changes (a person in a red shirt, the vehicle's own LEDs filling more of the image): a
 /// box learned under one balance misses the ball under another. Teach and track with the
 /// same fixed temperature.

@@ -96,6 +96,16 @@ pub enum LearnError {
         /// Largest supported ball radius, px.
         max_radius_px: f64,
     },
+    /// Two points of one image name the same marker.
+    #[error("points {first} and {second} are both marker {marker}: point at each LED once")]
+    SameMarker {
+        /// Index of the first point.
+        first: usize,
+        /// Index of the second point.
+        second: usize,
+        /// The marker.
+        marker: usize,
+    },
     /// Two points lie on the same blob.
     #[error("points {first} and {second} lie on the same blob: point at each LED once")]
     SameBlob {
@@ -814,6 +824,20 @@ pub fn learn_colours_from(
                 image: i,
                 source: Box::new(e),
             })?;
+        // A marker's ball in an image is its view there: one click per marker (after
+        // the image's own checks, so that two points on one ball say so).
+        for (second, c) in t.clicks.iter().enumerate() {
+            if let Some(first) = t.clicks[..second].iter().position(|p| p.marker == c.marker) {
+                return Err(LearnError::InImage {
+                    image: i,
+                    source: Box::new(LearnError::SameMarker {
+                        first,
+                        second,
+                        marker: c.marker,
+                    }),
+                });
+            }
+        }
         seen.push((img, balls));
     }
     let min_cluster = config.min_cluster_pixels.max(1) as u64;
@@ -895,13 +919,15 @@ pub fn learn_colours_from(
             })
             .collect();
         let keep = |n: usize, f: f64| (n as f64 * f).ceil() as u64;
-        let union_of = |boxes: &mut dyn Iterator<Item = YuvBox>| {
-            let first = boxes.next();
-            first.map(|f| boxes.fold(f, |a, b| union(&a, &b)))
-        };
         let (Some(seed0), Some(grow_pct)) = (
-            union_of(&mut parts.iter().map(|(c, _)| percentile_box(c, 0.01))),
-            union_of(&mut parts.iter().map(|(_, p)| percentile_box(p, 0.005))),
+            parts
+                .iter()
+                .map(|(c, _)| percentile_box(c, 0.01))
+                .reduce(|a, b| union(&a, &b)),
+            parts
+                .iter()
+                .map(|(_, p)| percentile_box(p, 0.005))
+                .reduce(|a, b| union(&a, &b)),
         ) else {
             continue;
         };
@@ -960,12 +986,7 @@ type Pixels = Vec<[u8; 3]>;
 /// background → LED; all unsaturated ones when that leaves fewer than `min_cluster`)
 /// and the whole ball's unsaturated pixels; a fully saturated ball gives its pixels
 /// (white) for both.
-fn core_and_ball(
-    img: &Img,
-    ball: &Ball,
-    sat: u8,
-    min_cluster: u64,
-) -> (Vec<[u8; 3]>, Vec<[u8; 3]>) {
+fn core_and_ball(img: &Img, ball: &Ball, sat: u8, min_cluster: u64) -> (Pixels, Pixels) {
     let bgf = [ball.bg[0] as f64, ball.bg[1] as f64, ball.bg[2] as f64];
     let dir = [
         ball.led[0] as f64 - bgf[0],
@@ -1269,6 +1290,26 @@ mod tests {
             "{err}"
         );
         assert!(err.to_string().starts_with("image 1: point 0"), "{err}");
+        // One marker pointed at twice in one image (its ball and the square) is refused:
+        // its ball there is its view.
+        let twice = [
+            clicks[0],
+            clicks[1],
+            Click {
+                u: 31.0,
+                v: 41.0,
+                ..clicks[0]
+            },
+        ];
+        let err = learn_colours(&view(&pa), &twice, &cfg).unwrap_err();
+        assert_eq!(
+            err,
+            LearnError::SameMarker {
+                first: 0,
+                second: 2,
+                marker: 0
+            }
+        );
     }
 
     #[test]

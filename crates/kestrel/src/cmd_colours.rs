@@ -148,7 +148,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             E::OutsideImage { index, .. } | E::Dark { index, .. } | E::NotCompact { index, .. } => {
                 format!(": --at {:?}", at[*index])
             }
-            E::SameBlob { first, second } => {
+            E::SameBlob { first, second } | E::SameMarker { first, second, .. } => {
                 format!(": --at {:?} and --at {:?}", at[*first], at[*second])
             }
             _ => String::new(),
